@@ -269,3 +269,59 @@ def test_cli_export_c_scenario_file(tmp_path: Path, capsys: pytest.CaptureFixtur
 def test_cli_export_c_unknown_scenario(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["export-c", "no-such-preset", "--out", str(tmp_path)]) == 2
     assert "no-such-preset" in capsys.readouterr().err
+
+
+class _EvilReference(tb.reference.PoseReference):
+    """A hover whose doc says */ int injected_by_doc = 1; /* and ??/ in the middle.
+
+    #include "/etc/passwd"
+    """
+
+
+EVIL_NAME = (
+    'evil */ }\n#include "/etc/passwd"\n#error injected by the name\n'
+    "int injected_by_name = 1; /* ??/\n\x00\x1b\u00e9\u2028 \\"
+)
+
+
+def test_user_strings_become_inert_comments(tmp_path: Path) -> None:
+    """A reference named to close the comment (``*/``), with newlines, ``#include``, ``#error``,
+    a brace, a trigraph, NUL and non-ASCII, exports to a header that compiles under the tested
+    flags: had any of it escaped the comment, ``#error`` or the brace would fail the compile,
+    and the injected definitions would be symbols of the object file."""
+    s = tb.paper.setup("exact")
+    ref = _EvilReference(
+        lambda t: np.array([0.0, 0.0, 0.5]) + 0 * t,
+        lambda t: np.array([1.0, 0.0, 0.0]) + 0 * t,
+        name=EVIL_NAME,
+    )
+    ctrl = tb.Controller(s.params, s.gains, ref, mode="exact")
+    files = export_c(ctrl, tmp_path)
+    header = files[0].read_text()
+    # the comments keep the text, escaped: nothing was dropped silently
+    assert 'evil * / }\\n#include "/etc/passwd"\\n#error injected by the name' in header
+    assert "* / int injected_by_doc = 1; / * and ? ?/" in header
+    assert "\\x00\\x1b\\xe9\\u2028 \\\\)." in header
+    assert "??" not in header and "\x00" not in header and "\u2028" not in header
+    # the first comment ends where the generator ends it: nothing closed it early
+    body = header.split("*/", 1)[0]
+    assert "/*" not in body[2:] and "#endif" not in body
+    assert "#ifndef TETHERBAR_CONTROLLER_H" in header.split("*/", 1)[1]
+    # every line of that comment is a comment line: no directive or code at a line start
+    assert all(ln.startswith((" *", "/*")) for ln in body.rstrip().splitlines()), body
+    if GCC is None:
+        pytest.skip("gcc not found on PATH: cannot compile C")
+    wrapper = [p for p in files if p.name == "tetherbar_controller.c"][0]
+    obj = tmp_path / "wrapper.o"
+    proc = subprocess.run(
+        [GCC, *C_FLAGS, "-I", str(tmp_path), "-c", str(wrapper), "-o", str(obj)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "warning" not in proc.stderr, proc.stderr
+    nm = shutil.which("nm")
+    if nm is not None:
+        symbols = subprocess.run([nm, str(obj)], capture_output=True, text=True, check=True)
+        assert "injected" not in symbols.stdout
+        assert "tetherbar_controller_vehicle_command" in symbols.stdout

@@ -235,18 +235,65 @@ def _g(x: float) -> str:
     return repr(float(x) + 0.0)
 
 
+#: Characters written as they are into a generated C comment: printable ASCII but the
+#: backslash (escaped, so that a comment line never ends in a line splice).
+_COMMENT_SAFE = frozenset(chr(c) for c in range(0x20, 0x7F)) - {"\\"}
+
+
+def _comment_text(value: object, limit: int = 200) -> str:
+    """``value`` as text that is inert inside a C block comment, on one line.
+
+    User strings (a reference's name, its class, its docstring, its ``describe()``) go into
+    the generated header's comments. Everything outside printable ASCII is escaped (``\\n``,
+    ``\\x1b``, ``\\u00e9``), so no newline, NUL or other control character reaches the
+    source; ``*/`` and ``/*`` are broken apart (``* /``, ``/ *``) so the comment can be neither
+    closed nor nested (``-Wcomment``), and ``??`` becomes ``? ?`` (no trigraph). A preprocessor
+    directive such as ``#include`` in the text stays inside the comment: directives are not
+    recognised there. Longer texts are cut to ``limit`` characters, marked ``...``.
+    """
+    text = str(value)
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    out = []
+    for ch in text:
+        if ch in _COMMENT_SAFE:
+            out.append(ch)
+        elif ch == "\\":
+            out.append("\\\\")
+        elif ch == "\n":
+            out.append("\\n")
+        elif ch == "\t":
+            out.append("\\t")
+        elif ord(ch) < 0x100:
+            out.append(f"\\x{ord(ch):02x}")
+        elif ord(ch) < 0x10000:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(f"\\U{ord(ch):08x}")
+    safe = "".join(out)
+    safe = safe.replace("*/", "* /").replace("/*", "/ *")
+    while "??" in safe:
+        safe = safe.replace("??", "? ?")
+    return safe
+
+
 def _reference_lines(controller: Controller) -> list[str]:
     ref = controller.reference
     desc = ref.describe()
-    kind = desc.get("kind", getattr(ref, "name", "custom"))
-    params = ", ".join(f"{k} = {_g(v) if isinstance(v, float) else v}" for k, v in desc.items()
-                       if k != "kind")  # fmt: skip
-    lines = [f"Reference: {type(ref).__name__} ({kind}{', ' + params if params else ''})."]
+    kind = _comment_text(desc.get("kind", getattr(ref, "name", "custom")))
+    params = ", ".join(
+        _comment_text(f"{k} = {_g(v) if isinstance(v, float) else v}")
+        for k, v in desc.items()
+        if k != "kind"
+    )
+    cls = _comment_text(type(ref).__name__, 80)
+    lines = [f"Reference: {cls} ({kind}{', ' + params if params else ''})."]
     if type(ref) is not PoseReference:  # the library's kinds say what they are
         doc = inspect.getdoc(type(ref)) or ""
         summary = doc.split("\nParameters\n")[0].replace("``", "")
         for paragraph in summary.split("\n\n"):
-            lines += ["  " + ln for ln in textwrap.wrap(" ".join(paragraph.split()), 86)]
+            text = _comment_text(" ".join(paragraph.split()), 2000)
+            lines += ["  " + ln for ln in textwrap.wrap(text, 86)]
     at0 = ref.evaluate(0.0, order=0)
     p0 = ", ".join(_g(v) for v in at0["p"][0])
     n0 = ", ".join(_g(v) for v in at0["n"][0])
