@@ -7,13 +7,21 @@ through :func:`evaluate` on arrays it runs a CasADi ``Function`` built once from
 
 from __future__ import annotations
 
+import atexit
+import contextlib
+import errno
 import functools
 import hashlib
 import os
+import shlex
+import shutil
+import stat
 import subprocess
 import tempfile
+import threading
+import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +29,14 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["is_symbolic", "evaluate", "compiled", "FastFunction", "compile_function"]
+__all__ = [
+    "is_symbolic",
+    "evaluate",
+    "compiled",
+    "FastFunction",
+    "compile_function",
+    "cache_lock",
+]
 
 
 def is_symbolic(*args: Any) -> bool:
@@ -93,13 +108,174 @@ class FastFunction:
         return self._res
 
 
-def _cache_dir() -> Path:
+# --- the compiled-mode cache ---------------------------------------------------------------
+#
+# Layout of the cache directory: ``NAME_KEY.so`` (the shared library of one graph, KEY a hash
+# of its C source, the compiler and the flags) and ``NAME_KEY.so.sha256`` (the SHA-256 of that
+# library, written after it). A library is loaded only when its checksum matches, so a file
+# truncated by a crash or a full disk is compiled again instead of killing the process with a
+# bus error. Both files are written under a private temporary name inside the cache directory
+# itself (one filesystem: the rename is atomic and never crosses devices) and renamed into
+# place; concurrent processes compiling the same graph each write their own files and the last
+# rename wins, with identical content. ``locks/`` holds the lock files of :func:`cache_lock`.
+
+#: Suffix of the checksum file written next to each cached library.
+CHECKSUM_SUFFIX = ".sha256"
+
+_state_lock = threading.Lock()
+_warned: set[str] = set()
+_private_dir: Path | None = None
+
+
+def _warn_once(topic: str, message: str) -> None:
+    """One warning per topic and process (a sweep compiles dozens of graphs)."""
+    with _state_lock:
+        if topic in _warned:
+            return
+        _warned.add(topic)
+    warnings.warn(message, RuntimeWarning, stacklevel=3)
+
+
+def _cache_root() -> Path:
     root = os.environ.get("TETHERBAR_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "tetherbar"
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "tetherbar"
     )
-    path = Path(root)
-    path.mkdir(parents=True, exist_ok=True)
+    return Path(root)
+
+
+def _cache_dir() -> Path:
+    """The cache directory, created (mode 0700) if missing.
+
+    Raises
+    ------
+    OSError
+        It cannot be created, or it is not safe to load code from: not a directory, owned by
+        another user, or writable by every user (anyone could plant a library in it).
+    """
+    path = _cache_root()
+    path.mkdir(mode=0o700, parents=True, exist_ok=True)
+    st = os.stat(path)
+    if not stat.S_ISDIR(st.st_mode):
+        raise NotADirectoryError(errno.ENOTDIR, "not a directory", str(path))
+    if hasattr(os, "geteuid") and st.st_uid != os.geteuid():
+        raise PermissionError(errno.EPERM, "owned by another user", str(path))
+    if st.st_mode & stat.S_IWOTH:
+        raise PermissionError(errno.EPERM, "writable by every user (chmod o-w)", str(path))
     return path
+
+
+def _private_cache() -> Path:
+    """A directory of this process only, removed at exit: the fallback for an unusable cache."""
+    global _private_dir
+    with _state_lock:
+        if _private_dir is None:
+            _private_dir = Path(tempfile.mkdtemp(prefix="tetherbar-cache-"))
+            atexit.register(shutil.rmtree, _private_dir, ignore_errors=True)
+        return _private_dir
+
+
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _verified(lib: Path) -> bool:
+    """True when ``lib`` exists and matches the checksum written next to it."""
+    try:
+        expected = Path(str(lib) + CHECKSUM_SUFFIX).read_text(encoding="ascii").strip()
+        return len(expected) == 64 and _sha256_file(lib) == expected
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+@functools.lru_cache(maxsize=8)
+def _compiler_identity(cc: tuple[str, ...]) -> str:
+    """The first line of ``cc --version`` (part of the cache key: a new compiler recompiles)."""
+    try:
+        proc = subprocess.run([*cc, "--version"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError, ValueError):
+        return "unknown"
+    lines = (proc.stdout or proc.stderr).splitlines()
+    return lines[0].strip() if lines else "unknown"
+
+
+def _compiler() -> tuple[str, ...]:
+    """``$CC`` split as a shell would (``CC="ccache gcc"``); default ``gcc``.
+
+    Raises
+    ------
+    ValueError
+        ``$CC`` is not a command line (an unclosed quote).
+    """
+    raw = os.environ.get("CC", "").strip()
+    try:
+        cc = tuple(shlex.split(raw)) if raw else ("gcc",)
+    except ValueError as exc:
+        raise ValueError(f"CC={raw[:80]!r} cannot be split into a command ({exc})") from exc
+    return cc or ("gcc",)
+
+
+#: A work directory of a build older than this was left by a killed process, s.
+_STALE_S = 3600.0
+
+
+def _remove_stale(directory: Path, lib_name: str) -> None:
+    """Remove work directories of this library left by processes killed while compiling."""
+    now = time.time()
+    for work in directory.glob(f".{lib_name}.*"):
+        with contextlib.suppress(OSError):
+            if now - work.stat().st_mtime > _STALE_S:
+                shutil.rmtree(work)
+
+
+def _build(directory: Path, lib_name: str, text: str, cc: Sequence[str], flags: Sequence[str]
+           ) -> Path:  # fmt: skip
+    """Compile ``text`` into ``directory/lib_name`` and its checksum file; return the library.
+
+    Everything is written in a temporary directory inside ``directory`` (same filesystem),
+    then renamed into place: the library first, then its checksum.
+
+    Raises
+    ------
+    OSError
+        ``directory`` is not writable (the caller falls back), or the compiler is missing.
+    subprocess.CalledProcessError
+        The compiler failed.
+    """
+    _remove_stale(directory, lib_name)
+    work = Path(tempfile.mkdtemp(prefix=f".{lib_name}.{os.getpid()}.", dir=directory))
+    try:
+        source = work / (lib_name.removesuffix(".so") + ".c")
+        source.write_text(text)
+        out = work / lib_name
+        cmd = [*cc, *flags, "-shared", "-fPIC", source.name, "-o", out.name, "-lm"]
+        subprocess.run(cmd, check=True, capture_output=True, cwd=work)
+        checksum = work / (lib_name + CHECKSUM_SUFFIX)
+        checksum.write_text(_sha256_file(out) + "\n", encoding="ascii")
+        lib = directory / lib_name
+        os.replace(out, lib)
+        os.replace(checksum, Path(str(lib) + CHECKSUM_SUFFIX))
+        return lib
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _c_source(function: ca.Function) -> str:
+    """CasADi's C code of ``function`` (one file, no header)."""
+    gen = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
+    gen.add(function)
+    if hasattr(gen, "dump"):
+        return str(gen.dump())
+    with tempfile.TemporaryDirectory() as tmp:  # older CasADi: through a file
+        gen.generate(tmp + "/")
+        return (Path(tmp) / f"{function.name()}.c").read_text()
+
+
+def _within(filename: Any, directory: Path) -> bool:
+    return filename is not None and Path(os.fsdecode(filename)).is_relative_to(directory)
 
 
 def compile_function(function: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> ca.Function:
@@ -107,35 +283,108 @@ def compile_function(function: ca.Function, flags: tuple[str, ...] = ("-O2",)) -
 
     About 20 times faster than CasADi's virtual machine on the controller's graphs (measured:
     7 us against 188 us per call of the closed loop). The shared library is cached on disk
-    (``$TETHERBAR_CACHE`` or ``~/.cache/tetherbar``) under the hash of its C source, so a
-    graph is compiled once (about 3 s) and loaded in milliseconds afterwards. Falls back to the
+    (``$TETHERBAR_CACHE``, else ``$XDG_CACHE_HOME/tetherbar`` or ``~/.cache/tetherbar``) under
+    a hash of its C source, CasADi's version, the compiler (``$CC``, split as a shell would,
+    and its ``--version``) and the flags, so a graph is compiled once (about 3 s) and loaded in
+    milliseconds afterwards. A cached library is loaded only when its SHA-256 matches the one
+    recorded when it was written; otherwise it is compiled again.
+
+    Falls back, with one warning per process, to a temporary directory of this process when
+    the cache cannot be written (read-only, or not a directory of this user's), and to the
     uncompiled function, with a warning, when no C compiler works.
     """
-    cc = os.environ.get("CC", "gcc")
     function = densified(function)
     name = function.name()
-    with tempfile.TemporaryDirectory() as tmp:
-        source = Path(tmp) / f"{name}.c"
-        gen = ca.CodeGenerator(source.name, {"with_header": False})
-        gen.add(function)
-        gen.generate(tmp + "/")
-        text = source.read_bytes()
-    key = hashlib.sha256(text + " ".join((cc, *flags)).encode()).hexdigest()[:20]
-    lib = _cache_dir() / f"{name}_{key}.so"
-    if not lib.exists():
-        with tempfile.TemporaryDirectory() as tmp:
-            src = Path(tmp) / f"{name}.c"
-            src.write_bytes(text)
-            out = Path(tmp) / lib.name
-            cmd = [cc, *flags, "-shared", "-fPIC", str(src), "-o", str(out), "-lm"]
+    try:
+        cc = _compiler()
+    except ValueError as exc:
+        _warn_once("cc", f"{exc}; using CasADi's interpreter")
+        return function
+    text = _c_source(function)
+    identity = "\0".join((ca.__version__, *cc, _compiler_identity(cc), *flags))
+    key = hashlib.sha256(text.encode() + b"\0" + identity.encode()).hexdigest()[:20]
+    lib_name = f"{name}_{key}.so"
+
+    def interpreted(why: str) -> ca.Function:
+        warnings.warn(
+            f"could not compile {name} with {shlex.join(cc)} ({why}); using CasADi's interpreter",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return function
+
+    candidates: list[Path | None] = []
+    try:
+        candidates.append(_cache_dir())
+    except OSError as exc:
+        _warn_once(
+            "cache",
+            f"the compiled-mode cache {_cache_root()} cannot be used ({exc.strerror or exc}); "
+            "compiling into a temporary directory of this process instead (set "
+            "TETHERBAR_CACHE to a writable directory of yours to keep the libraries)",
+        )
+    candidates.append(None)  # this process's own directory
+    for candidate in candidates:
+        private = candidate is None
+        try:
+            directory = _private_cache() if candidate is None else candidate
+        except OSError as exc:
+            return interpreted(f"no writable temporary directory: {exc}")
+        lib = directory / lib_name
+        if not _verified(lib):
             try:
-                subprocess.run(cmd, check=True, capture_output=True)
-            except (OSError, subprocess.CalledProcessError) as exc:
-                warnings.warn(
-                    f"could not compile {name} with {cc} ({exc}); using CasADi's interpreter",
-                    RuntimeWarning,
-                    stacklevel=2,
+                lib = _build(directory, lib_name, text, cc, flags)
+            except subprocess.CalledProcessError as exc:
+                err = exc.stderr.decode(errors="replace").strip()[-400:] if exc.stderr else ""
+                return interpreted(f"exit {exc.returncode}: {err}")
+            except OSError as exc:
+                if private or not _within(exc.filename, directory):
+                    return interpreted(str(exc))  # e.g. no compiler: no directory helps
+                _warn_once(
+                    "cache",
+                    f"the compiled-mode cache {directory} is not writable "
+                    f"({exc.strerror or exc}); compiling into a temporary directory of this "
+                    "process instead (set TETHERBAR_CACHE to a writable directory to keep "
+                    "the libraries)",
                 )
-                return function
-            os.replace(out, lib)  # atomic: concurrent processes never load a partial file
-    return ca.external(name, str(lib))
+                continue
+        try:
+            return ca.external(name, str(lib))
+        except RuntimeError as exc:  # checksum right but not loadable (another machine's?)
+            if private:
+                return interpreted(f"cannot load {lib}: {exc}")
+            _warn_once("load", f"could not load {lib} ({exc}); compiling it again")
+    return function  # not reached: the private directory either returns or falls back
+
+
+@contextlib.contextmanager
+def cache_lock(key: str) -> Iterator[None]:
+    """Hold an exclusive lock named by ``key`` across the processes of this user.
+
+    The lock file lives in ``locks/`` of the cache directory, is created with mode 0600 and
+    opened with ``O_NOFOLLOW`` (a symbolic link planted there is refused, not followed).
+    Without a usable cache directory, or off POSIX, nothing is locked: the callers use it to
+    avoid duplicate work, never for correctness.
+    """
+    try:
+        import fcntl
+    except ImportError:  # not POSIX
+        yield
+        return
+    digest = hashlib.sha256(key.encode()).hexdigest()[:24]
+    try:
+        locks = _cache_dir() / "locks"
+        locks.mkdir(mode=0o700, exist_ok=True)
+        fd = os.open(
+            locks / f"{digest}.lock",
+            os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0),
+            0o600,
+        )
+    except OSError:
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
