@@ -187,23 +187,60 @@ def test_change_a_gain_in_a_copy_of_a_preset(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], preset_runs: dict[str, dict[str, Any]]
 ) -> None:
     """The README's second step: copy a preset (here the resolved scenario.toml of a run of it),
-    change a gain in the copy, run the copy, and see the difference."""
+    change a gain in the copy, run the copy, and see the difference. The copy keeps
+    ``name = "hover-step"``, but its default directory is named after the file (out/mine), so
+    the earlier run in out/hover-step is not overwritten."""
     base_dir: Path = preset_runs["hover-step"]["out"]
-    copy = tmp_path / "my-hover.toml"
-    text = (base_dir / "scenario.toml").read_text()
+    earlier = Path("out") / "hover-step"  # the preset's default directory, in the test's cwd
+    shutil.copytree(base_dir, earlier)
+    before = {p.name: p.read_bytes() for p in earlier.iterdir()}
+    copy = tmp_path / "mine.toml"
+    text = (earlier / "scenario.toml").read_text()
+    assert re.search(r'^name = "hover-step"', text, re.M)
     copy.write_text(re.sub(r"^kv = .*$", "kv = 3.0", text, count=1, flags=re.M))
     code, _, _ = run_cli(["simulate", str(copy), "--figures", "none", "--quiet"], capsys)
     assert code == 0
-    out = Path("out") / "hover-step"  # the scenario's name gives the default directory
-    try:
-        mine = json.loads((out / "summary.json").read_text())
-        base = json.loads((base_dir / "summary.json").read_text())
-        assert sc.load_scenario(out / "scenario.toml").gains.kv == 3.0
-        assert mine["source"] == str(copy)
-        assert mine["peak_position_error_m"] == base["peak_position_error_m"]  # same start
-        assert mine["final_position_error_m"] != pytest.approx(base["final_position_error_m"])
-    finally:
-        shutil.rmtree(out)
+    out = Path("out") / "mine"  # the file's stem gives the default directory
+    mine = json.loads((out / "summary.json").read_text())
+    base = json.loads((base_dir / "summary.json").read_text())
+    assert sc.load_scenario(out / "scenario.toml").gains.kv == 3.0
+    assert mine["source"] == str(copy) and mine["scenario"] == "hover-step"
+    assert mine["peak_position_error_m"] == base["peak_position_error_m"]  # same start
+    assert mine["final_position_error_m"] != pytest.approx(base["final_position_error_m"])
+    assert {p.name: p.read_bytes() for p in earlier.iterdir()} == before  # untouched
+
+
+def test_default_output_directory_of_a_preset(capsys: pytest.CaptureFixture[str]) -> None:
+    code, stdout, _ = run_cli(["simulate", "hover-step", "--set", "duration=0.1", "--figures",
+                               "none"], capsys)  # fmt: skip
+    assert code == 0
+    assert (Path("out") / "hover-step" / "result.npz").is_file()
+    assert str(Path("out") / "hover-step") in stdout
+
+
+def test_rerun_removes_only_the_files_the_command_writes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A rerun into the same directory leaves no figure of the earlier run beside the new
+    results (here: png figures, then none), and keeps the user's own files."""
+    out = tmp_path / "again"
+    args = ["simulate", "hover-step", "--set", "duration=0.1", "--out", str(out), "--quiet"]
+    assert run_cli([*args, "--figures", "png"], capsys)[0] == 0
+    assert sorted(out.glob("fig4_*.png"))
+    (out / "notes.txt").write_text("mine")
+    (out / "fig4_old.pdf").write_text("a figure of an earlier run")
+    (out / "subdir").mkdir()
+    assert run_cli([*args, "--figures", "none"], capsys)[0] == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted([*DATA_FILES, "notes.txt", "subdir"])
+    assert (out / "notes.txt").read_text() == "mine"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["files"] == DATA_FILES
+
+
+def test_empty_out_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = run_cli(["simulate", "hover-step", "--out", ""], capsys)
+    assert code == 2 and "--out ''" in err
+    assert list(tmp_path.iterdir()) == []  # nothing written to the current directory
 
 
 @pytest.fixture(autouse=True)

@@ -1,5 +1,12 @@
 """Saving and loading a :class:`~tetherbar.SimulationResult` (one ``.npz`` file, lossless).
 
+:func:`load_result` checks what it reads before trusting it: a file that is not an ``.npz``
+archive, a missing or unknown-shaped array, a wrong dtype, samples that disagree in number,
+times that are not finite and increasing, or metadata that is not what :func:`save_result`
+writes raise :class:`ResultFileError` naming the file and the field. Array shapes are read from
+each array's header before its data, and a file whose arrays would take more than
+:data:`MAX_BYTES` is refused, so that a small malicious archive cannot claim gigabytes.
+
 >>> import tempfile, pathlib, tetherbar as tb
 >>> s = tb.paper.setup("paper", t_final=0.05)
 >>> res = tb.simulate(s.params, tb.Controller(s.params, s.gains, s.reference, mode="paper"),
@@ -14,17 +21,63 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import zipfile
+import zlib
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 from .sim.result import SimulationResult, Status
 
-__all__ = ["save_result", "load_result"]
+__all__ = ["save_result", "load_result", "ResultFileError", "MAX_BYTES"]
 
 _ARRAYS = ("t", "state", "U", "omega_r", "u", "tensions", "e_p", "theta", "gamma", "V", "W",
            "T_cl_norm", "n_dot_r", "constraint_drift")  # fmt: skip
+#: Per array: the shapes allowed after the sample axis (vehicle loop first, then the fully
+#: actuated loop), and whether the array may be absent (``None`` in the result).
+_LAYOUT: dict[str, tuple[tuple[tuple[int, ...], ...], bool]] = {
+    "t": (((),), False),
+    "state": (((30,), (24,)), False),
+    "U": (((2,),), True),
+    "omega_r": (((2, 3),), True),
+    "u": (((6,),), False),
+    "tensions": (((2,),), False),
+    "e_p": (((3,),), False),
+    "theta": (((),), False),
+    "gamma": (((2,),), True),
+    "V": (((4,), (3,)), False),
+    "W": (((4,), (3,)), False),
+    "T_cl_norm": (((2,),), False),
+    "n_dot_r": (((2,),), True),
+    "constraint_drift": (((),), False),
+}
+#: The largest total size of the arrays of a result file that :func:`load_result` reads, bytes.
+MAX_BYTES = 2**31
+#: What reading a damaged archive member may raise.
+_READ_ERRORS = (ValueError, OSError, EOFError, RuntimeError, NotImplementedError, zlib.error,
+                zipfile.BadZipFile)  # fmt: skip
+#: The largest ``meta`` entry (the JSON of status, message and statistics), characters.
+_MAX_META_CHARS = 10_000_000
+
+
+class ResultFileError(ValueError):
+    """A file that is not a result written by :func:`save_result`.
+
+    Attributes
+    ----------
+    path : Path
+        The file.
+    key : str or None
+        The field (array or ``meta`` entry) that is wrong; None for the file as a whole.
+    """
+
+    def __init__(self, path: Path, message: str, key: str | None = None) -> None:
+        where = f"{path}: {key}: " if key else f"{path}: "
+        super().__init__(where + message)
+        self.path = path
+        self.key = key
 
 
 def save_result(result: SimulationResult, path: str | Path) -> Path:
@@ -43,12 +96,168 @@ def save_result(result: SimulationResult, path: str | Path) -> Path:
     return path
 
 
+def _header(f: IO[bytes]) -> tuple[tuple[int, ...], np.dtype[Any]]:
+    version = np.lib.format.read_magic(f)
+    if version == (1, 0):
+        shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+    elif version == (2, 0):
+        shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+    else:
+        raise ValueError(f"unsupported .npy format version {version}")
+    return tuple(shape), dtype
+
+
+def _show_shape(shape: tuple[int, ...]) -> str:
+    return "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+
+
+def _expected_shapes(key: str, n: int) -> str:
+    return " or ".join(_show_shape((n, *tail)) for tail in _LAYOUT[key][0])
+
+
+def _check_meta(path: Path, text: str) -> dict[str, Any]:
+    try:
+        meta = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ResultFileError(
+            path, f"not JSON ({exc.msg} at character {exc.pos})", "meta"
+        ) from None
+    if not isinstance(meta, dict):
+        raise ResultFileError(path, f"expected a JSON object, got {type(meta).__name__}", "meta")
+    status = meta.get("status")
+    if not isinstance(status, str) or status not in Status.__members__:
+        shown = status if not isinstance(status, str) else status[:80]
+        raise ResultFileError(
+            path, f"expected one of {', '.join(Status.__members__)}, got {shown!r}", "meta.status"
+        )
+    checks: dict[str, tuple[type | tuple[type, ...], bool, str]] = {
+        "message": (str, False, "a string"),
+        "t_event": ((int, float), True, "a number or null"),
+        "wall_time_s": ((int, float), False, "a number"),
+        "mode": (str, False, "a string"),
+        "stats": (dict, False, "an object"),
+    }
+    for name, (types, nullable, what) in checks.items():
+        if name not in meta:
+            if name == "stats":
+                continue
+            raise ResultFileError(path, "missing", f"meta.{name}")
+        value = meta[name]
+        if (value is None and nullable) or (
+            isinstance(value, types) and not isinstance(value, bool)
+        ):
+            continue
+        raise ResultFileError(path, f"expected {what}, got {type(value).__name__}", f"meta.{name}")
+    return meta
+
+
 def load_result(path: str | Path) -> SimulationResult:
-    """Read a result written by :func:`save_result`."""
-    with np.load(Path(path), allow_pickle=False) as data:
-        meta: dict[str, Any] = json.loads(str(data["meta"]))
-        fields: dict[str, Any] = {k: (data[k] if k in data.files else None) for k in _ARRAYS}
+    """Read a result written by :func:`save_result`.
+
+    Raises
+    ------
+    ResultFileError
+        (a ``ValueError``) The file is not such a result; the message names the file and the
+        field.
+    OSError
+        The file cannot be read (missing, a directory, no permission).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(21, "is a directory, expected a result .npz file", str(path))
+    with open(path, "rb"):  # the OSError of a missing or unreadable file, as it is
+        pass
+    if not zipfile.is_zipfile(path):
+        raise ResultFileError(path, "not a result file written by tetherbar (not an .npz archive)")
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ResultFileError(path, f"not a result file written by tetherbar ({exc})") from None
+    with zf:
+        members = {name[:-4]: name for name in zf.namelist() if name.endswith(".npy")}
+        if "meta" not in members:
+            raise ResultFileError(
+                path, "missing (not a result file written by tetherbar.results.save_result)",
+                "meta",
+            )  # fmt: skip
+        headers: dict[str, tuple[tuple[int, ...], np.dtype[Any]]] = {}
+        for key in ("meta", *_ARRAYS):
+            if key not in members:
+                if key != "meta" and not _LAYOUT[key][1]:
+                    raise ResultFileError(path, "missing array", key)
+                continue
+            try:
+                with zf.open(members[key]) as f:
+                    headers[key] = shape, dtype = _header(f)
+                    offset = f.tell()
+            except _READ_ERRORS as exc:
+                raise ResultFileError(path, f"not a readable array ({exc})", key) from None
+            if zf.getinfo(members[key]).file_size < offset + math.prod(shape) * dtype.itemsize:
+                raise ResultFileError(
+                    path, f"truncated: its header announces shape {_show_shape(shape)}", key
+                )
+        _check_headers(path, headers)
+        values: dict[str, Any] = {}
+        for key in headers:
+            try:
+                with zf.open(members[key]) as f:
+                    values[key] = np.lib.format.read_array(f, allow_pickle=False)
+            except _READ_ERRORS as exc:
+                raise ResultFileError(path, f"not a readable array ({exc})", key) from None
+    meta = _check_meta(path, str(values.pop("meta")))
+    fields: dict[str, Any] = {k: None for k in _ARRAYS}
+    fields.update({k: np.asarray(v, dtype=np.float64) for k, v in values.items()})
+    t = fields["t"]
+    if not np.all(np.isfinite(t)):
+        raise ResultFileError(path, "sample times must be finite", "t")
+    if t.size > 1 and np.any(np.diff(t) < 0):
+        raise ResultFileError(path, "sample times must not decrease", "t")
     names = {f.name for f in dataclasses.fields(SimulationResult)}
     fields.update({k: v for k, v in meta.items() if k in names and k != "status"})
     fields["status"] = Status[meta["status"]]
+    if fields["t_event"] is not None and not math.isfinite(fields["t_event"]):
+        fields["t_event"] = None
+    fields.setdefault("stats", {})
     return SimulationResult(**fields)
+
+
+def _check_headers(path: Path, headers: dict[str, tuple[tuple[int, ...], np.dtype[Any]]]) -> None:
+    """Dtypes, shapes and total size, from the arrays' headers (no data read yet)."""
+    shape, dtype = headers["meta"]
+    if shape != () or dtype.kind != "U":
+        raise ResultFileError(
+            path, f"expected a text entry, got an array of shape {_show_shape(shape)} and "
+            f"dtype {dtype}", "meta",
+        )  # fmt: skip
+    if dtype.itemsize > 4 * _MAX_META_CHARS:
+        raise ResultFileError(path, f"{dtype.itemsize // 4} characters: too long", "meta")
+    t_shape = headers["t"][0]
+    if len(t_shape) != 1:
+        raise ResultFileError(path, f"expected shape (N,), got {_show_shape(t_shape)}", "t")
+    n = t_shape[0]
+    total = 0
+    for key, (shape, dtype) in headers.items():
+        if key == "meta":
+            continue
+        if dtype.kind not in "fiu" or dtype.hasobject:
+            raise ResultFileError(path, f"expected real numbers (float64), got dtype {dtype}", key)
+        allowed = _LAYOUT[key][0]
+        if not shape or shape[0] != n or tuple(shape[1:]) not in allowed:
+            raise ResultFileError(
+                path, f"expected shape {_expected_shapes(key, n)} (N = len(t) = {n}), got "
+                f"{_show_shape(shape)}", key,
+            )  # fmt: skip
+        total += math.prod(shape) * 8
+    if total > MAX_BYTES:
+        raise ResultFileError(
+            path, f"its arrays would take {total / 2**30:.3g} GiB ({n} samples): more than "
+            f"the {MAX_BYTES / 2**30:g} GiB a result file may hold",
+        )  # fmt: skip
+    vehicle = headers["state"][0][1:] == (30,)
+    for key in ("V", "W"):
+        if (headers[key][0][1:] == (4,)) != vehicle:
+            raise ResultFileError(
+                path, f"shape {_show_shape(headers[key][0])} does not match state's "
+                f"{_show_shape(headers['state'][0])} (V, W have 4 columns with 30 state "
+                "columns, 3 with 24)", key,
+            )  # fmt: skip

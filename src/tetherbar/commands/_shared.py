@@ -9,11 +9,12 @@ import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
 
-from ..cli import UsageError
+from ..cli import UsageError, shorten
 from ..scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = [
@@ -23,6 +24,8 @@ __all__ = [
     "figure_formats",
     "jsonable",
     "load",
+    "number",
+    "output_file",
     "say_warnings",
     "use_agg",
 ]
@@ -58,6 +61,67 @@ def load(args: argparse.Namespace, *, check_well_posedness: bool = True) -> Scen
         raise UsageError(str(exc)) from None
 
 
+def number(
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = False,
+    integer: bool = False,
+) -> Callable[[str], Any]:
+    """An argparse ``type``: a finite number (an integer with ``integer``) in ``[lo, hi]``
+    (``(lo, hi]`` with ``lo_open``); argparse prefixes the message with the option's name.
+
+    >>> number(1, 240)("30")
+    30.0
+    """
+
+    def show(x: float) -> str:
+        return str(int(x)) if integer else f"{x:g}"
+
+    if lo is None:
+        bounds = f"at most {show(hi)}" if hi is not None else ""
+    elif hi is None:
+        bounds = f"{'>' if lo_open else '>='} {show(lo)}"
+    else:
+        bounds = (
+            f"{'>' if lo_open else 'from'} {show(lo)} {'and <=' if lo_open else 'to'} {show(hi)}"
+        )
+    what = ("an integer" if integer else "a number") + (f" {bounds}" if bounds else "")
+
+    def parse(text: str) -> Any:
+        try:
+            value: Any = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {shorten(text)}") from None
+        ok = math.isfinite(value) and (
+            lo is None or (value > lo if lo_open else value >= lo)
+        ) and (hi is None or value <= hi)  # fmt: skip
+        if not ok:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {shorten(text)}")
+        return value
+
+    parse.__name__ = "integer" if integer else "number"
+    return parse
+
+
+def output_file(option: str, value: str, suffixes: Sequence[str] = ()) -> Path:
+    """``--out FILE`` checked: not empty, not a directory, one of ``suffixes`` (if given)."""
+    if not value.strip():
+        raise UsageError(f"{option} {value!r}: expected a file name, got an empty one")
+    path = Path(value)
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise UsageError(
+            f"{option} {shorten(value)}: expected a file name ending in {' or '.join(suffixes)}"
+        )
+    try:
+        is_dir = path.is_dir()
+    except OSError as exc:
+        raise UsageError(f"{option} {shorten(value)}: {exc.strerror or exc}") from None
+    if is_dir:
+        raise UsageError(f"{option} {shorten(value)}: is a directory, expected a file name")
+    return path
+
+
 def figure_formats(text: str) -> tuple[str, ...]:
     """``--figures png,pdf`` as ``("png", "pdf")``; ``none`` as ``()``."""
     items = tuple(f.strip().lower().lstrip(".") for f in text.split(",") if f.strip())
@@ -66,8 +130,8 @@ def figure_formats(text: str) -> tuple[str, ...]:
     bad = [f for f in items if f not in FIGURE_FORMATS]
     if bad or not items:
         raise UsageError(
-            f"--figures {text!r}: expected png, pdf, png,pdf or none, "
-            f"got {', '.join(bad) or text!r}"
+            f"--figures {shorten(text)}: expected png, pdf, png,pdf or none, "
+            f"got {shorten(', '.join(bad)) if bad else shorten(text)}"
         )
     return tuple(dict.fromkeys(items))
 

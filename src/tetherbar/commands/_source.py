@@ -9,6 +9,10 @@
 2. a result file written by :func:`tetherbar.results.save_result` (``.npz``), with a
    ``scenario.toml`` and ``summary.json`` beside it used as above;
 3. a scenario file or a preset, simulated first (:mod:`tetherbar.scenario`).
+
+``tetherbar paper --out DIR`` writes ``DIR/result.npz`` and ``DIR/scenario.toml`` (its
+exact-mode run), so its directory is a source too; its ``summary.json`` describes both runs
+(a ``runs`` table) and is not used for the report's summary (the result's own is).
 """
 
 from __future__ import annotations
@@ -17,7 +21,6 @@ import argparse
 import json
 import sys
 import warnings
-import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -25,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import scenario
-from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError
+from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, shorten
 from ..params import SystemParams
 from ..reference import PoseReference
 from ..results import load_result
@@ -88,14 +91,14 @@ def _warnings_as_lines(prefix: str, quiet: bool) -> Iterator[None]:
 
 
 def _read_result(path: Path) -> SimulationResult:
-    if not zipfile.is_zipfile(path):
-        raise UsageError(f"{path}: not a result file written by tetherbar (not an .npz archive)")
+    """:func:`tetherbar.results.load_result`, its errors as :class:`UsageError` (it names the
+    file and the field)."""
     try:
         return load_result(path)
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile) as exc:
-        raise UsageError(
-            f"{path}: not a result file written by tetherbar ({type(exc).__name__}: {exc})"
-        ) from None
+    except OSError as exc:
+        raise UsageError(f"{shorten(str(path))}: cannot read ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _beside(source: Source, folder: Path, prefix: str, quiet: bool) -> None:
@@ -124,18 +127,37 @@ def _beside(source: Source, folder: Path, prefix: str, quiet: bool) -> None:
             if not quiet:
                 print(f"{prefix}: note: {summary_path}: ignored ({exc})", file=sys.stderr)
         else:
-            source.summary = data if isinstance(data, dict) else None
+            # one run's summary (simulate); a paper or reproduce summary holds several runs
+            one_run = isinstance(data, dict) and not isinstance(data.get("runs"), dict)
+            source.summary = data if one_run else None
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except OSError as exc:  # a name too long for the file system, ...
+        raise UsageError(f"{shorten(str(path))}: {exc.strerror or exc}") from None
+
+
+def _kind(path: Path) -> str:
+    """``"dir"``, ``"npz"`` (an existing ``.npz`` file) or ``"other"``."""
+    try:
+        if path.is_dir():
+            return "dir"
+        if path.is_file() and path.suffix.lower() == ".npz":
+            return "npz"
+    except OSError as exc:
+        raise UsageError(f"{shorten(str(path))}: {exc.strerror or exc}") from None
+    return "other"
 
 
 def _simulate(spec: str, overrides: list[str], prefix: str, quiet: bool) -> Source:
-    from ..control import ControlDomainError
-
     presets = list(scenario.preset_names())
-    if not Path(spec).exists() and spec not in presets:
+    if not _exists(Path(spec)) and spec not in presets:
         raise UsageError(
-            f"{spec}: no such directory, result file, scenario file or preset (expected an "
-            "output directory of 'tetherbar simulate', a result .npz, a scenario .toml, or "
-            f"one of the presets {', '.join(presets)})"
+            f"{shorten(spec)}: no such directory, result file, scenario file or preset "
+            "(expected an output directory of 'tetherbar simulate', a result .npz, a scenario "
+            f".toml, or one of the presets {', '.join(presets)})"
         )
     try:
         scn = scenario.load_scenario(spec, overrides)
@@ -143,12 +165,10 @@ def _simulate(spec: str, overrides: list[str], prefix: str, quiet: bool) -> Sour
         raise UsageError(str(exc)) from None
     if not quiet:
         print(f"{prefix}: simulating {scn.source} ({scn.duration:g} s)", file=sys.stderr)
-    try:
-        with _warnings_as_lines(prefix, quiet):
-            result = scn.simulate()
-            reference = scn.build_reference()
-    except ControlDomainError as exc:
-        raise UsageError(f"{scn.source}: {exc}") from None
+    with _warnings_as_lines(prefix, quiet):
+        # a ControlDomainError (the control law undefined at the start) goes up: exit 1
+        result = scn.simulate()
+        reference = scn.build_reference()
     source = Source(
         result=result,
         label=scn.source,
@@ -162,6 +182,9 @@ def _simulate(spec: str, overrides: list[str], prefix: str, quiet: bool) -> Sour
         print(f"{prefix}: the run ended outside the model's domain: {result.message}",
               file=sys.stderr)  # fmt: skip
         source.status = EXIT_DOMAIN
+    if len(result.t) == 0:
+        print(f"{prefix}: the run has no sample inside the domain: nothing to draw",
+              file=sys.stderr)  # fmt: skip
     return source
 
 
@@ -171,15 +194,16 @@ def load_source(args: argparse.Namespace, prefix: str) -> Source:
     path = Path(spec)
     overrides = list(getattr(args, "overrides", []) or [])
     quiet = bool(getattr(args, "quiet", False))
-    if path.is_dir():
+    kind = _kind(path)
+    if kind == "dir":
         result_path = path / RESULT_FILE
-        if not result_path.is_file():
+        if _kind(result_path) != "npz":
             raise UsageError(
-                f"{result_path}: no such file (DIR must be an output directory of "
-                "'tetherbar simulate SCENARIO --out DIR')"
+                f"{shorten(str(result_path))}: no such file (DIR must be an output directory of "
+                "'tetherbar simulate SCENARIO --out DIR' or 'tetherbar paper --out DIR')"
             )
         folder = path
-    elif path.is_file() and path.suffix.lower() == ".npz":
+    elif kind == "npz":
         result_path, folder = path, path.parent
     else:
         return _simulate(spec, overrides, prefix, quiet)
@@ -190,5 +214,10 @@ def load_source(args: argparse.Namespace, prefix: str) -> Source:
         )
     label = str(path) if path.is_dir() else str(result_path)
     source = Source(result=_read_result(result_path), label=label, out_dir=folder)
+    if len(source.result.t) == 0:
+        raise UsageError(
+            f"{shorten(str(result_path))}: the run has no sample (its state at t = 0 was "
+            f"already outside the model's domain: {source.result.status.name}): nothing to draw"
+        )
     _beside(source, folder, prefix, quiet)
     return source

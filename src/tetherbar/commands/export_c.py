@@ -8,7 +8,11 @@ the same parameters, gains and reference, and the command says so.
 
 ``SCENARIO`` is a scenario file or a preset, read by :func:`tetherbar.scenario.load_scenario`.
 
-Exit status: 0 on success, 2 on bad usage (unknown scenario, bad name, unwritable directory).
+Writing into an existing ``DIR`` replaces these files (the same names for the same ``--name``);
+other files are left alone.
+
+Exit status: 0 on success, 2 on bad usage (unknown scenario, bad name, unwritable directory),
+3 on a bug.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from ..cli import UsageError, output_dir
+from ..cli import UsageError, output_dir, shorten
 from ..control import Controller
 from ..export import export_c
 from ..scenario import load_scenario
@@ -71,9 +75,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         files = export_c(controller, out, name=args.name)
     except ValueError as exc:
-        raise UsageError(f"--name {args.name!r}: {exc}") from exc
+        raise UsageError(f"--name {shorten(args.name)}: {exc}") from exc
     except OSError as exc:
-        raise UsageError(f"--out {args.out!r}: cannot write ({exc})") from exc
+        raise UsageError(
+            f"--out {shorten(args.out)}: cannot write ({exc.strerror or exc})"
+        ) from exc
     for path in files:
         print(path)
     return 0

@@ -8,32 +8,23 @@ file or preset is simulated first. The default output is ``DIR/report.html`` (``
 in the current directory for a scenario).
 
 Exit status: 0 on success, 1 if a scenario simulated here left the model's domain (the report
-of the partial run is still written), 2 on bad usage (a missing directory or file).
+of the partial run is still written), 2 on bad usage (a missing directory or file, a malformed
+result file).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
 
-from ..cli import UsageError
+from ..cli import UsageError, shorten
+from ._shared import number, output_file
 from ._source import add_source_arguments, load_source
 
 __all__ = ["register", "run"]
 
 PREFIX = "tetherbar report"
-
-
-def _max_samples(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 2, got {text!r}") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 2, got {text!r}")
-    return value
 
 
 def register(subparsers: Any) -> None:
@@ -55,7 +46,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--title", default=None, help="the report's title")
     p.add_argument(
         "--max-samples",
-        type=_max_samples,
+        type=number(2, integer=True),
         default=2000,
         metavar="N",
         help="largest number of samples embedded (default 2000)",
@@ -67,15 +58,20 @@ def run(args: argparse.Namespace) -> int:
     """Write the report; the exit status."""
     from ..viz.report import write_report
 
+    out_arg = None if args.out is None else output_file("--out", args.out)
     source = load_source(args, PREFIX)
-    out = Path(args.out) if args.out is not None else source.out_dir / "report.html"
+    if len(source.result.t) == 0:
+        return source.status
+    out = out_arg if out_arg is not None else source.out_dir / "report.html"
     title = args.title or f"tetherbar: {source.name or source.label}"
     try:
         write_report(source.result, out, scenario_text=source.scenario_text,
                      reference=source.reference, params=source.params, title=title,
                      summary=source.summary, max_samples=args.max_samples)  # fmt: skip
     except OSError as exc:
-        raise UsageError(f"--out {str(out)!r}: cannot write ({exc.strerror or exc})") from None
+        raise UsageError(
+            f"--out {shorten(str(out))}: cannot write ({exc.strerror or exc})"
+        ) from None
     if not args.quiet:
         print(f"wrote {out}", file=sys.stderr)
     return source.status

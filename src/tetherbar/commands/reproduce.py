@@ -12,7 +12,11 @@ Runs the presets ``paper-fig4`` (paper mode: the authors' scheme, 12.99 s) and
 - ``paper-fig4.toml``, ``paper-circle.toml``: the two scenarios, resolved; ``paper-fig4.npz``,
   ``paper-circle.npz``: the two results.
 
-Exit status: 0 on success, 1 if a run left the model's domain, 2 on bad usage.
+If ``DIR`` exists, the files this command writes (:data:`WRITES`: ``fig4_*.png``,
+``fig4_*.pdf``, the four scenario and result files, ``comparison.md``, ``summary.json``) are
+removed from it first; other files are left alone.
+
+Exit status: 0 on success, 1 if a run left the model's domain, 2 on bad usage, 3 on a bug.
 """
 
 from __future__ import annotations
@@ -23,14 +27,14 @@ import sys
 from typing import Any
 
 from ..analysis.compare import comparison, comparison_markdown, deviation_from_authors
-from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, output_dir
+from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, fresh_output_dir, shorten
 from ..paper import load_authors_run
 from ..results import save_result
 from ..scenario import load_scenario
 from ..sim.result import SimulationResult
 from ._shared import ProgressBar, figure_formats, jsonable, say_warnings, use_agg
 
-__all__ = ["register", "run", "RUNS"]
+__all__ = ["register", "run", "RUNS", "WRITES"]
 
 PROG = "tetherbar reproduce"
 #: The two runs, by label: the preset and overrides of each (tests shorten exact mode here).
@@ -38,6 +42,8 @@ RUNS: dict[str, tuple[str, tuple[str, ...]]] = {
     "paper mode": ("paper-fig4", ()),
     "exact mode": ("paper-circle", ()),
 }
+#: What the command writes besides ``NAME.toml`` and ``NAME.npz`` of each run (patterns).
+WRITES = ("fig4_*.png", "fig4_*.pdf", "comparison.md", "summary.json")
 
 
 def register(subparsers: Any) -> None:
@@ -48,6 +54,10 @@ def register(subparsers: Any) -> None:
         description="Run the paper's scenario in paper mode (the authors' scheme, 12.99 s) and "
         "in exact mode (30 s); draw each Fig. 4 panel with paper mode and the authors' stored "
         "run on the left and exact mode on the right; print how they differ.",
+        epilog="If DIR exists, the files this command writes (fig4_*.png, fig4_*.pdf, "
+        "paper-fig4.toml, paper-fig4.npz, paper-circle.toml, paper-circle.npz, comparison.md, "
+        "summary.json) are removed from it first; other files are kept. Exit status: 0 "
+        "success, 1 a run left the model's domain, 2 bad usage, 3 a bug (see tetherbar --help).",
     )
     p.add_argument(
         "--out", default="out/reproduce", metavar="DIR", help="output directory "
@@ -65,18 +75,19 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """The ``reproduce`` command."""
-    out = output_dir(args.out)
     formats = figure_formats(args.figures)
+    scenarios = {label: load_scenario(preset, overrides)
+                 for label, (preset, overrides) in RUNS.items()}  # fmt: skip
+    names = [f"{s.name}{ext}" for s in scenarios.values() for ext in (".toml", ".npz")]
+    out = fresh_output_dir(args.out, (*WRITES, *names))
 
     def say(msg: str) -> None:
         if not args.quiet:
             print(msg, file=sys.stderr)
 
     results: dict[str, SimulationResult] = {}
-    scenarios = {}
-    for label, (preset, overrides) in RUNS.items():
-        scenario = load_scenario(preset, overrides)
-        scenarios[label] = scenario
+    for label, (preset, _) in RUNS.items():
+        scenario = scenarios[label]
         bar = ProgressBar.for_terminal(scenario.duration, quiet=args.quiet, label=label)
         try:
             with say_warnings(args.quiet, PROG):
@@ -117,7 +128,9 @@ def run(args: argparse.Namespace) -> int:
         }
         (out / "summary.json").write_text(json.dumps(jsonable(summary), indent=2) + "\n")
     except OSError as exc:
-        raise UsageError(f"--out {args.out!r}: cannot write ({exc})") from exc
+        raise UsageError(
+            f"--out {shorten(args.out)}: cannot write ({exc.strerror or exc})"
+        ) from exc
     say(f"wrote {len(figures)} figures, comparison.md, summary.json and both runs to {out}")
     if not args.quiet:
         print(markdown, end="")

@@ -2,7 +2,11 @@
 
 Runs the default robustness grid (:func:`tetherbar.analysis.robustness.default_grid`) and the
 baselines on one scenario, and writes ``robustness.csv``/``.md``, ``baselines.csv``/``.md`` and
-``robustness.png`` to ``DIR``.
+``robustness.png`` to ``DIR``. If ``DIR`` exists, those files (:data:`WRITES`) are removed
+from it first; other files are left alone. A figure that cannot be drawn is a warning: the
+tables are the result.
+
+``--duration S`` is ``--set duration=S``: checked as the scenario's ``duration`` key is.
 """
 
 from __future__ import annotations
@@ -12,8 +16,17 @@ import sys
 from typing import Any
 
 from ..analysis import robustness as rb
-from ..cli import EXIT_OK, UsageError, output_dir
-from ..scenario import load_scenario
+from ..cli import EXIT_OK, UsageError, fresh_output_dir, one_line, shorten
+from ..scenario import ScenarioError, load_scenario
+from ._shared import number
+
+__all__ = ["register", "load_setup", "WRITES", "MAX_SEED"]
+
+#: What the command writes, removed from an existing output directory first.
+WRITES = ("robustness.csv", "robustness.md", "robustness.png", "baselines.csv", "baselines.md")
+#: The largest seed (the noise and wind generators take any seed from 0 to this).
+MAX_SEED = 2**63 - 1
+PROG = "tetherbar robustness"
 
 
 def load_setup(name: str, overrides: list[str]) -> Any:
@@ -24,15 +37,27 @@ def load_setup(name: str, overrides: list[str]) -> Any:
         raise UsageError(str(exc)) from exc
 
 
+def _setup(args: argparse.Namespace) -> Any:
+    overrides = list(args.set or [])
+    if args.duration is None:
+        return load_setup(args.scenario, overrides)
+    try:
+        return load_scenario(args.scenario, [*overrides, f"duration={args.duration!r}"]).setup()
+    except ScenarioError as exc:
+        if exc.key == "duration":
+            raise UsageError(f"--duration {args.duration:g}: {exc}") from None
+        raise UsageError(str(exc)) from None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+
+
 def _run(args: argparse.Namespace) -> int:
-    out = output_dir(args.out)
-    s = load_setup(args.scenario, args.set or [])
-    duration = args.duration if args.duration is not None else s.t_final
-    if duration <= 0:
-        raise UsageError(f"--duration must be > 0 s, got {duration!r}")
+    s = _setup(args)
+    duration = s.t_final
     cases = rb.default_grid(seed=args.seed)
     if args.quick:
         cases = [c for c in cases if c.level in ("-", "0.01", "50", "+30%", "0.5", "18", "0.05")]
+    out = fresh_output_dir(args.out, WRITES)
 
     def progress(k: int, n: int, case: rb.Case) -> None:
         if not args.quiet:
@@ -40,19 +65,31 @@ def _run(args: argparse.Namespace) -> int:
 
     rows = rb.robustness_grid(s.params, s.gains, s.reference, s.zbar0, duration, cases=cases,
                               progress=progress)  # fmt: skip
-    rb.write_table(rows, out / "robustness")
-    if not args.no_baselines:
-        base = rb.baselines(s.params, s.gains, s.reference, s.zbar0, duration)
-        rb.write_table(base, out / "baselines")
-    import matplotlib
+    try:
+        rb.write_table(rows, out / "robustness")
+        if not args.no_baselines:
+            base = rb.baselines(s.params, s.gains, s.reference, s.zbar0, duration)
+            rb.write_table(base, out / "baselines")
+    except OSError as exc:
+        raise UsageError(
+            f"--out {shorten(args.out)}: cannot write ({exc.strerror or exc})"
+        ) from exc
+    try:
+        import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+        if "matplotlib.pyplot" not in sys.modules:
+            matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(11, 5), layout="constrained")
-    rb.plot_robustness(rows, ax=ax)
-    fig.savefig(out / "robustness.png", dpi=120)
-    plt.close(fig)
+        fig, ax = plt.subplots(figsize=(11, 5), layout="constrained")
+        try:
+            rb.plot_robustness(rows, ax=ax)
+            fig.savefig(out / "robustness.png", dpi=120)
+        finally:
+            plt.close(fig)
+    except Exception as exc:  # noqa: BLE001 - a figure is not worth the tables
+        print(f"{PROG}: warning: robustness.png not drawn ({type(exc).__name__}: "
+              f"{one_line(str(exc))}); the tables are written", file=sys.stderr)  # fmt: skip
     if not args.quiet:
         print((out / "robustness.md").read_text(), end="")
         if not args.no_baselines:
@@ -67,12 +104,18 @@ def register(sub: Any) -> None:
         description="Vary one plant option at a time (noise, control rate, mismatch, wind, "
         "thrust limit, attitude lag; a documented seeded grid) and compare the paper's design "
         "choices with their alternatives; write CSV and Markdown tables and a figure.",
+        epilog="If DIR exists, the files this command writes (robustness.csv, robustness.md, "
+        "robustness.png, baselines.csv, baselines.md) are removed from it first; other files "
+        "are kept. Exit status: 0 success, 2 bad usage, 3 a bug (see tetherbar --help).",
     )
     p.add_argument("scenario", metavar="SCENARIO|PRESET")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key")
-    p.add_argument("--out", default="robustness", metavar="DIR")
-    p.add_argument("--duration", type=float, default=None, help="seconds per run")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="robustness", metavar="DIR",
+                   help="output directory (default: robustness)")  # fmt: skip
+    p.add_argument("--duration", type=number(0.0, lo_open=True), default=None, metavar="S",
+                   help="seconds per run (default: the scenario's duration)")  # fmt: skip
+    p.add_argument("--seed", type=number(0, MAX_SEED, integer=True), default=0,
+                   help="seed of the noise and wind (an integer >= 0; default 0)")  # fmt: skip
     p.add_argument("--quick", action="store_true", help="one level per option")
     p.add_argument("--no-baselines", action="store_true")
     p.add_argument("--quiet", action="store_true")

@@ -1,6 +1,8 @@
 """``tetherbar simulate SCENARIO|PRESET [--set KEY=VALUE ...] [--out DIR] [--quiet]``.
 
-Runs one scenario and writes to ``DIR`` (default ``out/<scenario name>``):
+Runs one scenario and writes to ``DIR``; the default is ``out/<STEM>`` for a scenario file
+``STEM.toml`` (``mine.toml``: ``out/mine``; a copy of a run's ``scenario.toml`` does not write
+over that run) and ``out/<PRESET>`` for a preset:
 
 - ``scenario.toml``: the scenario fully resolved (every key with its value; run it again with
   ``tetherbar simulate DIR/scenario.toml``);
@@ -10,6 +12,10 @@ Runs one scenario and writes to ``DIR`` (default ``out/<scenario name>``):
   (:func:`tetherbar.analysis.trajectory.trajectory_columns`);
 - ``result.npz``: the whole result (:func:`tetherbar.results.load_result` reads it);
 - the Fig. 4 panels of the run (``--figures png`` by default; ``png,pdf`` or ``none``).
+
+If ``DIR`` exists, the files this command writes (:data:`WRITES`: the four above and
+``fig4_*.png``, ``fig4_*.pdf``) are removed from it first, so that no figure of an earlier run
+stays beside the new results; other files are left alone.
 
 A run that leaves the model's domain keeps everything up to that time, prints what happened,
 when, and what to try, and exits with status 1.
@@ -28,7 +34,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.trajectory import trajectory_columns, write_csv
-from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, output_dir
+from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, fresh_output_dir, one_line, shorten
 from ..control import ControlDomainError
 from ..results import save_result
 from ..scenario import Scenario
@@ -44,10 +50,12 @@ from ._shared import (
     use_agg,
 )
 
-__all__ = ["register", "run", "run_summary", "write_run", "DATA_FILES"]
+__all__ = ["register", "run", "run_summary", "write_run", "default_out", "DATA_FILES", "WRITES"]
 
 #: The files every run writes (the figures come after them).
 DATA_FILES = ("scenario.toml", "summary.json", "trajectory.csv", "result.npz")
+#: Everything a run may write (patterns): removed from an existing output directory first.
+WRITES = (*DATA_FILES, "fig4_*.png", "fig4_*.pdf")
 PROG = "tetherbar simulate"
 
 
@@ -58,13 +66,20 @@ def register(subparsers: Any) -> None:
         help="run a scenario file or a preset; write its summary, trajectory and figures",
         description="Run a scenario (a TOML file or a preset) and write DIR/scenario.toml (fully "
         "resolved), DIR/summary.json, DIR/trajectory.csv, DIR/result.npz and the Fig. 4 panels.",
-        epilog="Exit status: 0 success, 1 the run left the model's domain (the files up to that "
-        "time are written), 2 bad usage or a bad scenario. Example: tetherbar simulate "
-        "hover-step --set gains.kp=2.0 --out out/kp2",
+        epilog="If DIR exists, the files this command writes (scenario.toml, summary.json, "
+        "trajectory.csv, result.npz, fig4_*.png, fig4_*.pdf) are removed from it first, so that "
+        "no figure of an earlier run stays beside the new results; other files are kept. "
+        "Exit status: 0 success, 1 the run left the model's domain (the files up to that "
+        "time are written), 2 bad usage or a bad scenario, 3 a bug (see tetherbar --help). "
+        "Example: tetherbar simulate hover-step --set gains.kp=2.0 --out out/kp2",
     )
     add_scenario_arguments(p)
     p.add_argument(
-        "--out", metavar="DIR", default=None, help="output directory (default: out/<name>)"
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output directory (default: out/STEM for a scenario file STEM.toml, out/PRESET "
+        "for a preset)",
     )
     p.add_argument(
         "--figures",
@@ -77,14 +92,27 @@ def register(subparsers: Any) -> None:
 
 
 def _slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.") or "run"
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.")[:100] or "run"
+
+
+def default_out(spec: str) -> Path:
+    """The default output directory of ``tetherbar simulate SPEC``: ``out/STEM`` for a scenario
+    file ``STEM.toml``, ``out/PRESET`` for a preset (names reduced to ``[A-Za-z0-9._-]``).
+
+    >>> default_out("scenarios/mine.toml"), default_out("hover-step")
+    (PosixPath('out/mine'), PosixPath('out/hover-step'))
+    """
+    path = Path(spec)
+    return Path("out") / _slug(path.stem if path.suffix.lower() == ".toml" or path.is_file()
+                               else spec)  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
     """The ``simulate`` command: 0 success, 1 outside the domain; :class:`UsageError` else."""
     scenario = load(args)
     formats = figure_formats(args.figures)
-    out = output_dir(args.out if args.out is not None else str(Path("out") / _slug(scenario.name)))
+    target = args.out if args.out is not None else str(default_out(args.scenario))
+    out = fresh_output_dir(target, WRITES)
     bar = ProgressBar.for_terminal(scenario.duration, quiet=args.quiet)
     try:
         with say_warnings(args.quiet, PROG):
@@ -111,7 +139,9 @@ def _write(path: Path, text: str) -> None:
     try:
         path.write_text(text, encoding="utf-8")
     except OSError as exc:
-        raise UsageError(f"--out {str(path.parent)!r}: cannot write {path.name} ({exc})") from exc
+        raise UsageError(
+            f"--out {shorten(str(path.parent))}: cannot write {path.name} ({exc.strerror or exc})"
+        ) from exc
 
 
 def run_summary(scenario: Scenario, result: SimulationResult) -> dict[str, Any]:
@@ -161,9 +191,18 @@ def write_run(
             use_agg()
             from ..viz.figures import fig4
 
-            figures = fig4({scenario.name: result}, out, params=scenario.params, fmt=formats)
+            try:
+                figures = fig4({scenario.name: result}, out, params=scenario.params, fmt=formats)
+            except (OSError, MemoryError):
+                raise
+            except Exception as exc:  # noqa: BLE001 - a figure is not worth the data
+                why = f"{type(exc).__name__}: {one_line(str(exc))}"
+                print(f"{PROG}: warning: the figures were not drawn ({why}); the data files "
+                      "are written", file=sys.stderr)  # fmt: skip
     except OSError as exc:
-        raise UsageError(f"--out {str(out)!r}: cannot write ({exc})") from exc
+        raise UsageError(
+            f"--out {shorten(str(out))}: cannot write ({exc.strerror or exc})"
+        ) from exc
     summary["files"] = [p.name for p in files + figures]
     _write(files[1], json.dumps(jsonable(summary), indent=2) + "\n")
     return files + figures

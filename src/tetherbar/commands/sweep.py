@@ -15,25 +15,32 @@ same ``--out`` resumes it. A progress bar is drawn on stderr when it is a termin
 sweep file has a ``[plot]`` table (the presets do), ``DIR/map.png`` is written at the end.
 
 Exit status: 0 when every run was stored (a run that leaves the model's domain is a result,
-not an error), 1 when some runs raised (their rows say why) or a worker died, 2 on bad usage
-(a sweep file with an unknown axis or an empty grid, another sweep in ``DIR``...).
+not an error; a map that cannot be drawn is a warning: ``tetherbar sweep plot`` draws it
+later), 2 on bad usage (a sweep file with an unknown axis or an empty grid, another sweep in
+``DIR``...), 3 when some runs raised (their rows say why; rerun to retry them) or the sweep
+stopped (a worker died): an unexpected error, reported as :func:`tetherbar.cli.internal_error`
+does, with the rows stored so far kept.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
+import traceback
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
 from ..analysis import sweep as _sweep
-from ..cli import UsageError, output_dir
+from ..cli import EXIT_OK, UsageError, internal_error, one_line, output_dir, shorten
+from ._shared import number
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "MAX_WORKERS"]
 
-EXIT_OK, EXIT_FAILED = 0, 1
+#: The most local worker processes ``--workers`` asks for.
+MAX_WORKERS = 256
 
 _USAGE = """tetherbar sweep SWEEP.toml [--workers N] [--scheduler ADDRESS] [--out DIR] [--quiet]
        tetherbar sweep export DIR [--format csv|parquet] [--out FILE]
@@ -56,8 +63,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("directory", nargs="?", metavar="DIR",
                    help="the output directory of a sweep (export, plot)")  # fmt: skip
     run_opts = p.add_argument_group("running a sweep")
-    run_opts.add_argument("--workers", type=int, metavar="N",
-                          help="local worker processes (default: the CPUs available; "
+    run_opts.add_argument("--workers", type=number(0, MAX_WORKERS, integer=True), metavar="N",
+                          help="local worker processes, 0 to 256 (default: the CPUs available; "
                           "0: run in this process)")  # fmt: skip
     run_opts.add_argument("--scheduler", metavar="ADDRESS",
                           help="a Dask scheduler (tcp://host:8786): run on that cluster; "
@@ -150,11 +157,9 @@ class _Bar:
 
 def _run(args: argparse.Namespace) -> int:
     definition = _sweep.load_sweep(args.target)
-    out = output_dir(args.out or f"out/sweep-{definition.name}")
-    if args.workers is not None and args.workers < 0:
-        raise UsageError(f"--workers must be >= 0, got {args.workers}")
     if args.scheduler is not None and args.workers is not None:
         raise UsageError("--workers and --scheduler exclude each other (the cluster has its own)")
+    out = output_dir(args.out if args.out is not None else f"out/sweep-{definition.name}")
     say = (lambda msg: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
     bar: _Bar | None = None
     if not args.quiet and sys.stderr.isatty():
@@ -179,11 +184,12 @@ def _run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
         print(
-            f"tetherbar sweep: the sweep stopped: {type(exc).__name__}: {exc}; the rows stored "
-            "so far are kept, run the same command to resume",
+            f"tetherbar sweep: the sweep stopped: {type(exc).__name__}: {one_line(str(exc))}; "
+            "the rows stored so far are kept, run the same command to resume",
             file=sys.stderr,
         )
-        return EXIT_FAILED
+        return internal_error(f"tetherbar sweep: {type(exc).__name__}: {exc}",
+                              traceback.format_exc())  # fmt: skip
     if bar is not None:
         bar.close()
     counts = _sweep.outcome_counts(out)
@@ -194,16 +200,27 @@ def _run(args: argparse.Namespace) -> int:
     )
     plot = dict(definition.plot)
     if not args.no_plot and "x" in plot and "y" in plot:
-        path = _write_map(out, plot["x"], plot["y"], {}, out / "map.png", plot,
-                          definition.name)  # fmt: skip
-        say(f"wrote {path}")
+        try:
+            path = _write_map(out, plot["x"], plot["y"], {}, out / "map.png", plot,
+                              definition.name)  # fmt: skip
+        except Exception as exc:  # noqa: BLE001 - the rows are the result, the map a view
+            why = str(exc) if isinstance(exc, UsageError) else f"{type(exc).__name__}: {exc}"
+            print(f"tetherbar sweep: warning: map.png not drawn ({one_line(why)}); the rows are "
+                  f"stored: tetherbar sweep plot {out} --x AXIS --y AXIS draws it",
+                  file=sys.stderr)  # fmt: skip
+        else:
+            say(f"wrote {path}")
     if report.errors:
         print(
             f"tetherbar sweep: {report.errors} runs raised (status ERROR; rerun to retry them); "
-            f"first: {report.first_error}",
+            f"first: {one_line(str(report.first_error))}",
             file=sys.stderr,
         )
-        return EXIT_FAILED
+        return internal_error(
+            f"tetherbar sweep: {report.errors} runs raised",
+            f"{report.errors} runs raised; the first: {report.first_error}\n"
+            f"(each row's message in {out / _sweep.DB_NAME} says why)\n",
+        )
     return EXIT_OK
 
 
@@ -213,6 +230,8 @@ def _run(args: argparse.Namespace) -> int:
 def _directory(args: argparse.Namespace, mode: str) -> Path:
     if args.directory is None:
         raise UsageError(f"'tetherbar sweep {mode}' needs the sweep's output directory DIR")
+    if args.out is not None and not args.out.strip():
+        raise UsageError(f"--out {args.out!r}: expected a file name, got an empty one")
     return Path(args.directory)
 
 
@@ -231,9 +250,14 @@ def _parse_where(items: list[str]) -> dict[str, float]:
         try:
             if not sep:
                 raise ValueError
-            where[name.strip()] = float(value)
+            x = float(value)
+            if not math.isfinite(x):
+                raise ValueError
+            where[name.strip()] = x
         except ValueError:
-            raise UsageError(f"--where {item!r}: expected AXIS=NUMBER") from None
+            raise UsageError(
+                f"--where {shorten(item)}: expected AXIS=NUMBER, a finite number"
+            ) from None
     return where
 
 

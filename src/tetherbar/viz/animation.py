@@ -1,10 +1,11 @@
 """A 3-D animation of a run: bar, cables, vehicles, thrust arrows and the reference pose.
 
 :func:`animate` draws every frame with one matplotlib figure (Agg, no display) and writes an
-MP4 (H.264, ``-pix_fmt yuv420p``, through imageio-ffmpeg) or a GIF, chosen by the file's
-extension. The scene's static parts (axes, the reference path, the legend) are drawn once; each
-frame redraws only the moving artists over a copy of that background (blitting), so a 30-s run
-at 30 frames per second (901 frames) takes a few seconds.
+MP4 (H.264, ``-pix_fmt yuv420p``, through imageio-ffmpeg) or a GIF (with Pillow alone: no
+ffmpeg needed), chosen by the file's extension. The scene's static parts (axes, the reference
+path, the legend) are drawn once; each frame redraws only the moving artists over a copy of
+that background (blitting), so a 30-s run at 30 frames per second (901 frames) takes a few
+seconds.
 
 What a frame shows, at time ``t`` (linear interpolation between the result's samples):
 
@@ -31,7 +32,6 @@ Examples
 from __future__ import annotations
 
 import math
-import tempfile
 from collections.abc import Generator
 from pathlib import Path
 from typing import Any
@@ -46,7 +46,16 @@ from ..params import SystemParams
 from ..reference import PoseReference
 from ..sim.result import SimulationResult
 
-__all__ = ["animate", "frame_times", "attachment_distances", "FORMATS"]
+__all__ = [
+    "animate",
+    "frame_times",
+    "attachment_distances",
+    "gif_delays",
+    "FORMATS",
+    "MAX_FRAMES",
+    "MAX_PIXELS",
+    "GIF_MAX_FPS",
+]
 
 #: File extensions :func:`animate` writes.
 FORMATS = (".mp4", ".gif")
@@ -73,7 +82,14 @@ def frame_times(result: SimulationResult, fps: float = 30.0, speed: float = 1.0)
     if t.size == 0:
         raise ValueError("the result has no samples: nothing to animate")
     step = speed / fps
-    count = int(math.floor((t[-1] - t[0]) / step + 1e-9)) + 1
+    frames = math.floor((t[-1] - t[0]) / step + 1e-9) + 1 if np.isfinite(t[[0, -1]]).all() else 0
+    if not 1 <= frames <= MAX_FRAMES:
+        raise ValueError(
+            f"fps = {fps:g} and speed = {speed:g} give {frames:.3g} frames for "
+            f"{t[-1] - t[0]:g} s: an animation has 1 to {MAX_FRAMES} frames; lower fps or "
+            "raise speed"
+        )
+    count = int(frames)
     out: Array = t[0] + step * np.arange(count)
     return out
 
@@ -242,35 +258,18 @@ def _gif_palette(first: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return out
 
 
-class _Writer:
-    """Frames (H, W, 4) RGBA uint8 to an MP4 (libx264, yuv420p) or a GIF, streamed through
-    ffmpeg (imageio-ffmpeg's binary): nothing but the current frame is held in memory."""
+class _Mp4Writer:
+    """Frames (H, W, 4) RGBA uint8 to an MP4 (libx264, yuv420p), streamed through ffmpeg
+    (imageio-ffmpeg's binary): nothing but the current frame is held in memory."""
 
-    def __init__(self, path: Path, first: NDArray[np.uint8], fps: float, tmp: Path) -> None:
+    def __init__(self, path: Path, first: NDArray[np.uint8], fps: float) -> None:
         import imageio_ffmpeg
-        from PIL import Image
 
         size = (first.shape[1], first.shape[0])
-        kwargs: dict[str, Any]
-        if path.suffix.lower() == ".mp4":
-            kwargs = {"codec": "libx264", "pix_fmt_out": "yuv420p", "quality": 7,
-                      "output_params": ["-movflags", "+faststart"]}  # fmt: skip
-        else:  # .gif, with one palette for all frames
-            palette = tmp / "palette.png"
-            Image.fromarray(_gif_palette(first)).save(palette)
-            name = str(palette).replace("\\", "/").replace(":", "\\:").replace("'", "\\'")
-            kwargs = {
-                "codec": "gif",
-                "pix_fmt_out": "pal8",
-                "quality": None,
-                "output_params": [
-                    "-filter_complex", f"movie={name}[p];[0:v][p]paletteuse=dither=none",
-                    "-loop", "0",
-                ],
-            }  # fmt: skip
         self._gen: Generator[Any, Any, None] = imageio_ffmpeg.write_frames(
             str(path), size, pix_fmt_in="rgba", fps=fps, macro_block_size=1,
-            ffmpeg_log_level="error", **kwargs,
+            ffmpeg_log_level="error", codec="libx264", pix_fmt_out="yuv420p", quality=7,
+            output_params=["-movflags", "+faststart"],
         )  # fmt: skip
         self._gen.send(None)
 
@@ -279,6 +278,76 @@ class _Writer:
 
     def close(self) -> None:
         self._gen.close()
+
+
+def _gif_tick(k: int, fps: float) -> int:
+    """When frame ``k`` starts, in hundredths of a second (a GIF's unit), rounded."""
+    return int(round(100.0 * k / fps))
+
+
+def gif_delays(count: int, fps: float) -> list[int]:
+    """The delays of ``count`` GIF frames at ``fps``, in hundredths of a second: rounded on the
+    cumulative clock, so that frame ``k`` starts within 5 ms of ``k / fps``.
+
+    >>> gif_delays(6, 30.0)
+    [3, 4, 3, 3, 4, 3]
+    """
+    return [_gif_tick(k + 1, fps) - _gif_tick(k, fps) for k in range(count)]
+
+
+class _GifWriter:
+    """Frames (H, W, 4) RGBA uint8 to a looping GIF with Pillow (no ffmpeg), one frame at a
+    time: one palette for all frames (:func:`_gif_palette`), each frame mapped to it without
+    dithering and LZW-compressed by Pillow's encoder (``PIL.GifImagePlugin.getdata``) as it
+    comes, so that memory stays one frame whatever the length."""
+
+    def __init__(self, path: Path, first: NDArray[np.uint8], fps: float) -> None:
+        from PIL import Image
+
+        self._fps = fps
+        self._count = 0
+        palette = _gif_palette(first).reshape(-1, 3)
+        self._palette = Image.new("P", (1, 1))
+        self._palette.putpalette(palette.tobytes())
+        height, width = first.shape[:2]
+        self._file = open(path, "wb")  # noqa: SIM115 - closed in close()
+        le16 = _le16
+        self._file.write(
+            b"GIF89a" + le16(width) + le16(height)
+            + bytes([0xF7, 0, 0])  # a global table of 256 colours; background 0; square pixels
+            + palette.astype(np.uint8).tobytes()
+            + b"!\xff\x0bNETSCAPE2.0\x03\x01" + le16(0) + b"\x00"  # loop for ever
+        )  # fmt: skip
+
+    def write(self, frame: NDArray[np.uint8]) -> None:
+        from PIL import GifImagePlugin, Image
+
+        k = self._count
+        self._count += 1
+        delay_cs = _gif_tick(k + 1, self._fps) - _gif_tick(k, self._fps)  # gif_delays
+        rgb = Image.fromarray(np.ascontiguousarray(frame[..., :3]))
+        indexed = rgb.quantize(palette=self._palette, dither=Image.Dither.NONE)
+        for chunk in GifImagePlugin.getdata(indexed, duration=10 * delay_cs):
+            self._file.write(chunk)
+
+    def close(self) -> None:
+        try:
+            self._file.write(b";")
+        finally:
+            self._file.close()
+
+
+def _le16(value: int) -> bytes:
+    return int(value).to_bytes(2, "little")
+
+
+#: The most frames an animation may have (about 11 minutes at 30 frames per second).
+MAX_FRAMES = 20_000
+#: The largest frame, pixels per side.
+MAX_PIXELS = 8192
+#: The highest frame rate of a GIF: its delays are whole hundredths of a second, and viewers
+#: slow down delays under 0.02 s.
+GIF_MAX_FPS = 50.0
 
 
 def animate(
@@ -339,9 +408,22 @@ def animate(
             "name the file flight.mp4 or flight.gif"
         )
     _check_positive("dpi", dpi)
+    for v in size:
+        _check_positive("size", v)
+    gif = path.suffix.lower() == ".gif"
+    if gif and fps > GIF_MAX_FPS:
+        raise ValueError(
+            f"fps must be at most {GIF_MAX_FPS:g} for a GIF (its frame delays are whole "
+            f"hundredths of a second), got {fps!r}; write an .mp4 for more"
+        )
+    width, height = _even(size[0] * dpi), _even(size[1] * dpi)
+    if max(width, height) > MAX_PIXELS:
+        raise ValueError(
+            f"dpi = {dpi:g} and size = {tuple(size)} in give {width} x {height} pixels: "
+            f"at most {MAX_PIXELS} per side; lower dpi"
+        )
     times = frame_times(result, fps, speed)
     s = _scene(result, times, params, reference)
-    width, height = _even(size[0] * dpi), _even(size[1] * dpi)
 
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi, facecolor="white")
     canvas = FigureCanvasAgg(fig)
@@ -430,12 +512,11 @@ def animate(
         return frame
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="tetherbar-") as tmp:
-        writer = _Writer(path, render(0), fps, Path(tmp))
-        try:
-            writer.write(render(0))
-            for k in range(1, len(times)):
-                writer.write(render(k))
-        finally:
-            writer.close()
+    writer = (_GifWriter if gif else _Mp4Writer)(path, render(0), fps)
+    try:
+        writer.write(render(0))
+        for k in range(1, len(times)):
+            writer.write(render(k))
+    finally:
+        writer.close()
     return path
