@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import tetherbar as tb
+from tetherbar.sim.simulate import ILL_POSED_TIE
 
 P = tb.SystemParams.paper()
 G = tb.Gains.paper(P)
@@ -31,8 +32,10 @@ def test_paper_circle_exact_mode(circle_run):
     assert res.tensions.min() >= 2.0 and res.tensions.max() <= 3.0
     assert res.n_dot_r.min() > 0.9
     V4 = res.V[:, 3]
-    assert np.all(np.diff(V4) <= 1e-9 * V4[0])
-    assert res.constraint_drift.max() < 1e-8
+    # V4 falls along the exact solution: a rise is the solver's error, ~rtol x V4 (x 10 margin)
+    assert np.all(np.diff(V4) <= 10 * res.stats["rtol"] * V4[0])
+    # the drift is the global error of the constraints: within 100 x the solver's rtol = atol
+    assert res.constraint_drift.max() < 100 * max(res.stats["rtol"], res.stats["atol"])
     # better than the authors' run at the same time (3.73 deg at 12.99 s)
     assert np.degrees(res.theta[1299]) < 2.0
 
@@ -58,7 +61,11 @@ def test_cable_slack_event_keeps_trajectory():
     assert res.status is tb.Status.CABLE_SLACK
     assert 0.0 < res.t_event < 0.5 and res.t[-1] == pytest.approx(res.t_event)
     assert "cable 1 went slack" in res.message and f"t = {res.t_event:.4f} s" in res.message
-    assert abs(res.tensions[-1, 0]) < 1e-9 and np.all(res.tensions[:-1, 0] > 0)
+    # brentq puts T1 = 0 within 1e-12 s (+ 1e-12 t) (sim.simulate._locate): |T1| <= that times
+    # |dT1/dt| (10 x the last secant, for curvature), plus the rounding of T1 (64 eps x max T)
+    slope = abs((res.tensions[-1, 0] - res.tensions[-2, 0]) / (res.t[-1] - res.t[-2]))
+    bound = 10 * slope * 1e-12 * (1 + res.t_event) + 64 * np.finfo(float).eps * res.tensions.max()
+    assert abs(res.tensions[-1, 0]) <= bound and np.all(res.tensions[:-1, 0] > 0)
     assert len(res.t) > 3
 
 
@@ -82,7 +89,8 @@ def test_ill_posed_event():
         ctrl = tb.Controller(P, G.replace(k=0.0), ref)
     res = tb.simulate(P, ctrl, tb.paper.initial_state(P), 2.0)
     assert res.status is tb.Status.ILL_POSED, res.message
-    assert 0.2 < res.t_event < 1.2 and res.T_cl_norm[-1].min() < 1e-6
+    # ILL_POSED means a tension reached 0 with |T_icl| <= ILL_POSED_TIE (or |T_icl| itself did)
+    assert 0.2 < res.t_event < 1.2 and res.T_cl_norm[-1].min() <= ILL_POSED_TIE
     assert "desired force of cable" in res.message
 
 

@@ -402,7 +402,9 @@ def test_reproduce(
     summary = json.loads((out / "summary.json").read_text())
     dev = summary["paper_mode_vs_authors"]
     assert dev["samples"] == 1300
-    assert max(v for k, v in dev["max_abs_deviation"].items() if k != "theta_deg") < 5e-8
+    # the data's precision, as in test_paper_reproduction.py (the rounding floor of paper mode's
+    # nested finite differences, ~3e-8 in omega_r, moves with the CPU and the CasADi build)
+    assert max(v for k, v in dev["max_abs_deviation"].items() if k != "theta_deg") <= 1e-6
     assert summary["comparison"]["exact mode"]["t_final_s"] == pytest.approx(1.0)
     for name in [
         "fig4_c_position_error.png",

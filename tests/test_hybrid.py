@@ -44,7 +44,7 @@ def test_energy_conserved_in_free_flight_lost_at_retension(push_down_run):
     segs = _segments(run, balance)
     # E - E0 - work of the inputs: constant within integration error on every segment
     for seg in segs:
-        assert np.ptp(seg) < 1e-8
+        assert np.ptp(seg) < 1e-8  # 1000 x the run's rtol = atol = 1e-11, at E ~ 15 J
     assert abs(segs[1].mean() - segs[0].mean()) < 1e-8  # going slack costs nothing
     assert segs[2].mean() < segs[1].mean() - 0.1  # the impact dissipates (1.3 J here)
 
@@ -74,7 +74,7 @@ def test_hybrid_equals_stop_mode_when_no_cable_goes_slack():
     a = tb.simulate(s.params, ctrl, s.zbar0, s.t_final)
     b = tb.simulate(s.params, ctrl, s.zbar0, s.t_final, plant=tb.PlantOptions(slack="hybrid"))
     assert b.success and b.stats["events"] == []
-    np.testing.assert_allclose(b.state, a.state, atol=1e-8)
+    np.testing.assert_allclose(b.state, a.state, atol=1e-8)  # 100 x rtol = atol = 1e-10
 
 
 def test_hybrid_flies_on_where_stop_mode_ends():

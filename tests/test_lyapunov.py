@@ -178,7 +178,8 @@ def test_V4_non_increasing_along_paper_circle():
     ctrl = tb.Controller(s.params, s.gains, s.reference)
     res = tb.simulate(s.params, ctrl, s.zbar0, s.t_final)
     V4 = res.V[:, 3]
-    assert np.all(np.diff(V4) <= 1e-9 * V4[0])
+    # V4 falls along the exact solution: a rise is the solver's error, ~rtol x V4 (x 10 margin)
+    assert np.all(np.diff(V4) <= 10 * res.stats["rtol"] * V4[0])
     assert np.all(res.W[:, 3] <= 0.0)
     assert np.all(res.V >= 0.0)
 

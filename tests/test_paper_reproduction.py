@@ -53,10 +53,15 @@ def test_vehicle_inputs_at_t01(paper_controller, checks):
     expected = checks["vehicle_inputs_at_t0.1_zbar0"]
     assert rel_err(U, expected["U"]) < 1e-9
     # omega_r is a finite difference (h = 1e-3) of ucl, which holds second differences (h^2):
-    # rounding is amplified ~1e9, so a 1e-15 change of the state moves omega_r by ~1e-8
-    # (measured); the stored values can be matched only to that floor.
+    # rounding is amplified ~1e9. Its floor on this machine: the largest move of omega_r when
+    # the state moves by 1e-15 (7e-9 seen). The authors' rounding reaches it too: 2 x, x 2 margin.
+    rng = np.random.default_rng(0)
+    moved = (ctrl.vehicle_command(0.1, s.zbar0 + rng.choice([-1e-15, 1e-15], 30))[1]
+             for _ in range(20))  # fmt: skip
+    floor = max(float(np.abs(w - omega_r).max()) for w in moved)
+    assert 0.0 < floor < 1e-7  # below the data's precision (src/tetherbar/data/README.md)
     for i, key in enumerate(("omega_r1", "omega_r2")):
-        np.testing.assert_allclose(omega_r[i], expected[key], rtol=0, atol=2e-8)
+        np.testing.assert_allclose(omega_r[i], expected[key], rtol=0, atol=4 * floor)
 
 
 def test_equilibrium_at_t01(paper_controller, checks):

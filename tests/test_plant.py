@@ -42,7 +42,7 @@ def test_ideal_options_are_the_paper_plant(setup, ideal):
 def test_thrust_limit_above_need_changes_nothing(setup, ideal):
     res = _run(setup, PlantOptions(thrust_max=40.0))
     assert res.success and res.stats["thrust_saturated_fraction"] == 0.0
-    np.testing.assert_allclose(res.state, ideal.state, atol=1e-9)
+    np.testing.assert_allclose(res.state, ideal.state, atol=1e-9)  # 10 x rtol = atol = 1e-10
 
 
 def test_thrust_limit_below_need_saturates_and_is_reported(setup, ideal):

@@ -194,7 +194,9 @@ def test_paper_command_summary_json(paper_run: dict[str, Any]) -> None:
     # arccos turns a rounding of n . n* into a larger angle: its deviation is ~1e-6 deg.
     assert dev["theta_deg"] <= 2e-6
     others = {c: v for c, v in dev.items() if c != "theta_deg"}
-    assert max(others.values()) <= 5e-8, others
+    # Paper mode's nested finite differences amplify rounding (a 1e-15 change of z(0) moves
+    # omega_r by 3e-8): another CPU or CasADi build may differ by ~1e-7. Bound: the data's 1e-6.
+    assert max(others.values()) <= 1e-6, others
 
 
 def test_paper_command_prints_the_markdown_table(paper_run: dict[str, Any]) -> None:
