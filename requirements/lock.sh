@@ -36,9 +36,13 @@ PY
 }
 
 require_py311() {
+  local found="not found"
+  if command -v "$PYTHON" >/dev/null 2>&1; then
+    found=$("$PYTHON" --version 2>&1)
+  fi
   if ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null; then
-    echo "$0: PYTHON=$PYTHON is $("$PYTHON" --version 2>&1 || echo 'not found');" \
-      "the lock is for Python 3.11: set PYTHON to a python3.11" >&2
+    echo "$0: PYTHON=$PYTHON is $found; the lock is for Python 3.11: set PYTHON to a" \
+      "python3.11" >&2
     exit 1
   fi
 }
