@@ -72,14 +72,20 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import csv
+import ctypes
 import dataclasses
 import difflib
+import errno
 import hashlib
 import json
 import math
 import multiprocessing
 import os
+import re
+import signal
 import sqlite3
+import stat
+import sys
 import tempfile
 import threading
 import time
@@ -96,6 +102,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._backend import cache_lock
 from ..control.controller import Controller
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
@@ -110,6 +117,7 @@ __all__ = [
     "RESOLVED_NAME",
     "RESULT_COLUMNS",
     "SweepError",
+    "SweepBusyError",
     "SweepDefinition",
     "SweepReport",
     "Axis",
@@ -127,6 +135,8 @@ __all__ = [
 #: The database of a sweep's rows and the resolved sweep file, in the output directory.
 DB_NAME = "runs.sqlite"
 RESOLVED_NAME = "sweep.toml"
+#: The lock file a running sweep holds in its output directory (its pid inside).
+LOCK_NAME = "runs.lock"
 #: ``compiled = "auto"`` compiles the closed loop to C when a structure (parameters and gains)
 #: has at least this many runs: compiling costs about 15 s of one core once per structure (then
 #: cached on disk), and saves about 0.3 s per 15-s run of the paper's system (0.07 s compiled
@@ -207,6 +217,32 @@ _RANDOM_KINDS = ("uniform", "normal")
 
 class SweepError(ValueError):
     """A sweep file or output directory that cannot be used; the message says which and why."""
+
+
+class SweepBusyError(SweepError):
+    """Another sweep is running into the same output directory (it holds the lock)."""
+
+
+#: A sweep name: it becomes part of a directory name (``out/sweep-NAME``) and of comments.
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+
+
+def _safe_name(stem: str) -> str:
+    """A file stem made into a sweep name: other characters become ``-`` (``my sweep`` ->
+    ``my-sweep``)."""
+    name = re.sub(r"[^A-Za-z0-9._-]+", "-", stem).lstrip("._-")[:64].replace("..", "-")
+    return name or "sweep"
+
+
+def _check_name(source: str, name: Any) -> str:
+    if not isinstance(name, str) or not _NAME.fullmatch(name) or ".." in name:
+        shown = repr(name) if len(repr(name)) <= 80 else repr(name)[:77] + "..."
+        raise _fail(
+            source,
+            f"[sweep] name must be 1 to 64 letters, digits, '.', '_' or '-', starting with a "
+            f"letter or digit and without '..' (it names the output directory), got {shown}",
+        )
+    return name
 
 
 # --- the definition -------------------------------------------------------------------------
@@ -295,6 +331,9 @@ class SweepDefinition:
     plot: Mapping[str, Any] = field(default_factory=dict)
     #: The scenario file's text, shipped to workers that cannot read its path (not hashed).
     scenario_text: str | None = None
+
+    def __post_init__(self) -> None:
+        _check_name("<definition>", self.name)
 
     # -- identity ------------------------------------------------------------------------
 
@@ -467,11 +506,10 @@ def load_sweep(path_or_preset: str | os.PathLike[str]) -> SweepDefinition:
     """
     path = Path(path_or_preset)
     if path.is_file():
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise SweepError(f"sweep file {str(path)!r}: cannot read it ({exc})") from exc
-        source, base_dir, stem = str(path), path.resolve().parent, path.stem
+        text = _read_text(path, "sweep file")
+        source, base_dir, stem = str(path), path.resolve().parent, _safe_name(path.stem)
+    elif path.exists():
+        raise SweepError(f"sweep file {str(path)!r} is not a file (expected a sweep .toml file)")
     else:
         name = str(path_or_preset).removesuffix(".toml")
         shipped = presets()
@@ -490,6 +528,21 @@ def load_sweep(path_or_preset: str | os.PathLike[str]) -> SweepDefinition:
 
 def _fail(source: str, what: str) -> SweepError:
     return SweepError(f"sweep file {source}: {what}")
+
+
+def _read_text(path: Path, what: str) -> str:
+    """A text file as UTF-8 (a leading byte-order mark is accepted and dropped)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise SweepError(f"{what} {str(path)!r}: cannot read it ({exc.strerror})") from exc
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise SweepError(
+            f"{what} {str(path)!r} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+            f"{exc.start}); expected a TOML file saved as UTF-8"
+        ) from exc
 
 
 def _check_keys(source: str, table: str, got: Mapping[str, Any], allowed: Sequence[str]) -> None:
@@ -614,9 +667,7 @@ def parse_sweep(
     scenario = sw["scenario"]
     if not isinstance(scenario, str) or not scenario:
         raise _fail(source, f"[sweep] scenario must be a string, got {scenario!r}")
-    name = sw.get("name", default_name)
-    if not isinstance(name, str) or not name:
-        raise _fail(source, f"[sweep] name must be a non-empty string, got {name!r}")
+    name = _check_name(source, sw.get("name", _safe_name(default_name)))
     description = sw.get("description", "")
     if not isinstance(description, str):
         raise _fail(source, f"[sweep] description must be a string, got {description!r}")
@@ -628,7 +679,10 @@ def parse_sweep(
     if _looks_like_file(scenario) or spath.is_file():
         if not spath.is_file():
             raise _fail(source, f"[sweep] scenario {scenario!r}: no such file ({spath})")
-        scenario_text = spath.read_text()
+        try:
+            scenario_text = _read_text(spath, "scenario file")
+        except SweepError as exc:
+            raise _fail(source, f"[sweep] scenario {scenario!r}: {exc}") from exc
         scenario_sha = hashlib.sha256(scenario_text.encode()).hexdigest()
         scenario = str(spath.resolve())
         recorded = sw.get("scenario_sha256")
@@ -789,17 +843,18 @@ def _load_base(
     """The base scenario, through :func:`tetherbar.scenario.load_scenario`."""
     from .. import scenario as _scenario
 
-    target: Any = scenario
-    if scenario_text is not None and not Path(scenario).is_file():
-        # a worker on another machine: the file travels with the sweep
-        tmp = Path(tempfile.mkdtemp(prefix="tetherbar-scenario-"))
-        target = tmp / Path(scenario).name
-        target.write_text(scenario_text)
-    try:
-        sc = _scenario.load_scenario(target, list(overrides))
-    except (OSError, ValueError) as exc:
-        raise _fail(source, f"[sweep] scenario {scenario!r}: {exc}") from exc
-    return _adapt(sc)
+    with contextlib.ExitStack() as stack:
+        target: Any = scenario
+        if scenario_text is not None and not Path(scenario).is_file():
+            # a worker on another machine: the file travels with the sweep (removed after)
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="tetherbar-")))
+            target = tmp / Path(scenario).name
+            target.write_text(scenario_text, encoding="utf-8")
+        try:
+            sc = _scenario.load_scenario(target, list(overrides))
+        except (OSError, ValueError) as exc:
+            raise _fail(source, f"[sweep] scenario {scenario!r}: {exc}") from exc
+        return _adapt(sc)
 
 
 def _adapt(sc: Any) -> _Base:
@@ -924,28 +979,18 @@ def _finite(x: Any) -> float | None:
 
 @contextlib.contextmanager
 def _build_lock(key: str | None) -> Iterator[None]:
-    """Serialise the compilation of one structure across the processes of this machine.
+    """Serialise the compilation of one structure across this user's processes.
 
     Two workers that start on the same structure would otherwise both compile it (about 15 s
     of CPU each); with the lock the second one waits and loads the first one's shared
-    libraries from the disk cache.
+    libraries from the disk cache. The lock file is in the user's cache directory
+    (:func:`tetherbar._backend.cache_lock`), not in a shared temporary directory.
     """
     if key is None:
         yield
         return
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: compile twice rather than not at all
+    with cache_lock("sweep-build\0" + key):
         yield
-        return
-    name = hashlib.sha256(key.encode()).hexdigest()[:16]
-    path = Path(tempfile.gettempdir()) / f"tetherbar-build-{name}.lock"
-    with open(path, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 class _Worker:
@@ -1074,18 +1119,21 @@ class _Store:
     def __init__(self, path: Path, definition: SweepDefinition) -> None:
         self.path = path
         self.columns = ["run_id", *definition.columns, *(n for n, _ in RESULT_COLUMNS)]
+        _check_sqlite_file(path, missing_ok=True)
         try:
             self.db = sqlite3.connect(path)
         except sqlite3.DatabaseError as exc:
             raise SweepError(f"{path}: cannot open the sweep database ({exc})") from exc
         try:
+            # checked before anything is written: a foreign database is left as it was
+            fresh = _check_tables(self.db, path, empty_ok=True)
             self.db.execute("PRAGMA journal_mode=WAL")
             # WAL with synchronous=NORMAL: a committed row survives the process being killed
             self.db.execute("PRAGMA synchronous=NORMAL")
-            self._init(definition)
+            self._init(definition, fresh)
         except sqlite3.DatabaseError as exc:
             self.db.close()
-            raise SweepError(f"{path}: not a sweep database ({exc})") from exc
+            raise _not_a_sweep(path, str(exc)) from exc
         except SweepError:
             self.db.close()
             raise
@@ -1093,10 +1141,9 @@ class _Store:
         names = ", ".join(_quote(c) for c in self.columns)
         self._insert = f"INSERT OR REPLACE INTO runs ({names}) VALUES ({marks})"
 
-    def _init(self, definition: SweepDefinition) -> None:
+    def _init(self, definition: SweepDefinition, fresh: bool) -> None:
         db = self.db
-        tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-        if "meta" in tables:
+        if not fresh:
             meta = dict(db.execute("SELECT key, value FROM meta"))
             if meta.get("schema_version") != str(SCHEMA_VERSION):
                 raise SweepError(
@@ -1104,12 +1151,18 @@ class _Store:
                     f"{meta.get('schema_version')}, expected {SCHEMA_VERSION}); use a new --out"
                 )
             if meta.get("digest") != definition.digest:
-                old = json.loads(meta.get("definition", "{}")).get("sweep", {}).get("name", "?")
+                try:
+                    old = json.loads(meta["definition"])["sweep"]["name"]
+                except (TypeError, ValueError, KeyError):
+                    old = "?"
                 raise SweepError(
                     f"{self.path.parent} holds the runs of another sweep ({old!r}, digest "
                     f"{str(meta.get('digest'))[:12]}; this one is {definition.digest[:12]}): "
                     "a sweep resumes only with the same definition; use a new --out"
                 )
+            stored = [r[1] for r in db.execute("PRAGMA table_info(runs)")]
+            if stored != self.columns:
+                raise _not_a_sweep(self.path, "its table runs has other columns than this sweep's")
             return
         cols = [f"{_quote(c)} REAL" for c in definition.columns]
         cols += [f"{_quote(n)} {t}" for n, t in RESULT_COLUMNS]
@@ -1147,20 +1200,81 @@ def _quote(name: str) -> str:
     return '"' + name.replace('"', '""') + '"'
 
 
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+
+
+def _not_a_sweep(path: Path, detail: str) -> SweepError:
+    return SweepError(
+        f"{path}: not a tetherbar sweep database ({detail}); expected the {DB_NAME} that "
+        "tetherbar sweep writes (tables meta and runs): move it away or use another --out"
+    )
+
+
+def _check_sqlite_file(path: Path, *, missing_ok: bool) -> None:
+    """Refuse, before SQLite touches it, a path that is not an SQLite file (empty is one)."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        if missing_ok:
+            return
+        raise SweepError(f"{str(path)!r}: no sweep database ({DB_NAME}) there") from None
+    except OSError as exc:
+        raise SweepError(f"{path}: cannot read the sweep database ({exc.strerror})") from exc
+    if not stat.S_ISREG(st.st_mode):
+        raise _not_a_sweep(path, "not a regular file")
+    if st.st_size == 0:
+        return
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(_SQLITE_MAGIC))
+    except OSError as exc:
+        raise SweepError(f"{path}: cannot read the sweep database ({exc.strerror})") from exc
+    if head != _SQLITE_MAGIC:
+        raise _not_a_sweep(path, f"not an SQLite file: it starts with {head[:12]!r}")
+
+
+def _check_tables(db: sqlite3.Connection, path: Path, *, empty_ok: bool) -> bool:
+    """Check that ``db`` is a sweep's database; True when it is an empty one (``empty_ok``)."""
+    tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    if not tables and empty_ok:
+        return True
+    if not {"meta", "runs"} <= tables:
+        listed = ", ".join(sorted(tables))
+        shown = listed if len(listed) <= 60 else listed[:57] + "..."
+        raise _not_a_sweep(path, f"an SQLite database with tables: {shown or 'none'}")
+    try:
+        keys = {r[0] for r in db.execute("SELECT key FROM meta")}
+    except sqlite3.DatabaseError as exc:
+        raise _not_a_sweep(path, f"its table meta has no key column ({exc})") from exc
+    missing = {"schema_version", "digest", "definition"} - keys
+    if missing:
+        raise _not_a_sweep(path, f"its table meta lacks {', '.join(sorted(missing))}")
+    return False
+
+
 def _db_path(path: str | os.PathLike[str]) -> Path:
     p = Path(path)
     db = p / DB_NAME if p.is_dir() else p
-    if not db.is_file():
+    if not db.exists():
         raise SweepError(f"{str(path)!r}: no sweep database ({DB_NAME}) there")
     return db
 
 
 def _connect_ro(db: Path) -> sqlite3.Connection:
+    _check_sqlite_file(db, missing_ok=False)
     try:
-        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
-        conn.execute("SELECT 1 FROM runs LIMIT 1")
+        # a file: URI (percent-encoded) so that '?' or '#' in the path are not URI syntax
+        conn = sqlite3.connect(db.absolute().as_uri() + "?mode=ro", uri=True)
     except sqlite3.DatabaseError as exc:
-        raise SweepError(f"{db}: not a sweep database ({exc})") from exc
+        raise SweepError(f"{db}: cannot open the sweep database ({exc})") from exc
+    try:
+        _check_tables(conn, db, empty_ok=False)
+    except sqlite3.DatabaseError as exc:
+        conn.close()
+        raise _not_a_sweep(db, str(exc)) from exc
+    except SweepError:
+        conn.close()
+        raise
     return conn
 
 
@@ -1183,12 +1297,20 @@ def read_rows(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
 
 def read_definition(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The resolved definition stored with a sweep's rows (as nested dicts)."""
-    conn = _connect_ro(_db_path(path))
+    db = _db_path(path)
+    conn = _connect_ro(db)
     try:
         meta = dict(conn.execute("SELECT key, value FROM meta"))
+    except sqlite3.DatabaseError as exc:
+        raise _not_a_sweep(db, str(exc)) from exc
     finally:
         conn.close()
-    result: dict[str, Any] = json.loads(meta["definition"])
+    try:
+        result = json.loads(meta["definition"])
+    except (TypeError, ValueError) as exc:
+        raise _not_a_sweep(db, f"its stored definition is not JSON ({exc})") from exc
+    if not isinstance(result, dict):
+        raise _not_a_sweep(db, "its stored definition is not a table")
     return result
 
 
@@ -1290,6 +1412,62 @@ def _start_method() -> str:
     return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
 
+#: How often a pool worker checks that the sweep's main process is alive, s.
+WATCHDOG_PERIOD_S = 0.5
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _exit_with_parent(main_pid: int) -> None:
+    """Pool initializer: this worker exits when the sweep's main process dies.
+
+    Without it, a ``SIGKILL``, ``SIGTERM`` or ``SIGHUP`` of the main process leaves the workers
+    waiting forever on their task queue (each holds its own end of it), with stdout open. On
+    Linux the kernel kills a worker when its parent dies (``prctl(PR_SET_PDEATHSIG)``): the
+    main process with ``spawn``; with ``forkserver`` the parent is the fork server, which
+    outlives the main process as long as a worker holds its liveness pipe, so everywhere a
+    daemon thread also checks every :data:`WATCHDOG_PERIOD_S` that the parent is the same and
+    the main process still runs (not a zombie), and ends the worker otherwise.
+    """
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if not _alive(main_pid):  # died before the prctl took effect
+        os._exit(1)
+    threading.Thread(
+        target=_watchdog, args=(parent, main_pid), name="tetherbar-watchdog", daemon=True
+    ).start()
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs. A zombie does not: it has exited and waits for its parent
+    to read its status, which a parent blocked reading the sweep's output never does (and
+    the workers, holding that output open, would wait for it forever)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            data = f.read()
+    except FileNotFoundError:
+        return False
+    except OSError:  # no /proc: ask the kernel, which cannot tell a zombie
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # another user's process: the pid was reused
+            return False
+        return True
+    state = data[data.rindex(b")") + 2 :][:1]
+    return state not in (b"Z", b"X")
+
+
+def _watchdog(parent: int, main_pid: int) -> None:
+    while True:
+        time.sleep(WATCHDOG_PERIOD_S)
+        if os.getppid() != parent or not _alive(main_pid):
+            os._exit(1)
+
+
 def _pool_rows(
     payload: str,
     todo: Iterable[tuple[int, dict[str, float]]],
@@ -1301,7 +1479,12 @@ def _pool_rows(
     if method == "forkserver":
         # workers fork from a server that has imported tetherbar already (fast start)
         ctx.set_forkserver_preload(["tetherbar.analysis.sweep"])
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    pool = cf.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=ctx,
+        initializer=_exit_with_parent,
+        initargs=(os.getpid(),),
+    )
     window = 2 * workers + 2
     it = iter(todo)
     pending: set[cf.Future[dict[str, Any]]] = set()
@@ -1375,6 +1558,48 @@ def _serial_rows(
         yield run_task(payload, rid, inputs)
 
 
+@contextlib.contextmanager
+def _directory_lock(out: Path) -> Iterator[None]:
+    """Hold ``out/runs.lock`` (exclusive, not waiting) while a sweep writes into ``out``.
+
+    The file is created with mode 0600 and opened with ``O_NOFOLLOW`` (a symbolic link there
+    is refused); it holds the pid of the sweep that has it. Off POSIX nothing is locked.
+    """
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    path = out / LOCK_NAME
+    flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags | os.O_NONBLOCK, 0o600)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise SweepError(
+                f"{path} is a symbolic link: refusing to follow it; remove it (the lock file "
+                "of a sweep is a regular file)"
+            ) from exc
+        raise SweepError(f"cannot create the lock file {path} ({exc.strerror})") from exc
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise SweepError(f"{path} is not a regular file: remove it (it is a sweep's lock)")
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+            who = f"process {holder}" if holder.isdigit() else "another process"
+            raise SweepBusyError(
+                f"{out} is in use by another sweep ({who} holds {LOCK_NAME}); wait for it to "
+                "end, then run again to resume, or use another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock (so does the process's death)
+
+
 def default_workers() -> int:
     """The CPUs this process may use."""
     try:
@@ -1419,12 +1644,26 @@ def run_sweep(
     ------
     SweepError
         The directory holds another sweep, or the scheduler cannot be reached.
+    SweepBusyError
+        Another sweep is running into the same directory.
     """
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise SweepError(f"cannot create the output directory {out} ({exc.strerror})") from exc
+    with _directory_lock(out):
+        return _run_locked(definition, out, workers, scheduler, progress, start_method)
+
+
+def _run_locked(
+    definition: SweepDefinition,
+    out: Path,
+    workers: int | None,
+    scheduler: Any,
+    progress: Progress | None,
+    start_method: str | None,
+) -> SweepReport:
     store = _Store(out / DB_NAME, definition)
     try:
         (out / RESOLVED_NAME).write_text(definition.to_toml())

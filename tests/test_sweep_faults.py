@@ -1,0 +1,276 @@
+"""Faults around a running sweep (tetherbar.analysis.sweep): the main process killed under its
+workers, two sweeps started into one directory, the lock files, and the temporary files a
+worker writes.
+
+The processes are real: a sweep's main process is started as a child, its workers are found
+through ``/proc`` (Linux) by their parent pids before it is killed, and their exit is watched.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tetherbar import _backend
+from tetherbar.analysis import sweep as sw
+
+LONG = """
+[sweep]
+name = "long"
+scenario = "paper-circle"
+t_final = 5.0
+
+[axes]
+attitude_error_deg = {{ linspace = [0.0, 180.0, {n}] }}
+"""
+
+MAIN = r"""
+import sys
+from tetherbar.analysis import sweep as sw
+sw.run_sweep(sw.load_sweep(sys.argv[1]), sys.argv[2], workers=int(sys.argv[3]))
+"""
+
+linux_only = pytest.mark.skipif(
+    not Path("/proc/self/stat").exists(), reason="finds processes through /proc (Linux)"
+)
+
+
+def _stat(pid: int) -> tuple[str, int] | None:
+    """(state, parent pid) of a process, or None when it is gone."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2 :].split()
+    return fields[0], int(fields[1])
+
+
+def _descendants(root: int) -> set[int]:
+    parents: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and (st := _stat(int(entry.name))) is not None:
+            parents[int(entry.name)] = st[1]
+    found: set[int] = set()
+    frontier = {root}
+    while frontier:
+        frontier = {pid for pid, ppid in parents.items() if ppid in frontier} - found
+        found |= frontier
+    return found
+
+
+def _running(pids: set[int]) -> set[int]:
+    """The pids that are still processes (a zombie has exited: it only waits to be reaped)."""
+    return {pid for pid in pids if (st := _stat(pid)) is not None and st[0] != "Z"}
+
+
+def _stored(db: Path) -> int:
+    if not db.exists():
+        return 0
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1.0) as conn:
+            return int(conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+    except sqlite3.OperationalError:  # being created
+        return 0
+
+
+def _wait_for(condition, timeout: float, what: str, proc: subprocess.Popen) -> None:  # noqa: ANN001
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if proc.poll() is not None:
+            out, err = proc.communicate()
+            pytest.fail(f"the sweep ended before {what}: {proc.returncode}\n{err[-2000:]}")
+        if time.monotonic() > deadline:
+            pytest.fail(f"no {what} within {timeout:.0f} s")
+        time.sleep(0.05)
+
+
+# --- the main process dies: its workers follow ---------------------------------------------------
+
+
+@linux_only
+@pytest.mark.parametrize(
+    "sig",
+    [
+        signal.SIGKILL,
+        pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
+        pytest.param(signal.SIGHUP, marks=pytest.mark.slow),
+    ],
+    ids=lambda s: s.name,
+)
+def test_workers_exit_when_the_main_process_dies(tmp_path: Path, sig: signal.Signals) -> None:
+    """Kill only the main process (not its process group): the workers, the forkserver and
+    the resource tracker must all exit within a few seconds, and nothing may hold the main
+    process's stdout and stderr open (before: two workers of about 150 MB each stayed,
+    blocked on their task queue, forever)."""
+    path = tmp_path / "long.toml"
+    path.write_text(LONG.format(n=2000))
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", MAIN, str(path), str(out), "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    children: set[int] = set()
+    try:
+        # busy workers: one row stored, so both workers exist and have run tasks
+        _wait_for(lambda: _stored(out / sw.DB_NAME) >= 1, 120.0, "stored row", proc)
+        children = _descendants(proc.pid)
+        assert len(children) >= 2, f"expected the pool's processes under {proc.pid}: {children}"
+        os.kill(proc.pid, sig)  # the main process only
+        try:
+            proc.communicate(timeout=15.0)  # returns once no process holds the pipes
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"stdout/stderr still open 15 s after {sig.name}: {_running(children)}")
+        assert proc.returncode == -sig
+        deadline = time.monotonic() + 10.0
+        while _running(children) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not _running(children), f"still running after {sig.name}: {_running(children)}"
+    finally:
+        for pid in _running(children):  # ours: do not leave them behind if the test failed
+            os.kill(pid, signal.SIGKILL)
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
+# --- two sweeps into one directory ---------------------------------------------------------------
+
+
+def test_second_sweep_into_a_busy_directory_is_refused(tmp_path: Path) -> None:
+    """Two identical sweeps into one directory: the second one exits at once (code 2) with a
+    message naming the directory and the process that holds it, instead of running every
+    simulation a second time; after the first one dies, the directory is free again."""
+    path = tmp_path / "long.toml"
+    path.write_text(LONG.format(n=2000))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "tetherbar", "sweep", str(path), "--out", str(out),
+           "--workers", "0", "--quiet", "--no-plot"]  # fmt: skip
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: _stored(out / sw.DB_NAME) >= 1, 120.0, "stored row", first)
+        second = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert first.poll() is None, "the first sweep ended: the second one was not concurrent"
+        assert second.returncode == 2, second.stderr
+        assert "in use by another sweep" in second.stderr, second.stderr
+        assert str(out) in second.stderr and f"process {first.pid}" in second.stderr
+        assert "Traceback" not in second.stderr
+    finally:
+        first.kill()
+        first.communicate()
+    # the kernel released the lock with the process: the lock file (and its stale pid) does
+    # not block the next sweep
+    assert (out / sw.LOCK_NAME).exists()
+    with sw._directory_lock(out):
+        assert (out / sw.LOCK_NAME).read_text().strip() == str(os.getpid())
+
+
+def test_run_sweep_refuses_a_locked_directory(tmp_path: Path) -> None:
+    path = tmp_path / "long.toml"
+    path.write_text(LONG.format(n=2))
+    d = sw.load_sweep(path)
+    out = tmp_path / "out"
+    out.mkdir()
+    with sw._directory_lock(out):
+        with pytest.raises(sw.SweepBusyError, match=f"process {os.getpid()} holds runs.lock"):
+            sw.run_sweep(d, out, workers=0)
+    assert not (out / sw.DB_NAME).exists()  # refused before anything was opened
+    assert (out / sw.LOCK_NAME).stat().st_mode & 0o777 == 0o600
+
+
+def test_lock_file_that_is_a_symlink_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "long.toml"
+    path.write_text(LONG.format(n=2))
+    out = tmp_path / "out"
+    out.mkdir()
+    target = tmp_path / "elsewhere"
+    (out / sw.LOCK_NAME).symlink_to(target)
+    with pytest.raises(sw.SweepError, match="symbolic link"):
+        sw.run_sweep(sw.load_sweep(path), out, workers=0)
+    assert not target.exists()  # not created through the link
+
+
+# --- the build lock --------------------------------------------------------------------------
+
+
+def test_build_lock_is_in_the_cache_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Not a predictable name in the shared /tmp: a 0600 file under the user's cache."""
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("TETHERBAR_CACHE", str(cache))
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr("tempfile.tempdir", None)
+    with sw._build_lock("some structure"):
+        (lock,) = (cache / "locks").iterdir()
+        assert lock.stat().st_mode & 0o777 == 0o600
+        assert (cache / "locks").stat().st_mode & 0o777 == 0o700
+    assert list((tmp_path / "tmp").iterdir()) == []
+
+
+def test_build_lock_does_not_follow_a_planted_symlink(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("TETHERBAR_CACHE", str(cache))
+    with sw._build_lock("k"):
+        (lock,) = (cache / "locks").iterdir()
+    lock.unlink()
+    victim = tmp_path / "victim"
+    lock.symlink_to(victim)
+    with sw._build_lock("k"):  # no lock rather than a file created through the link
+        pass
+    assert not victim.exists()
+
+
+def test_cache_lock_excludes_another_process(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path))
+    probe = (
+        "import sys, time; from tetherbar import _backend\n"
+        "t0 = time.monotonic()\n"
+        "with _backend.cache_lock('shared'): print(time.monotonic() - t0)\n"
+    )
+    with _backend.cache_lock("shared"):
+        other = subprocess.Popen([sys.executable, "-c", probe], stdout=subprocess.PIPE,
+                                 text=True, env={**os.environ})  # fmt: skip
+        time.sleep(2.0)
+        assert other.poll() is None  # waiting for the lock
+    waited = float(other.communicate(timeout=30)[0])
+    assert waited > 0.5
+
+
+# --- temporary files of a worker ----------------------------------------------------------------
+
+
+def test_worker_leaves_no_temporary_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A worker that cannot read the scenario's path (another machine) writes the shipped
+    text to a temporary file to load it; the directory is removed afterwards."""
+    scenario = tmp_path / "mine.toml"
+    scenario.write_text('mode = "exact"\nduration = 2.0\n')
+    path = tmp_path / "s.toml"
+    path.write_text(
+        '[sweep]\nscenario = "mine.toml"\n[axes]\nattitude_error_deg = { values = [0.0] }\n'
+    )
+    payload = json.loads(sw.load_sweep(path).payload())
+    payload["definition"]["sweep"]["scenario"] = str(tmp_path / "gone" / "mine.toml")
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp))
+    monkeypatch.setattr("tempfile.tempdir", None)
+    worker = sw._Worker(payload)
+    assert worker.base.t_final == 2.0  # the shipped text, not the default 30 s
+    assert list(tmp.iterdir()) == []
