@@ -35,7 +35,8 @@ attitude_error_deg = {{ linspace = [0.0, 180.0, {n}] }}
 MAIN = r"""
 import sys
 from tetherbar.analysis import sweep as sw
-sw.run_sweep(sw.load_sweep(sys.argv[1]), sys.argv[2], workers=int(sys.argv[3]))
+sw.run_sweep(sw.load_sweep(sys.argv[1]), sys.argv[2], workers=int(sys.argv[3]),
+             start_method=sys.argv[4])
 """
 
 linux_only = pytest.mark.skipif(
@@ -97,24 +98,30 @@ def _wait_for(condition, timeout: float, what: str, proc: subprocess.Popen) -> N
 
 @linux_only
 @pytest.mark.parametrize(
-    "sig",
+    ("sig", "method"),
     [
-        signal.SIGKILL,
-        pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
-        pytest.param(signal.SIGHUP, marks=pytest.mark.slow),
+        (signal.SIGKILL, "forkserver"),
+        # the same death of the main process; spawn: the workers are its own children
+        pytest.param(signal.SIGTERM, "forkserver", marks=pytest.mark.slow),
+        pytest.param(signal.SIGHUP, "forkserver", marks=pytest.mark.slow),
+        pytest.param(signal.SIGKILL, "spawn", marks=pytest.mark.slow),
     ],
-    ids=lambda s: s.name,
+    ids=lambda v: v.name if isinstance(v, signal.Signals) else v,
 )
-def test_workers_exit_when_the_main_process_dies(tmp_path: Path, sig: signal.Signals) -> None:
-    """Kill only the main process (not its process group): the workers, the forkserver and
+def test_workers_exit_when_the_main_process_dies(
+    tmp_path: Path, sig: signal.Signals, method: str
+) -> None:
+    """Kill only the main process (not its process group): the workers, the fork server and
     the resource tracker must all exit within a few seconds, and nothing may hold the main
     process's stdout and stderr open (before: two workers of about 150 MB each stayed,
-    blocked on their task queue, forever)."""
+    blocked on their task queue, forever). The main process is not reaped until its pipes
+    close, as a parent reading its output would do: the workers must see it die even as a
+    zombie."""
     path = tmp_path / "long.toml"
     path.write_text(LONG.format(n=2000))
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [sys.executable, "-c", MAIN, str(path), str(out), "2"],
+        [sys.executable, "-c", MAIN, str(path), str(out), "2", method],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
