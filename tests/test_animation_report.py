@@ -17,6 +17,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -136,19 +137,85 @@ def test_animation_mp4_is_playable_with_the_expected_frames(
     assert variance > 100 and coloured > 200  # the scene, not a blank frame
 
 
+def _gif_frames(path: Path) -> tuple[list[np.ndarray], list[int], Any]:
+    """The frames (RGB), their durations (ms) and the loop count of a GIF, read with Pillow."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        frames, durations = [], []
+        for k in range(im.n_frames):
+            im.seek(k)
+            frames.append(np.asarray(im.convert("RGB")))
+            durations.append(im.info["duration"])
+        return frames, durations, im.info.get("loop")
+
+
 def test_animation_gif_frames_and_odd_sizes(run: tb.SimulationResult, tmp_path: Path) -> None:
-    imageio, imageio_ffmpeg = _video()
     # 3.33 x 2.21 in at 100 dpi is 333 x 221 px: rounded to even sizes, as MP4 needs too.
     path = animation.animate(run, tmp_path / "flight.gif", fps=8, speed=0.5, dpi=100,
                              size=(3.33, 2.21))  # fmt: skip
-    frames = imageio.imread(path, index=None)
-    assert frames.shape[0] == len(animation.frame_times(run, 8, 0.5)) == 17
-    h, w = frames.shape[1:3]
+    frames, durations, loop = _gif_frames(path)
+    assert len(frames) == len(animation.frame_times(run, 8, 0.5)) == 17
+    assert loop == 0  # plays for ever
+    # 8 fps: 12.5 hundredths of a second a frame, rounded on the cumulative clock
+    assert durations == [10 * d for d in animation.gif_delays(17, 8)]
+    assert set(durations) == {120, 130} and sum(durations) == 10 * round(100 * 17 / 8)
+    h, w = frames[0].shape[:2]
     assert h % 2 == 0 and w % 2 == 0 and abs(w - 333) <= 1 and abs(h - 221) <= 1
     first, last = frames[0], frames[-1]
     assert not np.array_equal(first, last)  # the bar moves, the time stamp changes
     variance, coloured = _frame_stats(last)
     assert variance > 100 and coloured > 50
+
+
+@pytest.mark.parametrize("fps", [1.0, 7.0, 24.0, 29.97, 30.0, 50.0])
+def test_gif_delays_keep_the_clock(fps: float) -> None:
+    delays = animation.gif_delays(1000, fps)
+    assert sum(delays) == round(100 * 1000 / fps)  # no drift over 1000 frames
+    assert min(delays) >= 2 and max(delays) - min(delays) <= 1
+
+
+def test_gif_needs_no_ffmpeg(
+    run: tb.SimulationResult,
+    setup: tb.paper.Setup,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """With imageio-ffmpeg and every ffmpeg binary out of reach, a GIF is still written (by
+    the API and by the command), and an MP4 is refused with a message saying what to install."""
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import imageio_ffmpeg fails
+    monkeypatch.setenv("PATH", str(tmp_path / "empty-path"))
+    monkeypatch.setenv("IMAGEIO_FFMPEG_EXE", str(tmp_path / "no-ffmpeg"))
+    with pytest.raises(ImportError):
+        animation.animate(run, tmp_path / "flight.mp4", fps=5, dpi=20)
+    path = animation.animate(run, tmp_path / "flight.gif", params=setup.params,
+                             reference=setup.reference, fps=10, dpi=30)  # fmt: skip
+    frames, durations, _ = _gif_frames(path)
+    assert len(frames) == len(animation.frame_times(run, 10)) == 11 and set(durations) == {100}
+    assert _frame_stats(frames[-1])[0] > 100
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    tb.results.save_result(run, folder / "result.npz")
+    out = tmp_path / "cli.gif"
+    assert cli.main(["animate", str(folder), "--out", str(out), "--fps", "5", "--dpi", "20"]) == 0
+    assert len(_gif_frames(out)[0]) == 6 and "6 frames" in capsys.readouterr().err
+    assert cli.main(["animate", str(folder)]) == 2  # flight.mp4
+    err = capsys.readouterr().err
+    assert "imageio-ffmpeg" in err and "GIF" in err and "Traceback" not in err
+
+
+def test_animation_bounds(run: tb.SimulationResult, tmp_path: Path) -> None:
+    long = _fake(np.linspace(0.0, 1e6, 11))
+    with pytest.raises(ValueError, match=r"fps = 30 and speed = 1 give 3e\+07 frames"):
+        animation.frame_times(long, 30.0)
+    assert len(animation.frame_times(long, 1.0, speed=100.0)) == 10_001
+    with pytest.raises(ValueError, match="at most 50 for a GIF"):
+        animation.animate(run, tmp_path / "f.gif", fps=60)
+    with pytest.raises(ValueError, match="pixels"):
+        animation.animate(run, tmp_path / "f.gif", dpi=2000)
+    assert not list(tmp_path.iterdir())  # refused before any file is opened
 
 
 def test_animation_rejects_unknown_extensions(run: tb.SimulationResult, tmp_path: Path) -> None:
@@ -159,13 +226,12 @@ def test_animation_rejects_unknown_extensions(run: tb.SimulationResult, tmp_path
 
 
 def test_fully_actuated_runs_are_drawn_too(setup: tb.paper.Setup, tmp_path: Path) -> None:
-    imageio, imageio_ffmpeg = _video()
     # No thrust directions nor throttles: the arrows are ucl, the throttle plots are left out.
     ctrl = tb.Controller(setup.params, setup.gains, setup.reference, mode="exact")
     res = tb.simulate_fully_actuated(setup.params, ctrl, setup.zbar0[:24], 0.3)
     assert res.U is None and res.state.shape[1] == 24
     path = animation.animate(res, tmp_path / "fa.gif", fps=10, dpi=30)
-    assert imageio.imread(path, index=None).shape[0] == 4
+    assert len(_gif_frames(path)[0]) == 4
     data = _embedded(report.write_report(res, tmp_path / "fa.html").read_text())
     ids = {p["id"] for p in data["panels"]}
     assert "throttles" not in ids and "throttle_margin" not in ids and "tensions" in ids
@@ -402,11 +468,10 @@ def test_report_command_on_a_directory(run_dir: Path, capsys: pytest.CaptureFixt
 def test_animate_command_on_a_directory(
     run_dir: Path, run: tb.SimulationResult, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    imageio, imageio_ffmpeg = _video()
     out = run_dir / "flight.gif"
     args = ["animate", str(run_dir), "--out", str(out), "--fps", "6", "--dpi", "30"]
     assert cli.main(args) == 0
-    assert imageio.imread(out, index=None).shape[0] == len(animation.frame_times(run, 6)) == 7
+    assert len(_gif_frames(out)[0]) == len(animation.frame_times(run, 6)) == 7
     assert "7 frames" in capsys.readouterr().err
 
 

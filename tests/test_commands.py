@@ -418,3 +418,95 @@ def test_reproduce(
         assert (out / name).stat().st_size > 0, name  # fmt: skip
     assert sc.load_scenario(out / "paper-fig4.toml") == sc.load_scenario("paper-fig4")
     assert math.isclose(summary["runs"]["paper mode"]["t_final_s"], 12.99)
+
+
+# --- sweep: the data's exit status stands -----------------------------------------------------
+
+TINY_SWEEP = """
+[sweep]
+name = "tiny"
+scenario = "hover-step"
+t_final = 0.1
+
+[axes]
+k = { values = [0.0] }
+attitude_error_deg = { values = [0.0, 10.0] }
+
+[plot]
+x = "attitude_error_deg"
+y = "k"
+"""
+
+
+def test_sweep_whose_map_cannot_be_drawn_exits_0_with_a_warning(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tetherbar.cli import UsageError
+    from tetherbar.commands import sweep as sweep_command
+
+    def no_map(*args: Any, **kwargs: Any) -> Any:
+        raise UsageError("the map needs two axes with several values")
+
+    monkeypatch.setattr(sweep_command, "_write_map", no_map)
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY_SWEEP)
+    out = tmp_path / "sweep"
+    code, _, err = run_cli(["sweep", str(path), "--out", str(out), "--workers", "0"], capsys)
+    assert code == 0, err
+    assert "warning: map.png not drawn (the map needs two axes" in err
+    assert f"tetherbar sweep plot {out}" in err
+    assert len(sweep_command._sweep.read_rows(out)) == 2  # the rows are stored
+
+
+def test_sweep_whose_runs_raised_exits_3(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from collections import Counter
+
+    from tetherbar.analysis import sweep as sw
+
+    monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path / "cache"))
+    real = sw.run_sweep
+
+    def with_errors(*args: Any, **kwargs: Any) -> Any:
+        report = real(*args, **kwargs)
+        report.outcomes = Counter({sw.ERROR_STATUS: 1, **report.outcomes})
+        report.first_error = "run 1: ZeroDivisionError: division by zero"
+        return report
+
+    monkeypatch.setattr(sw, "run_sweep", with_errors)
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY_SWEEP)
+    code, _, err = run_cli(["sweep", str(path), "--out", str(tmp_path / "s"), "--workers", "0",
+                            "--no-plot", "--quiet"], capsys)  # fmt: skip
+    assert code == 3
+    assert "1 runs raised" in err and "ZeroDivisionError" in err
+    assert "This is a bug, please report it; the traceback is in " + str(tmp_path / "cache") in err
+    log = next((tmp_path / "cache" / "logs").glob("*.log")).read_text()
+    assert "run 1: ZeroDivisionError: division by zero" in log
+
+
+def test_robustness_and_reproduce_clear_their_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Both commands remove the files they write from an existing directory before writing
+    (here they fail at once after that: the grid and the runs are replaced by a refusal)."""
+    from tetherbar.analysis import robustness as rb
+    from tetherbar.cli import UsageError
+
+    def stop(*args: Any, **kwargs: Any) -> Any:
+        raise UsageError("stopped after the directory was prepared")
+
+    monkeypatch.setattr(rb, "robustness_grid", stop)
+    monkeypatch.setattr(sc.Scenario, "simulate", stop)
+    for argv, stale in [
+        (["robustness", "hover-step", "--out", "r"], ["robustness.png", "baselines.md"]),
+        (["reproduce", "--out", "p"], ["fig4_c_position_error.pdf", "paper-circle.npz"]),
+    ]:
+        folder = tmp_path / argv[-1]
+        folder.mkdir()
+        for name in [*stale, "keep.txt"]:
+            (folder / name).write_text("old")
+        code, _, err = run_cli(argv, capsys)
+        assert code == 2 and "stopped after" in err
+        assert [p.name for p in folder.iterdir()] == ["keep.txt"]

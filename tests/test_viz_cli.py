@@ -174,6 +174,53 @@ def test_paper_command_writes_the_video_and_the_report(paper_run: dict[str, Any]
     assert html.lstrip().lower().startswith("<!doctype html") and "http://" not in html
 
 
+def test_paper_output_is_a_source_for_report_and_animate(
+    paper_run: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``make run`` (tetherbar paper --out out) leaves the exact-mode run and its scenario, so
+    that ``tetherbar report out`` and ``tetherbar animate out`` work on its directory."""
+    from PIL import Image
+
+    from tetherbar import scenario as sc
+
+    out: Path = paper_run["out"]
+    res = tb.results.load_result(out / "result.npz")
+    assert res.success and res.mode == "exact" and res.t[-1] == pytest.approx(30.0)
+    assert sc.load_scenario(out / "scenario.toml") == sc.load_scenario("paper-circle")
+    page = tmp_path / "report.html"
+    assert cli.main(["report", str(out), "--out", str(page), "--quiet"]) == 0
+    text = page.read_text()
+    assert "paper-circle" in text and "runs.paper mode" not in text  # paper's summary unused
+    assert '"n_ref":[' in text  # the reference read from scenario.toml: the ghost bar
+    gif = tmp_path / "flight.gif"
+    assert cli.main(["animate", str(out), "--out", str(gif), "--fps", "1", "--dpi", "20",
+                     "--quiet"]) == 0  # fmt: skip
+    with Image.open(gif) as im:
+        assert im.n_frames == 31  # 30 s at one frame per second
+    assert capsys.readouterr().err == ""
+
+
+def test_paper_rerun_removes_its_earlier_files(
+    short_run: tb.SimulationResult,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """A rerun (here --no-video) leaves no video, report or figure of the earlier run beside
+    the new results; the user's own files stay."""
+    monkeypatch.setattr(cli, "simulate", lambda *args, **kwargs: short_run)
+    monkeypatch.setattr(figures, "fig4", lambda *args, **kwargs: [])  # drawing tested above
+    stale = ["flight.mp4", "report.html", "fig4_a_trajectory.png", "summary.md"]
+    for name in [*stale, "notes.txt", "fig4_a_trajectory.pdf"]:
+        (tmp_path / name).write_text("from an earlier run")
+    assert cli.main(["paper", "--out", str(tmp_path), "--quiet", "--no-video"]) == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert names == {"notes.txt", "fig4_a_trajectory.pdf", "summary.json", "summary.md",
+                     "result.npz", "scenario.toml"}  # fmt: skip
+    assert (tmp_path / "summary.md").read_text() != "from an earlier run"
+    assert tb.results.load_result(tmp_path / "result.npz").t[-1] == short_run.t[-1]
+
+
 def test_paper_command_summary_json(paper_run: dict[str, Any]) -> None:
     summary = json.loads((paper_run["out"] / "summary.json").read_text())
     runs = summary["runs"]
@@ -269,6 +316,18 @@ def test_unwritable_output_dir_returns_2(
 def test_help_returns_0(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["paper", "--help"]) == 0
     assert "--out DIR" in capsys.readouterr().out
+    assert cli.main(["--help"]) == 0
+    text = capsys.readouterr().out
+    assert "exit status:" in text and "a bug" in text and "output directories:" in text
+
+
+def test_a_bad_option_prints_the_subcommands_usage(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["paper", "--no-such-option"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: tetherbar paper [-h]")
+    assert err.strip().splitlines()[-1] == (
+        "tetherbar paper: error: unrecognized arguments: --no-such-option"
+    )
 
 
 def test_python_dash_m() -> None:

@@ -269,7 +269,7 @@ def internal_error(summary: str, details: str, argv: Sequence[str] | None = None
     args = list(sys.argv[1:] if argv is None else argv)
     header = (
         f"tetherbar {__version__}, Python {platform.python_version()}, {platform.platform()}\n"
-        f"argv: {[shorten(a) for a in args]}\n"
+        f"argv: [{', '.join(shorten(a) for a in args)}]\n"
         f"cwd: {os.getcwd()}\n\n"
     )
     line = (

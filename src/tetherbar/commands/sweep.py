@@ -263,6 +263,7 @@ def _parse_where(items: list[str]) -> dict[str, float]:
 
 def _plot(args: argparse.Namespace) -> int:
     directory = _directory(args, "plot")
+    where = _parse_where(args.where)
     definition = _sweep.read_definition(directory)
     plot = dict(definition.get("plot", {}))
     axes = list(definition.get("axes", {}))
@@ -272,7 +273,7 @@ def _plot(args: argparse.Namespace) -> int:
         raise UsageError("the map needs two axes: pass --x AXIS --y AXIS")
     target = Path(args.out) if args.out else directory / "map.png"
     name = definition.get("sweep", {}).get("name", "sweep")
-    path = _write_map(directory, x, y, _parse_where(args.where), target, plot, name)
+    path = _write_map(directory, x, y, where, target, plot, name)
     if not args.quiet:
         print(f"wrote {path}", file=sys.stderr)
     return EXIT_OK
