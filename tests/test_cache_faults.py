@@ -328,3 +328,19 @@ def test_cc_that_cannot_be_split_falls_back_to_the_interpreter(tmp_path: Path) -
     assert result["cls"] == "SXFunction"
     np.testing.assert_allclose(result["values"], expected(), rtol=1e-14)
     assert proc.stderr.count("RuntimeWarning") == 1 and "CC=" in proc.stderr, proc.stderr
+
+
+def test_cache_problem_says_why(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """What a sweep's main process reports once (its workers' warnings are silenced)."""
+    monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path / "good"))
+    assert _backend.cache_problem() is None
+    assert list((tmp_path / "good").iterdir()) == []  # the probe is removed
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path / "file" / "cache"))
+    problem = _backend.cache_problem()
+    assert problem is not None and "file/cache" in problem and "Not a directory" in problem
+    (tmp_path / "open").mkdir(mode=0o777)
+    (tmp_path / "open").chmod(0o777)
+    monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path / "open"))
+    problem = _backend.cache_problem()
+    assert problem is not None and "writable by every user" in problem

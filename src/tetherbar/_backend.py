@@ -36,6 +36,7 @@ __all__ = [
     "FastFunction",
     "compile_function",
     "cache_lock",
+    "cache_problem",
 ]
 
 
@@ -355,6 +356,26 @@ def compile_function(function: ca.Function, flags: tuple[str, ...] = ("-O2",)) -
                 return interpreted(f"cannot load {lib}: {exc}")
             _warn_once("load", f"could not load {lib} ({exc}); compiling it again")
     return function  # not reached: the private directory either returns or falls back
+
+
+def cache_problem() -> str | None:
+    """Why compiled functions cannot be kept in the cache directory, or None when they can.
+
+    A process that will not compile itself (a sweep's main process, whose workers compile and
+    hide their warnings) calls it to say once why every worker compiles for itself.
+    """
+    try:
+        directory = _cache_dir()
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=directory)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        return (
+            f"the compiled-mode cache {_cache_root()} cannot be used ({exc.strerror or exc}): "
+            "each process compiles into a temporary directory of its own (set TETHERBAR_CACHE "
+            "to a writable directory of yours to keep the libraries)"
+        )
+    return None
 
 
 @contextlib.contextmanager

@@ -102,7 +102,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._backend import cache_lock
+from .._backend import cache_lock, cache_problem
 from ..control.controller import Controller
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
@@ -1665,6 +1665,8 @@ def _run_locked(
     start_method: str | None,
 ) -> SweepReport:
     store = _Store(out / DB_NAME, definition)
+    if definition.simulation.get("compiled") and (problem := cache_problem()) is not None:
+        warnings.warn(problem, RuntimeWarning, stacklevel=3)  # the workers' are silenced
     try:
         (out / RESOLVED_NAME).write_text(definition.to_toml())
         done = store.done()
