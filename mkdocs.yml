@@ -1,0 +1,116 @@
+# The documentation site: `docs/build.sh` (fetches the pinned KaTeX, then `mkdocs build --strict`).
+site_name: tetherbar
+site_description: >-
+  A rigid bar carried by two quadrotors on cables: the model, the Pereira-Dimarogonas
+  pose-tracking controller and its closed-loop simulation.
+copyright: Copyright &copy; 2026 The tetherbar developers (MIT licence)
+docs_dir: docs
+# under build/, which git ignores
+site_dir: build/site
+strict: true
+# not pages: the build's own machinery and a plain-text mapping kept for the code's maintainers
+exclude_docs: |
+  build.sh
+  hooks/
+  spec-to-theory.txt
+
+theme:
+  name: material
+  # no Google Fonts: the site must work offline (the system's fonts are used)
+  font: false
+  features:
+    - navigation.sections
+    - navigation.top
+    - navigation.indexes
+    - content.code.copy
+    - search.highlight
+  palette:
+    - media: "(prefers-color-scheme: light)"
+      scheme: default
+      toggle:
+        icon: material/weather-night
+        name: Dark mode
+    - media: "(prefers-color-scheme: dark)"
+      scheme: slate
+      toggle:
+        icon: material/weather-sunny
+        name: Light mode
+
+hooks:
+  # docs/cli.md from `tetherbar <command> --help`; the KaTeX files fetched by docs/build.sh
+  - docs/hooks/build_hooks.py
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - def_list
+  - footnotes
+  - md_in_html
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.details
+  - pymdownx.highlight
+  - pymdownx.inlinehilite
+  - pymdownx.superfences
+
+# KaTeX, served from the site itself (docs/hooks/build_hooks.py adds assets/katex/)
+extra_css:
+  - assets/katex/katex.min.css
+extra_javascript:
+  - assets/katex/katex.min.js
+  - assets/katex/contrib/auto-render.min.js
+  - javascripts/katex-render.js
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            heading_level: 1
+            members_order: source
+            show_submodules: false
+            filters: ["!^_"]
+            show_signature_annotations: true
+            separate_signature: true
+            merge_init_into_class: true
+            show_if_no_docstring: false
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - The theory:
+      - The mathematics: theory.md
+      - Notation: notation.md
+  - Scenario files: scenario-files.md
+  - The command line: cli.md
+  - Robustness and baselines: robustness.md
+  - The tension map: tension-map.md
+  - Speed: speed.md
+  - Developing: develop.md
+  - API reference:
+      - api/index.md
+      - tetherbar: api/tetherbar.md
+      - tetherbar.params: api/params.md
+      - tetherbar.state: api/state.md
+      - tetherbar.model: api/model.md
+      - tetherbar.transforms: api/transforms.md
+      - tetherbar.reference: api/reference.md
+      - tetherbar.control: api/control.md
+      - tetherbar.sim: api/sim.md
+      - tetherbar.scenario: api/scenario.md
+      - tetherbar.results: api/results.md
+      - tetherbar.paper: api/paper.md
+      - tetherbar.analysis: api/analysis.md
+      - tetherbar.viz: api/viz.md
+      - tetherbar.export: api/export.md
+      - tetherbar.crosscheck: api/crosscheck.md
