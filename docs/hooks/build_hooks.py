@@ -23,6 +23,8 @@ from mkdocs.structure.files import File, Files
 ROOT = Path(__file__).resolve().parents[2]
 HELP_COLUMNS = "100"  # argparse wraps at $COLUMNS - 2: a fixed width, whatever the terminal
 _COMMAND = re.compile(r"^ {4}([a-z][a-z0-9-]*)(?: |$)")
+# a Sphinx role left in a docstring, as Markdown renders it: :func:<code>~a.b.name</code>
+_ROLE = re.compile(r":(?:func|class|meth|mod|data|attr|exc|obj):<code>(~)?([^<]*)</code>")
 
 
 def _help(argv: list[str]) -> str:
@@ -62,8 +64,8 @@ def cli_markdown() -> str:
     parts = [
         "# The command line\n",
         "Generated from `tetherbar --help` and `tetherbar COMMAND --help` when the site is "
-        "built, so it matches the installed version. Every command exits with 0 on success, "
-        "1 when a run left the model's domain, 2 on bad input and 3 on a bug (below).\n",
+        "built, so it matches the installed version. The exit statuses, common to every "
+        "command, are at the end of the first section.\n",
         "Commands: " + ", ".join(f"[`{n}`](#{n})" for n in names) + ".\n",
         "## tetherbar\n",
         f"```text\n{top}```\n",
@@ -72,6 +74,16 @@ def cli_markdown() -> str:
         parts.append(f"## tetherbar {name} {{#{name}}}\n")
         parts.append(f"```text\n{_help([name])}```\n")
     return "\n".join(parts)
+
+
+def _role(match: re.Match[str]) -> str:
+    name = match.group(2)
+    return f"<code>{name.rsplit('.', 1)[-1] if match.group(1) else name}</code>"
+
+
+def on_page_content(html: str, **kwargs: Any) -> str:
+    """Show the docstrings' Sphinx roles (``:func:`name```) as code, without the role."""
+    return _ROLE.sub(_role, html)
 
 
 def vendor_dir() -> Path:
