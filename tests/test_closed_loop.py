@@ -94,9 +94,10 @@ def test_ill_posed_event():
     assert "desired force of cable" in res.message
 
 
-def test_integrator_failure_event():
+def test_non_finite_reference_is_named():
     # a reference that is not finite after t = 0.5 s (checked only at t = 0 on purpose): the
-    # vector field turns NaN there, far from any edge of the law's domain
+    # vector field turns NaN there, far from any edge of the law's domain; the status says the
+    # reference went non-finite (it used to be an INTEGRATOR_FAILURE, or a "slack" cable)
     ref = tb.reference.PoseReference(
         position=lambda t: [0.0 * t, 0.0 * t, ca.if_else(t < 0.5, 0.0, np.nan)],
         direction=lambda t: [1.0 + 0.0 * t, 0.0 * t, 0.0 * t],
@@ -104,9 +105,10 @@ def test_integrator_failure_event():
     )
     ctrl = tb.Controller(P, G, ref)
     res = tb.simulate(P, ctrl, tb.paper.initial_state(P), 2.0)
-    assert res.status is tb.Status.INTEGRATOR_FAILURE, res.message
-    assert 0.4 < res.t_event <= 0.5 and len(res.t) > 40
-    assert np.all(np.isfinite(res.state))
+    assert res.status is tb.Status.NON_FINITE, res.message
+    assert "the reference 'custom': p*(t)" in res.message and "nan" in res.message
+    assert 0.4 < res.t_event <= 0.5 and len(res.t) > 40 and res.t[-1] <= res.t_event
+    assert np.all(np.isfinite(res.state)) and np.all(np.isfinite(res.tensions))
 
 
 def test_paper_mode_event_in_euler_scheme():
@@ -124,9 +126,11 @@ def test_bad_arguments():
     zbar0 = tb.paper.initial_state(P)
     with pytest.raises(ValueError, match=r"zbar0 must have shape \(30,\)"):
         tb.simulate(P, ctrl, zbar0[:24], 1.0)
-    with pytest.raises(ValueError, match="t_final must be a positive"):
+    with pytest.raises(ValueError, match="t_final must be a finite number > 0"):
         tb.simulate(P, ctrl, zbar0, -1.0)
-    with pytest.raises(ValueError, match="method must be one of"):
+    with pytest.raises(
+        ValueError, match="method must be one of 'DOP853', 'RK45', 'Radau', 'euler'"
+    ):
         tb.simulate(P, ctrl, zbar0, 1.0, method="rk4")
     bad = zbar0.copy()
     bad[3] = np.nan

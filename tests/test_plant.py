@@ -111,9 +111,9 @@ def test_parameter_mismatch(setup, ideal):
 
 
 def test_option_validation():
-    with pytest.raises(ValueError, match="thrust_max must be > 0"):
+    with pytest.raises(ValueError, match="PlantOptions.thrust_max must be a finite number > 0"):
         PlantOptions(thrust_max=-1.0)
     with pytest.raises(ValueError, match="noise needs PlantOptions.control_rate"):
         PlantOptions(noise=Noise(position=0.1))
-    with pytest.raises(ValueError, match="Wind.bar must be 3 finite numbers"):
+    with pytest.raises(ValueError, match=r"Wind.bar must have shape \(3,\)"):
         Wind(bar=(1.0, 2.0))  # type: ignore[arg-type]

@@ -27,6 +27,9 @@ __all__ = [
     "vector_field",
     "vector_field_underactuated",
     "constraint_residual",
+    "CONSTRAINTS",
+    "MANIFOLD_RTOL",
+    "check_admissible",
     "project",
     "momentum",
     "angular_momentum",
@@ -176,6 +179,112 @@ def _constraint_residual(params: SystemParams, z: Sym) -> Sym:
     if z.shape[0] == ZBAR_SIZE:
         parts += [norm(z[ZBAR.r1]) - 1.0, norm(z[ZBAR.r2]) - 1.0]
     return ca.vertcat(*parts)
+
+
+#: The entries of :func:`constraint_residual`: what each constrains, the expression it
+#: measures, the value expected and the unit.
+CONSTRAINTS = (
+    ("the bar direction n must be a unit vector", "|n|", "1", ""),
+    ("cable 1 must have its length l1", "|p1 - p - d1 n|", "l1", " m"),
+    ("cable 2 must have its length l2", "|p2 - p - d2 n|", "l2", " m"),
+    ("the bar cannot spin about its own axis", "n . omega", "0", " rad/s"),
+    ("vehicle 1 cannot move along its taut cable", "(v1 - v - d1 omega x n) . n1", "0", " m/s"),
+    ("vehicle 2 cannot move along its taut cable", "(v2 - v - d2 omega x n) . n2", "0", " m/s"),
+    ("the thrust direction r1 must be a unit vector", "|r1|", "1", ""),
+    ("the thrust direction r2 must be a unit vector", "|r2|", "1", ""),
+)
+
+#: Relative tolerance of :func:`check_admissible`, about ``sqrt(eps)``: every state the
+#: package builds is on the manifold to rounding (``1e-15``) and a state sampled from a run
+#: to the integrator's drift (``7e-11`` after the paper's 30 s circle at ``rtol = 1e-10``),
+#: both far inside; a typing or unit mistake (a number with six significant digits, a length
+#: in cm) is far outside. A residual ``r`` starts the run with cable directions, tensions and
+#: inputs wrong by a relative ``r``: below this, less than the integrator itself commits.
+MANIFOLD_RTOL = 1e-8
+
+
+def _constraint_scales(params: SystemParams, z: Sym) -> Sym:
+    """The scale of each residual entry: lengths for lengths, speeds for speeds.
+
+    ``|omega| + sqrt(g/l)`` and ``|v_i - v - d_i omega x n| + sqrt(g l_i)``: the rate and speed
+    in the state, with the cables' pendulum rate and speed as a floor (a state at rest has
+    no speed to be relative to).
+    """
+    b1, b2 = _relative_velocities(params, z)
+    l_mean = 0.5 * (params.l1 + params.l2)
+    parts = [
+        ca.DM(1.0),
+        ca.DM(params.l1),
+        ca.DM(params.l2),
+        norm(z[Z.omega]) + np.sqrt(params.g / l_mean),
+        norm(b1) + np.sqrt(params.g * params.l1),
+        norm(b2) + np.sqrt(params.g * params.l2),
+    ]
+    if z.shape[0] == ZBAR_SIZE:
+        parts += [ca.DM(1.0), ca.DM(1.0)]
+    return ca.vertcat(*parts)
+
+
+def check_admissible(
+    params: SystemParams,
+    name: str,
+    z_or_zbar: ArrayLike,
+    sizes: int | tuple[int, ...] = (Z_SIZE, ZBAR_SIZE),
+    rtol: float = MANIFOLD_RTOL,
+) -> Any:
+    """Return the state as a float array if it is on the constraint manifold, or raise.
+
+    Each entry ``r_k`` of :func:`constraint_residual` must satisfy ``|r_k| <= rtol s_k``, with
+    ``s_k`` its scale: 1 for the unit vectors, ``l_i`` for the cable lengths, the state's rate
+    or speed (floored by the pendulum's ``sqrt(g/l)``, ``sqrt(g l_i)``) for the velocity
+    constraints. See :data:`MANIFOLD_RTOL` for the choice of ``rtol``.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The model whose manifold the state must be on (the plant).
+    name : str
+        The argument's name, for the message (``"zbar0"``, ``"z0"``).
+    z_or_zbar : array_like, shape (24,) or (30,)
+    sizes : int or tuple of int
+        Accepted lengths.
+
+    Raises
+    ------
+    ValueError
+        Wrong shape, a non-finite entry, or a constraint off by more than its tolerance; the
+        message names each constraint that is off, its value and by how much.
+    """
+    arr = check_vector(name, z_or_zbar, sizes)
+    residual = np.asarray(constraint_residual(params, arr), dtype=float)
+    scales = np.asarray(evaluate(_constraint_scales, params, [arr]), dtype=float)
+    tol = rtol * scales
+    bad = np.flatnonzero(~(np.abs(residual) <= tol))
+    if bad.size == 0:
+        return arr
+    expected = {"1": 1.0, "0": 0.0, "l1": params.l1, "l2": params.l2}
+    parts = []
+    for k in bad.tolist():
+        what, expr, target, unit = CONSTRAINTS[k]
+        value = expected[target] + residual[k]
+        want = target if target in ("0", "1") else f"{target} = {expected[target]:g}{unit}"
+        parts.append(
+            f"{what}: {expr} = {value:.10g}{unit}, expected {want} (off by "
+            f"{abs(residual[k]):.3g}{unit}, tolerance {tol[k]:.2g}{unit})"
+        )
+    if not np.all(np.isfinite(residual)):
+        raise ValueError(
+            f"{name} is not an admissible state: its constraint residual overflows ("
+            + "; ".join(parts)
+            + f"; the largest |entry| of {name} is {np.abs(arr).max():.3g}): the model works "
+            "with lengths and speeds far below 1e150 (check params and the state's units)"
+        )
+    raise ValueError(
+        f"{name} is not an admissible state (off the constraint manifold of spec 1.2): "
+        + "; ".join(parts)
+        + f". Build it with tetherbar.transforms.admissible_state, or project it with "
+        f"tetherbar.model.project(params, {name})"
+    )
 
 
 def _project(params: SystemParams, z: Sym) -> Sym:

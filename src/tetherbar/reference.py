@@ -38,10 +38,13 @@ __all__ = [
     "Hover",
     "PointToPoint",
     "REQUIRED_ORDER",
+    "UNIT_TOLERANCE",
 ]
 
 #: Derivative order of ``p*`` and ``n*`` that the vehicle controller needs (spec 3).
 REQUIRED_ORDER = 5
+#: Largest ``| |n*(t)| - 1 |`` accepted: ``n*`` must be a unit vector to rounding.
+UNIT_TOLERANCE = 1e-9
 
 Sym = Any
 TimeFunction = Callable[[Any], Sequence[Any] | Any]
@@ -182,11 +185,23 @@ class PoseReference:
                     "into nan: use np.* or casadi.*)"
                 )
             length = float(np.linalg.norm(N[:, 0]))
-            if abs(length - 1.0) > 1e-9:
+            if abs(length - 1.0) > UNIT_TOLERANCE:
                 raise ReferenceError_(
                     f"reference {self.name!r}: n*(t) must be a unit vector, got norm "
                     f"{length!r} at t = {t:g} s"
                 )
+
+    def non_finite_at(self, t: float) -> str | None:
+        """The first of ``p*, n*`` and their derivatives up to :data:`REQUIRED_ORDER` that is
+        not finite at ``t`` (e.g. ``"p*''(t) = [0, 0, nan]"``), or ``None`` if all are."""
+        P, N = self._derivs(float(t))
+        P, N = np.asarray(P), np.asarray(N)
+        for k in range(REQUIRED_ORDER + 1):
+            for symbol, values in (("p*", P[:, k]), ("n*", N[:, k])):
+                if not np.all(np.isfinite(values)):
+                    mark = "'" * k if k <= 2 else f"^({k})"
+                    return f"{symbol}{mark}(t) = {np.array2string(values, precision=4)}"
+        return None
 
     def describe(self) -> dict[str, Any]:
         """Parameters of the reference, for reports and scenario files."""

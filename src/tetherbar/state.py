@@ -11,6 +11,8 @@ the bar's state and ``y = x[0:18] = (x1, n1, n2)``.
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -24,6 +26,8 @@ __all__ = [
     "ZBAR",
     "X",
     "check_vector",
+    "check_number",
+    "shorten",
     "bar_position",
     "bar_direction",
     "vehicle_positions",
@@ -87,6 +91,29 @@ X: Any = _Layout(
 )
 
 
+#: The longest representation of a received value an error message echoes, characters.
+ECHO_LIMIT = 80
+
+
+def shorten(value: Any, limit: int = ECHO_LIMIT) -> str:
+    """``repr(value)``, cut to at most ``limit`` characters, for error messages.
+
+    Large arrays are summarised without formatting every element (a 40 MB value is never
+    turned into a 40 MB string).
+    """
+    if isinstance(value, np.ndarray) and value.size > 16:
+        text = f"array of shape {value.shape} and dtype {value.dtype}"
+    else:
+        try:
+            with np.printoptions(threshold=16, edgeitems=3):
+                text = repr(value)
+        except Exception:  # noqa: BLE001 - a repr that fails is still a value to name
+            text = f"<{type(value).__name__} object>"
+    if len(text) > limit:
+        text = text[: limit - 12] + f"... ({type(value).__name__})"
+    return text
+
+
 def check_vector(name: str, value: ArrayLike, sizes: int | tuple[int, ...]) -> NDArray[np.float64]:
     """Return ``value`` as a finite float array of one of the expected lengths, or raise.
 
@@ -102,15 +129,21 @@ def check_vector(name: str, value: ArrayLike, sizes: int | tuple[int, ...]) -> N
     Raises
     ------
     ValueError
-        ``value`` has another shape or a non-finite entry.
+        ``value`` is not numeric, has another shape or a non-finite entry.
     """
     accepted = (sizes,) if isinstance(sizes, int) else tuple(sizes)
+    expected = " or ".join(f"({s},)" for s in accepted)
+    if isinstance(value, str | bytes):
+        raise ValueError(
+            f"{name} must be a numeric array of shape {expected}, got {shorten(value)}"
+        )
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a numeric array, got {value!r}") from exc
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValueError(
+            f"{name} must be a numeric array of shape {expected}, got {shorten(value)}"
+        ) from exc
     if arr.ndim != 1 or arr.shape[0] not in accepted:
-        expected = " or ".join(f"({s},)" for s in accepted)
         raise ValueError(f"{name} must have shape {expected}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         bad = np.flatnonzero(~np.isfinite(arr))
@@ -119,6 +152,76 @@ def check_vector(name: str, value: ArrayLike, sizes: int | tuple[int, ...]) -> N
             f"(values {arr[bad].tolist()})"
         )
     return arr
+
+
+def check_number(
+    name: str,
+    value: Any,
+    *,
+    minimum: float = 0.0,
+    inclusive: bool = False,
+    maximum: float | None = None,
+    integer: bool = False,
+    allow_inf: bool = False,
+    optional: bool = False,
+) -> Any:
+    """Return ``value`` as a float (or int) if it is a number in range, or raise.
+
+    The one check of a scalar argument of the public API: a real number (a Python or NumPy
+    number, not a string or a bool), finite unless ``allow_inf``, above ``minimum``
+    (``>= minimum`` with ``inclusive``), at most ``maximum`` when given, whole when
+    ``integer``.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name (or ``Class.field``), for the message.
+    value : object
+        The value received.
+    optional : bool
+        ``None`` is accepted (and returned).
+
+    Returns
+    -------
+    float or int or None
+
+    Raises
+    ------
+    TypeError
+        ``value`` is not a real number (or not an integer when ``integer``).
+    ValueError
+        ``value`` is out of range or not finite.
+
+    Examples
+    --------
+    >>> check_number("t_final", 2)
+    2.0
+    >>> check_number("t_final", -1.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: t_final must be a finite number > 0, got -1.0
+    """
+    if value is None and optional:
+        return None
+    kind = "an integer" if integer else "a real number"
+    ok_type = isinstance(value, numbers.Integral if integer else numbers.Real)
+    if isinstance(value, bool | np.bool_) or not ok_type:
+        raise TypeError(
+            f"{name} must be {kind}{' or None' if optional else ''}, got {shorten(value)} "
+            f"of type {type(value).__name__}"
+        )
+    v: Any = int(value) if integer else float(value)
+    bound = f"{'>=' if inclusive else '>'} {minimum:g}"
+    if maximum is not None:
+        bound += f" and <= {maximum:g}"
+    what = (
+        "an integer " if integer else ("a number " if allow_inf else "a finite number ")
+    ) + bound
+    if not integer and (math.isnan(v) or (math.isinf(v) and not (allow_inf and v > 0))):
+        raise ValueError(f"{name} must be {what}, got {shorten(value)}")
+    if (v < minimum if inclusive else v <= minimum) or (maximum is not None and v > maximum):
+        raise ValueError(f"{name} must be {what}, got {shorten(value)}")
+    return v
 
 
 def bar_position(z: NDArray[np.float64]) -> NDArray[np.float64]:

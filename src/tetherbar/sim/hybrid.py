@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -28,6 +29,19 @@ from ..geometry import cross, norm
 from ..model import _cable_offsets, _energy, _project, _tension_matrix, _tensions, _vector_field
 from ..params import SystemParams
 from ..state import ZBAR, Z
+from .events import (
+    MARGIN_STATUS,
+    Budget,
+    NonFiniteTime,
+    Probe,
+    Watch,
+    all_finite,
+    domain_message,
+    failure,
+    first_non_finite_time,
+    vehicle_stages,
+)
+from .result import advice
 
 __all__ = ["HybridRun", "simulate_hybrid", "fly_open_loop_hybrid", "retension_impulse"]
 
@@ -129,6 +143,24 @@ def _project_mode(params: SystemParams, zbar: NDArray[np.float64], mode: Mode) -
     return out
 
 
+@dataclass
+class Outcome:
+    """How a hybrid run ended: ``kind`` is ``"end"``, ``"domain"`` (the controller's margin
+    ``index`` reached its edge), ``"edge"`` (the integrator failed next to that edge),
+    ``"non_finite"``, ``"failure"`` or ``"budget"``; ``t`` the time; ``message`` a ready
+    message (edge, non-finite, failure, budget)."""
+
+    kind: str
+    t: float | None = None
+    index: int | None = None
+    message: str = ""
+    status: Any = None
+
+
+#: The controller's margins among a mode's switching functions (``switch[2:]``).
+_CONTROLLER_EDGES = range(2, 8)
+
+
 def _run(
     params: SystemParams,
     fns: dict[Mode, dict[str, FastFunction]],
@@ -137,8 +169,15 @@ def _run(
     rtol: float,
     atol: float,
     sample_dt: float,
-) -> tuple[HybridRun, str, float | None, int | None]:
-    """Integrate mode by mode; returns samples, an end message, t_event, domain margin index."""
+    max_step: float = math.inf,
+    budget: Budget | None = None,
+    progress: Callable[[float], None] | None = None,
+    probe: Callable[[Mode], Probe] | None = None,
+) -> tuple[HybridRun, Outcome]:
+    """Integrate mode by mode; returns the samples and how the run ended."""
+    from .result import Status
+
+    budget = budget or Budget(None, None)
     run = HybridRun()
     grid = np.arange(int(math.floor(t_final / sample_dt + 1e-9)) + 1) * sample_dt
     mode: Mode = (True, True)
@@ -147,22 +186,84 @@ def _run(
     run.state.append(y.copy())
     run.mode.append(mode)
     next_sample = 1
+    steps = 0
+    watch = Watch()
+    m0 = fns[mode]["switch"](0.0, y)[0]
+
+    def non_finite(t_bad: float, y_bad: Any, t_kept: float, mode: Mode) -> Outcome:
+        message = (probe(mode).message(t_bad, y_bad, t_kept) if probe is not None
+                   else f"NON_FINITE at t = {t_bad:.4f} s")  # fmt: skip
+        return Outcome("non_finite", t_bad, message=message, status=Status.NON_FINITE)
+
+    if not all_finite(m0):
+        return run, non_finite(0.0, y, 0.0, mode)
     while t < t_final - 1e-12:
         f = fns[mode]
-        solver = DOP853(lambda tt, yy, f=f: f["rhs"](tt, yy)[0], t, y, t_final, rtol=rtol,
-                        atol=atol)  # fmt: skip
+
+        def fun(tt: float, yy: NDArray[np.float64], f: Any = f) -> NDArray[np.float64]:
+            out = f["rhs"](tt, yy)[0]
+            if not all_finite(out):
+                watch.seen(tt, yy)
+            return out
+
+        watch.reset()
+        try:
+            solver = DOP853(fun, t, y, t_final, rtol=rtol, atol=atol, max_step=max_step)
+        except NonFiniteTime:
+            return run, non_finite(t, y, t, mode)
+        if watch.t == t:  # the vector field is not finite where this mode starts
+            return run, non_finite(t, y, t, mode)
         switched = False
         while solver.status == "running":
-            t_old = solver.t
-            solver.step()
-            if solver.status == "failed":
-                return run, f"INTEGRATOR_FAILURE at t = {t_old:.4f} s", t_old, -1
+            t_old, y_old = solver.t, solver.y.copy()
+            watch.reset()
+            try:
+                msg = solver.step()
+                broken = False
+            except NonFiniteTime as exc:
+                msg, broken = str(exc), True
+            steps += 1
+            if broken or solver.status == "failed":
+                if run.t[-1] < t_old:
+                    run.t.append(t_old)
+                    run.state.append(y_old)
+                    run.mode.append(mode)
+                edge = failure(f["switch"], m0, t_old, y_old, msg, _CONTROLLER_EDGES)
+                if edge is not None:
+                    return run, Outcome("edge", t_old, message=edge[1], status=edge[0])
+                if watch.t is not None:
+                    return run, non_finite(watch.t, watch.y, t_old, mode)
+                return run, Outcome("failure", t_old, message=f"the integrator stopped: {msg}")
+            if progress is not None:
+                progress(solver.t)
             m = f["switch"](solver.t, solver.y)[0]
             bad = np.flatnonzero(~(m > np.r_[0.0, 0.0, 0.0, 0.0, [DOMAIN_TOLERANCE] * 4]))
             t_stop = solver.t
             dense = None
-            if bad.size:
+            over = None
+            if bad.size and not all_finite(m):
                 dense = solver.dense_output()
+
+                def finite_at(tt: float, dense: Any = dense, f: Any = f) -> bool:
+                    return all_finite(f["switch"](tt, dense(tt))[0])
+
+                t_ok, t_bad = first_non_finite_time(finite_at, t_old, solver.t)
+                m_ok = f["switch"](t_ok, dense(t_ok))[0]
+                bad_ok = np.flatnonzero(~(m_ok > np.r_[0.0, 0.0, 0.0, 0.0, [DOMAIN_TOLERANCE] * 4]))
+                if not bad_ok.size:
+                    while next_sample < len(grid) and grid[next_sample] <= t_ok + 1e-12:
+                        run.t.append(float(grid[next_sample]))
+                        run.state.append(dense(grid[next_sample]))
+                        run.mode.append(mode)
+                        next_sample += 1
+                    if run.t[-1] < t_ok:
+                        run.t.append(t_ok)
+                        run.state.append(dense(t_ok))
+                        run.mode.append(mode)
+                    return run, non_finite(t_bad, dense(t_bad), t_ok, mode)
+                bad = bad_ok  # an edge is crossed before the values turn non-finite
+            if bad.size:
+                dense = dense or solver.dense_output()
                 first, k_first = t_stop, int(bad[0])
                 for k in bad:
                     thr = 0.0 if k < 4 else DOMAIN_TOLERANCE
@@ -171,12 +272,21 @@ def _run(
                     if tk < first:
                         first, k_first = tk, int(k)
                 t_stop = first
+            else:
+                over = budget.exceeded(steps, solver.t, solver.t - t_old)
             while next_sample < len(grid) and grid[next_sample] <= t_stop + 1e-12:
                 dense = dense or solver.dense_output()
                 run.t.append(float(grid[next_sample]))
                 run.state.append(dense(grid[next_sample]))
                 run.mode.append(mode)
                 next_sample += 1
+            if over is not None:
+                if run.t[-1] < solver.t:
+                    run.t.append(solver.t)
+                    run.state.append(solver.y.copy())
+                    run.mode.append(mode)
+                return run, Outcome("budget", solver.t, message=over,
+                                    status=Status.BUDGET_EXCEEDED)  # fmt: skip
             if not bad.size:
                 continue
             y_stop = dense(t_stop) if dense is not None else solver.y
@@ -184,7 +294,9 @@ def _run(
                 run.t.append(t_stop)
                 run.state.append(y_stop)
                 run.mode.append(mode)
-                return run, "domain", t_stop, k_first
+                value = float(f["switch"](t_stop, y_stop)[0][k_first])
+                return run, Outcome("domain", t_stop, index=k_first,
+                                    message=domain_message(k_first, t_stop, value))  # fmt: skip
             j = k_first
             if mode[j]:  # a taut cable's tension reached zero: it goes slack
                 mode = (False, mode[1]) if j == 0 else (mode[0], False)
@@ -202,7 +314,7 @@ def _run(
             break
         if not switched:
             break
-    return run, "reached t_final", None, None
+    return run, Outcome("end")
 
 
 def simulate_hybrid(
@@ -214,16 +326,31 @@ def simulate_hybrid(
     rtol: float = 1e-10,
     atol: float = 1e-10,
     sample_dt: float = 0.01,
+    **options: Any,
 ) -> Any:
     """Fly the vehicles with ``controller`` through slack and re-tensioned cables.
 
-    Returns a :class:`~tetherbar.SimulationResult`; ``stats["events"]`` lists the switches
-    (time, cable, ``"slack"`` or ``"taut"`` with the impulses) and ``stats["slack_fraction"]``
-    the share of samples with a slack cable. Tensions of slack cables are 0.
+    The same as ``tetherbar.simulate(..., plant=PlantOptions(slack="hybrid"))`` (and checked
+    the same way); ``options`` are :func:`~tetherbar.simulate`'s other keywords. Returns a
+    :class:`~tetherbar.SimulationResult`; ``stats["events"]`` lists the switches (time,
+    cable, ``"slack"`` or ``"taut"`` with the impulses) and ``stats["slack_fraction"]`` the
+    share of samples with a slack cable. Tensions of slack cables are 0.
     """
+    from .plant import PlantOptions
+    from .simulate import simulate
+
+    return simulate(params, controller, zbar0, t_final, rtol=rtol, atol=atol,
+                    sample_dt=sample_dt, plant=PlantOptions(slack="hybrid"),
+                    **options)  # fmt: skip
+
+
+def run_hybrid(
+    params: SystemParams, controller: Controller, zbar0: NDArray[np.float64], args: Any
+) -> Any:
+    """The hybrid engine of :func:`tetherbar.simulate`, on checked arguments."""
     from .loops import closed_loop
-    from .result import SimulationResult, Status
-    from .simulate import _MARGIN_STATUS, _sample, advice
+    from .result import Status
+    from .simulate import assemble, sample_outputs
 
     wall0 = time.perf_counter()
     veh = controller.functions["vehicle"]
@@ -237,18 +364,31 @@ def simulate_hybrid(
     if params not in cache:
         cache[params] = _mode_functions(params, inputs)
     fns = cache[params]
-    run, end, t_event, k = _run(params, fns, np.asarray(zbar0, float), t_final, rtol, atol,
-                                sample_dt)  # fmt: skip
+
+    def probe(mode: Mode) -> Probe:
+        f = fns[mode]
+        stages = vehicle_stages(controller, lambda t, s: f["tensions"](t, s)[0],
+                                lambda t, s: f["rhs"](t, s)[0])  # fmt: skip
+        return Probe(controller.reference, stages, 30)
+
+    run, end = _run(params, fns, np.asarray(zbar0, float), args.t_final, args.rtol, args.atol,
+                    args.sample_dt, args.max_step, args.budget(), args.progress,
+                    probe)  # fmt: skip
     ts, states = np.array(run.t), np.array(run.state)
     per_sample = [fns[m]["tensions"](t, s) for t, s, m in
                   zip(run.t, run.state, run.mode, strict=True)]  # fmt: skip
     tensions = np.array([T for T, _ in per_sample])
     u = np.array([f for _, f in per_sample])
-    outputs = _sample(closed_loop(controller, params, "vehicle"), ts, states)
-    if k is None:
+    outputs = sample_outputs(closed_loop(controller, params, "vehicle"), ts, states)
+    t_event = end.t
+    if end.kind == "end":
         status, message = Status.SUCCESS, "reached t_final"
-    elif k < 0:
-        status, message = Status.INTEGRATOR_FAILURE, end
+    elif end.kind == "domain":
+        assert end.index is not None
+        status, message = MARGIN_STATUS[end.index], end.message
+    elif end.kind == "failure":
+        status = Status.INTEGRATOR_FAILURE
+        message = f"INTEGRATOR_FAILURE at t = {t_event:.4f} s: {end.message}"
         if not all(run.mode[-1]):
             slack_ids = [str(j + 1) for j in range(2) if not run.mode[-1][j]]
             message += (
@@ -256,23 +396,24 @@ def simulate_hybrid(
                 "cables (it reads n_i = (p_i - p - d_i n)/l_i, no longer unit), and degenerates "
                 "in free flight"
             )
+        message += f"; the trajectory up to that time is kept. Try: {advice(status)}."
     else:
-        status = _MARGIN_STATUS[k]
-        message = f"{status.name} at t = {t_event:.4f} s; try: {advice(status)}"
+        status, message = end.status, end.message
+    if end.kind in ("domain", "edge") and not all(run.mode[-1]):
+        slack_cables = " and ".join(str(j + 1) for j in range(2) if not run.mode[-1][j])
+        message = message.replace(
+            "; the trajectory up to that time is kept",
+            f" (cable {slack_cables} slack at the time: the law reads n_i = (p_i - p - d_i n)/l_i, "
+            "shorter than a unit vector in free flight); the trajectory up to that time is kept",
+            1,
+        )
     slack = np.array([not all(m) for m in run.mode])
     if run.events:
         message += f" ({len(run.events)} cable switches; slack in {slack.mean():.1%} of samples)"
-    return SimulationResult(
-        t=ts, state=states, U=outputs["U"], omega_r=outputs["omega_r"].reshape(-1, 2, 3),
-        u=u, tensions=tensions, e_p=outputs["e_p"],
-        theta=np.arccos(np.clip(outputs["cos_theta"][:, 0], -1.0, 1.0)),
-        gamma=np.arccos(np.clip(outputs["cos_gamma"], -1.0, 1.0)), V=outputs["V"],
-        W=outputs["W"], T_cl_norm=outputs["T_cl_norm"], n_dot_r=outputs["n_dot_r"],
-        constraint_drift=outputs["drift"][:, 0], status=status, message=message,
-        t_event=t_event, wall_time_s=time.perf_counter() - wall0, mode=controller.mode,
-        stats={"method": "DOP853-hybrid", "events": run.events,
-               "slack_fraction": float(slack.mean())},
-    )  # fmt: skip
+    applied = {"U": outputs["U"], "omega_r": outputs["omega_r"], "u": u, "tensions": tensions}
+    stats = {"method": "DOP853-hybrid", "events": run.events, "slack_fraction": float(slack.mean())}
+    return assemble(controller, "vehicle", ts, states, outputs, applied, status, message,
+                    t_event, wall0, stats)  # fmt: skip
 
 
 def fly_open_loop_hybrid(
@@ -295,7 +436,7 @@ def fly_open_loop_hybrid(
 
     fns = _mode_functions(params, inputs)
     zbar0 = np.concatenate([np.asarray(z0, float), [0, 0, 1, 0, 0, 1]])
-    run, _, _, _ = _run(params, fns, zbar0, t_final, rtol, atol, sample_dt)
+    run, _ = _run(params, fns, zbar0, t_final, rtol, atol, sample_dt)
     energy = ca.Function("E", [s := ca.SX.sym("z", 24)], [_energy(params, s)])
     E = np.array([float(energy(x[:24])) for x in run.state])
     f = np.asarray(forces, dtype=float)

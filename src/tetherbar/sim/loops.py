@@ -31,7 +31,8 @@ class Loop:
     """The functions a simulator needs for one closed loop.
 
     ``rhs(t, s) -> s'``; ``monitor(t, s) -> margins`` (:data:`MARGIN_NAMES`);
-    ``sample(t, s) -> outputs`` (named); ``euler(t, s, dt) -> (s_next, margins)`` (paper
+    ``sample(t, s) -> outputs`` (named; with ``ref_p``, ``ref_n``, the reference ``p*(t)``,
+    ``n*(t)``); ``euler(t, s, dt) -> (s_next, margins)`` (paper
     mode: one Euler step followed by the projection of spec 1.2).
     """
 
@@ -95,6 +96,9 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
     tensions = _tensions(plant, z, u)
     monitor = ca.vertcat(tensions, margins_dom, T_cl_norm, ucl_norm)
     outputs["tensions"] = tensions
+    # the reference the law reads, checked at every sample (construction checks a few times)
+    outputs["ref_p"] = controller.reference.position(t)
+    outputs["ref_n"] = controller.reference.direction(t)
     residual = _constraint_residual(plant, s)
     outputs["drift"] = ca.mmax(ca.fabs(residual))
     rhs = ca.Function("rhs", [t, s], [s_dot], ["t", "s"], ["s_dot"])

@@ -25,20 +25,19 @@ from ..control.controller import Controller
 from ..geometry import cross
 from ..model import _project, _tensions, _vector_field
 from ..params import SystemParams
-from ..state import ZBAR
+from ..state import ZBAR, check_number, check_vector, shorten
 
 __all__ = ["PlantOptions", "Noise", "Wind", "mismatched"]
 
 
-def _nonneg(name: str, value: float | None, *, positive: bool = True) -> None:
-    if value is None:
-        return
-    v = float(value)
-    ok = math.isfinite(v) and (v > 0 if positive else v >= 0)
-    if not ok:
-        raise ValueError(
-            f"{name} must be {'> 0' if positive else '>= 0'} and finite, got {value!r}"
-        )
+#: Most cosines per axis of a wind gust (each is a term of the vector field).
+MAX_GUST_COMPONENTS = 1000
+
+
+def _vec3(obj: Any, name: str) -> None:
+    """Store field ``name`` as a tuple of 3 finite floats (hashable: options key a cache)."""
+    arr = check_vector(f"{type(obj).__name__}.{name}", getattr(obj, name), 3)
+    object.__setattr__(obj, name, tuple(float(x) for x in arr))
 
 
 @dataclass(frozen=True)
@@ -59,7 +58,8 @@ class Noise:
 
     def __post_init__(self) -> None:
         for f in ("position", "direction", "velocity", "angular_velocity"):
-            _nonneg(f"Noise.{f}", getattr(self, f), positive=False)
+            check_number(f"Noise.{f}", getattr(self, f), inclusive=True)
+        check_number("Noise.seed", self.seed, integer=True, inclusive=True)
 
 
 @dataclass(frozen=True)
@@ -81,13 +81,12 @@ class Wind:
 
     def __post_init__(self) -> None:
         for name in ("bar", "vehicle1", "vehicle2"):
-            arr = np.asarray(getattr(self, name), dtype=float)
-            if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-                raise ValueError(f"Wind.{name} must be 3 finite numbers (N), got {arr!r}")
-        _nonneg("Wind.gust", self.gust, positive=False)
-        _nonneg("Wind.bandwidth", self.bandwidth)
-        if self.components < 1:
-            raise ValueError(f"Wind.components must be >= 1, got {self.components!r}")
+            _vec3(self, name)
+        check_number("Wind.gust", self.gust, inclusive=True)
+        check_number("Wind.bandwidth", self.bandwidth)
+        check_number("Wind.components", self.components, integer=True, minimum=1,
+                     inclusive=True, maximum=MAX_GUST_COMPONENTS)  # fmt: skip
+        check_number("Wind.seed", self.seed, integer=True, inclusive=True)
 
     def forces(self, t: Any) -> tuple[Any, Any, Any]:
         """``(F_bar, F_1, F_2)`` at time ``t`` (CasADi expression for a symbolic ``t``)."""
@@ -144,13 +143,20 @@ class PlantOptions:
     slack: str = "stop"
 
     def __post_init__(self) -> None:
-        _nonneg("PlantOptions.thrust_max", self.thrust_max)
-        _nonneg("PlantOptions.tau_att", self.tau_att)
-        _nonneg("PlantOptions.tau_thrust", self.tau_thrust)
-        _nonneg("PlantOptions.control_rate", self.control_rate)
-        _nonneg("PlantOptions.max_substep", self.max_substep)
-        if self.slack not in ("stop", "hybrid"):
-            raise ValueError(f"PlantOptions.slack must be 'stop' or 'hybrid', got {self.slack!r}")
+        for name in ("thrust_max", "tau_att", "tau_thrust", "control_rate"):
+            check_number(f"PlantOptions.{name}", getattr(self, name), optional=True)
+        check_number("PlantOptions.max_substep", self.max_substep)
+        for name, cls in (("noise", Noise), ("wind", Wind)):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, cls):
+                raise TypeError(
+                    f"PlantOptions.{name} must be a tetherbar.sim.{cls.__name__} or None, got "
+                    f"{shorten(value)} of type {type(value).__name__}"
+                )
+        if not isinstance(self.slack, str) or self.slack not in ("stop", "hybrid"):
+            raise ValueError(
+                f"PlantOptions.slack must be 'stop' or 'hybrid', got {shorten(self.slack)}"
+            )
         if self.slack == "hybrid" and not dataclasses.replace(self, slack="stop").ideal:
             raise ValueError(
                 "PlantOptions.slack = 'hybrid' flies the paper's plant through slack cables; it "

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Status", "SimulationResult"]
+__all__ = ["Status", "SimulationResult", "advice"]
 
 
 class Status(enum.Enum):
@@ -24,8 +24,15 @@ class Status(enum.Enum):
     THROTTLE_UNDEFINED = 2
     #: A desired cable force ``T_icl`` (or vehicle force ``ucl_i``) vanished.
     ILL_POSED = 3
-    #: The integrator failed (step size underflow, non-finite values).
+    #: The integrator failed (step size underflow) away from any edge of the domain.
     INTEGRATOR_FAILURE = 4
+    #: A value went non-finite (NaN or infinite): the message names the first quantity, in
+    #: causal order (the state, the reference, the controller's desired forces and inputs,
+    #: the tensions, the state derivative), and the time. The samples kept are finite.
+    NON_FINITE = 5
+    #: The run used up its budget of integrator steps (``max_steps``) or wall-clock time
+    #: (``max_wall_time``) before ``t_final``.
+    BUDGET_EXCEEDED = 6
 
     @property
     def ok(self) -> bool:
@@ -41,7 +48,18 @@ _ADVICE = {
     "attitude gains or |k|",
     Status.INTEGRATOR_FAILURE: "loosen rtol/atol, or look for a state leaving the domain just "
     "before the failure",
+    Status.NON_FINITE: "look for a division by zero, a square root or logarithm of a negative "
+    "number in the reference, or for extreme parameters (very long cables, very light "
+    "vehicles) that overflow",
+    Status.BUDGET_EXCEEDED: "pass a larger max_steps (or max_wall_time) if the run is merely "
+    "long; a step size far below the motion's time scale means a stiff problem: check for "
+    "extreme parameters or gains (a very light vehicle, a very stiff gain)",
 }
+
+#: What to try after ``CABLE_SLACK`` when a vehicle's thrust was at ``thrust_max``.
+THRUST_LIMIT_ADVICE = "raise thrust_max or slow the reference"
+#: What to try after ``CABLE_SLACK`` when a vehicle's thrust was clipped at 0.
+THRUST_ZERO_ADVICE = "slow the reference, or lower kp/kv or the separation k"
 
 
 def advice(status: Status) -> str:

@@ -1,0 +1,387 @@
+"""How a run ends: the domain's edges, non-finite values and budgets, with their messages.
+
+Every simulator (adaptive, Euler, sampled-data, hybrid) stops through the functions here, so a
+status means the same thing and reads the same way whichever engine produced it.
+
+- **Domain edges** (:data:`MARGIN_NAMES`): a margin reaching its threshold is located on the
+  dense output (:func:`locate`); an integrator failure next to an edge names that edge
+  (:func:`failure`).
+- **Non-finite values**: the first non-finite evaluation is recorded (:class:`Watch`) and
+  explained (:class:`Probe`): the first quantity that is not finite, in causal order (the
+  state, the reference, the controller's desired forces and inputs, the tensions, the state
+  derivative), so that a NaN in the reference is not reported as a slack cable.
+- **Budgets** (:class:`Budget`): integrator steps and wall-clock time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import brentq
+
+from .._backend import FastFunction
+from ..control.controller import DOMAIN_TOLERANCE
+from ..state import ZBAR
+from .loops import MARGIN_NAMES
+from .result import Status, advice
+
+__all__ = [
+    "THRESHOLDS",
+    "MARGIN_STATUS",
+    "ILL_POSED_TIE",
+    "NEAR_EDGE",
+    "DEFAULT_STEPS",
+    "STEPS_PER_SECOND",
+    "MAX_SAMPLES",
+    "Budget",
+    "Watch",
+    "Probe",
+]
+
+#: A tension reaching zero with ``|T_icl|`` below this (N) is reported as ``ILL_POSED``.
+ILL_POSED_TIE = 1e-6
+#: On an integrator failure, a margin below this fraction of its initial value names the edge.
+NEAR_EDGE = 0.05
+
+#: Threshold of each margin of :data:`MARGIN_NAMES`: the run leaves the domain at or below it.
+THRESHOLDS = np.array([0.0, 0.0, 0.0, 0.0] + [DOMAIN_TOLERANCE] * 4)
+#: The status of each margin's edge.
+MARGIN_STATUS = [Status.CABLE_SLACK] * 2 + [Status.THROTTLE_UNDEFINED] * 2 + [Status.ILL_POSED] * 4
+MARGIN_TEXT = {
+    "T1": "cable 1 went slack (tension T1 reached 0 N)",
+    "T2": "cable 2 went slack (tension T2 reached 0 N)",
+    "n1_dot_r1": "n1 . r1 reached 0: the throttle law of vehicle 1 is undefined",
+    "n2_dot_r2": "n2 . r2 reached 0: the throttle law of vehicle 2 is undefined",
+    "T1cl_norm": "the desired force of cable 1 vanished",
+    "T2cl_norm": "the desired force of cable 2 vanished",
+    "ucl1_norm": "the desired force of vehicle 1 vanished",
+    "ucl2_norm": "the desired force of vehicle 2 vanished",
+}
+
+#: Step budget of the adaptive integrators when ``max_steps`` is not given: this many steps,
+#: plus :data:`STEPS_PER_SECOND` per simulated second reached. The paper's circle takes 36
+#: steps per simulated second at ``rtol = 1e-10`` (73 at ``1e-12``): a run slower than that by
+#: two orders of magnitude, or one that makes no progress (a stiff problem: a vehicle of
+#: ``1e-9`` kg takes steps of ``4e-10`` s), stops after a few seconds of wall time.
+DEFAULT_STEPS = 5_000
+#: See :data:`DEFAULT_STEPS`.
+STEPS_PER_SECOND = 10_000
+#: Most samples a result may hold (checked before anything is allocated): about 0.5 GB of
+#: result arrays (65 numbers per sample), e.g. 10^4 s sampled every 10 ms.
+MAX_SAMPLES = 1_000_000
+
+
+# --- domain edges --------------------------------------------------------------------------
+
+
+def all_finite(values: NDArray[np.float64]) -> bool:
+    """True when every entry is finite (a dot product first: cheap on the hot path)."""
+    return math.isfinite(float(values.dot(values))) or bool(np.isfinite(values).all())
+
+
+def violation(margins: NDArray[np.float64]) -> int | None:
+    """Index of the first margin at or past its threshold (or non-finite), else None."""
+    bad = ~(margins > THRESHOLDS[: len(margins)])
+    return int(np.flatnonzero(bad)[0]) if bad.any() else None
+
+
+def domain_message(index: int, t: float, value: float, tip: str | None = None) -> str:
+    """The message of a run that reached the edge ``MARGIN_NAMES[index]`` at ``t``."""
+    status = MARGIN_STATUS[index]
+    name = MARGIN_NAMES[index]
+    return (
+        f"{status.name} at t = {t:.4f} s: {MARGIN_TEXT[name]} ({name} = {value:.3g}); "
+        f"the trajectory up to that time is kept. Try: {tip or advice(status)}."
+    )
+
+
+def failure(
+    monitor: FastFunction,
+    m0: NDArray[np.float64],
+    t: float,
+    y: NDArray[np.float64],
+    msg: str | None,
+    edges: Iterable[int] = range(len(MARGIN_NAMES)),
+) -> tuple[Status, str] | None:
+    """The domain edge next to which the integrator failed after ``(t, y)``, or None.
+
+    The solution of the closed loop ceases to exist where the law leaves its domain (e.g.
+    ``U_i = (n_i . ucl_i)/(n_i . r_i)`` grows without bound as ``n_i . r_i -> 0``): the
+    integrator then fails just before the edge. A margin among ``edges`` already below
+    :data:`NEAR_EDGE` of its initial value is reported as the cause.
+    """
+    margins = monitor(t, y)[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = (margins - THRESHOLDS) / (m0 - THRESHOLDS)
+    candidates = [k for k in edges if ratio[k] < NEAR_EDGE]
+    if not candidates:
+        return None
+    j = min(candidates, key=lambda k: ratio[k])
+    status = MARGIN_STATUS[j]
+    name = MARGIN_NAMES[j]
+    text = (
+        f"{status.name} at t = {t:.4f} s: {MARGIN_TEXT[name]}: the solution ceases to exist "
+        f"as {name} -> 0 ({name} = {margins[j]:.3g} at the last accepted step, "
+        f"{ratio[j]:.1%} of its initial value; the integrator stopped: {msg})"
+    )
+    return status, f"{text}; the trajectory up to that time is kept. Try: {advice(status)}."
+
+
+def failure_message(t: float, msg: str | None, monitor: FastFunction, y: Any) -> str:
+    """The message of an integrator failure away from every edge."""
+    margins = monitor(t, y)[0]
+    detail = ", ".join(f"{n} = {v:.3g}" for n, v in zip(MARGIN_NAMES, margins, strict=True))
+    return (
+        f"INTEGRATOR_FAILURE at t = {t:.4f} s: {msg or 'the step failed'} ({detail}); the "
+        f"trajectory up to that time is kept. Try: {advice(Status.INTEGRATOR_FAILURE)}."
+    )
+
+
+def locate(
+    monitor: FastFunction, dense: Any, t_old: float, t_new: float, j: int
+) -> tuple[float, int]:
+    """Earliest time in ``(t_old, t_new]`` at which some margin crosses its threshold."""
+
+    def g(t: float, k: int) -> float:
+        value = monitor(t, dense(t))[0][k] - THRESHOLDS[k]
+        return float(value) if np.isfinite(value) else -1.0
+
+    best_t, best_j = t_new, j
+    for k in range(len(THRESHOLDS)):
+        if g(t_new, k) > 0.0:
+            continue
+        if g(t_old, k) <= 0.0:
+            t_k = t_old
+        else:
+            t_k = brentq(g, t_old, t_new, args=(k,), xtol=1e-12, rtol=1e-12)
+        if t_k < best_t:
+            best_t, best_j = t_k, k
+    if best_j in (0, 1):
+        # a tension T_i = n_i . T_icl also reaches zero when T_icl itself vanishes: that is
+        # the desired force leaving the law's domain, not the cable alone going slack
+        cl_norm = float(monitor(best_t, dense(best_t))[0][4 + best_j])
+        if cl_norm <= ILL_POSED_TIE:
+            best_j = 4 + best_j
+    return best_t, best_j
+
+
+def first_non_finite_time(
+    finite_at: Callable[[float], bool], t_old: float, t_new: float
+) -> tuple[float, float]:
+    """``(t_ok, t_bad)``: bisection of ``(t_old, t_new]`` for where values turn non-finite
+    (``finite_at(t_old)`` is true, ``finite_at(t_new)`` false), to 1e-12 relative."""
+    lo, hi = t_old, t_new
+    while hi - lo > 1e-12 * max(1.0, abs(hi)):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if finite_at(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+# --- non-finite values ------------------------------------------------------------------------
+
+
+class NonFiniteTime(Exception):
+    """Raised from inside a vector field called at a non-finite time: the integrator's step
+    size went non-finite, no step can succeed, and SciPy would loop forever."""
+
+
+class Watch:
+    """Records the earliest non-finite evaluation of a vector field since the last reset.
+
+    Call :meth:`seen` when an evaluation at ``(t, y)`` returned a non-finite value.
+    """
+
+    def __init__(self) -> None:
+        self.t: float | None = None
+        self.y: NDArray[np.float64] | None = None
+
+    def reset(self) -> None:
+        self.t = self.y = None
+
+    def seen(self, t: float, y: NDArray[np.float64]) -> None:
+        if not math.isfinite(t):
+            raise NonFiniteTime(f"the integrator's step reached t = {t}")
+        if self.t is None or t < self.t:
+            self.t, self.y = float(t), np.array(y, dtype=float)
+
+
+Stage = tuple[str, Callable[[float, NDArray[np.float64]], Any]]
+
+
+def _fmt(values: NDArray[np.float64]) -> str:
+    return np.array2string(values, precision=4, threshold=12, edgeitems=3)
+
+
+_STATE_NAMES = ("p", "n", "p1", "p2", "v", "omega", "v1", "v2", "r1", "r2")
+
+
+def _state_detail(s: NDArray[np.float64], size: int) -> str | None:
+    bad = ~np.isfinite(s)
+    if not bad.any():
+        return None
+    names = [
+        n for n in _STATE_NAMES if getattr(ZBAR, n).stop <= size and bad[getattr(ZBAR, n)].any()
+    ]
+    if bad[30:].any() and size > 30:
+        names.append("the actuator states")
+    return f"non-finite in {', '.join(names)}"
+
+
+class Probe:
+    """Names the first non-finite quantity at ``(t, s)``, in causal order.
+
+    Parameters
+    ----------
+    reference : PoseReference
+    stages : list of (label, function)
+        After the state and the reference: ``function(t, s)`` returns the values of the
+        quantity called ``label`` (evaluated only when the earlier ones are finite).
+    state_size : int
+        Length of the layout ``s`` starts with (30 for ``zbar``, 24 for ``z``).
+    """
+
+    def __init__(
+        self,
+        reference: Any,
+        stages: list[Stage],
+        state_size: int,
+    ) -> None:
+        self.reference = reference
+        self.stages = stages
+        self.state_size = state_size
+
+    def explain(self, t: float, s: NDArray[np.float64]) -> tuple[str, bool]:
+        """``(what, is_reference)``: the first quantity that is not finite and its values."""
+        detail = _state_detail(np.asarray(s, dtype=float), self.state_size)
+        if detail is not None:
+            return f"the state ({detail})", False
+        ref = self.reference.non_finite_at(t) if math.isfinite(t) else f"t = {t}"
+        if ref is not None:
+            return f"the reference {self.reference.name!r}: {ref}", True
+        for label, fn in self.stages:
+            values = np.asarray(fn(t, s), dtype=float).ravel()
+            if not np.all(np.isfinite(values)):
+                return f"{label} = {_fmt(values)}", False
+        return "a value inside the integrator's step (every quantity is finite at the probe)", False
+
+    def message(self, t: float, s: NDArray[np.float64], t_kept: float) -> str:
+        """The message of a run that met a non-finite value at ``(t, s)``."""
+        what, is_reference = self.explain(t, s)
+        tip = (
+            "make the reference's p* and n* finite, with finite derivatives up to order 5, "
+            "over the whole run (it is checked at construction only at its check_times)"
+            if is_reference
+            else advice(Status.NON_FINITE)
+        )
+        return (
+            f"NON_FINITE at t = {t:.4f} s: the first quantity that is not finite is {what}; "
+            f"the trajectory up to t = {t_kept:.4f} s is kept. Try: {tip}."
+        )
+
+
+def controller_stages(controller: Any) -> list[Stage]:
+    """Probe stages of the vehicle controller at ``(t, zbar)``, in the order it computes them:
+    desired cable forces, desired vehicle forces, thrusts, thrust-direction rates."""
+    diag = controller.functions["diagnostics"]
+    cache: dict[tuple[float, bytes], Any] = {}
+
+    def d(t: float, s: NDArray[np.float64], key: str) -> Any:
+        k = (t, s[:30].tobytes())
+        if k not in cache:
+            cache.clear()
+            cache[k] = diag(t=t, zbar=s[:30])
+        return np.asarray(cache[k][key], dtype=float)
+
+    return [
+        ("the desired cable forces (T1cl, T2cl)", lambda t, s: d(t, s, "T_cl")),
+        ("the desired vehicle forces ucl", lambda t, s: d(t, s, "ucl")),
+        ("the thrusts U", lambda t, s: d(t, s, "U")),
+        ("the thrust-direction rates omega_r", lambda t, s: d(t, s, "omega_r")),
+    ]
+
+
+def vehicle_stages(
+    controller: Any, tensions: Callable[[float, Any], Any], rhs: Callable[[float, Any], Any]
+) -> list[Stage]:
+    """Probe stages of a vehicle loop: the controller's quantities, then the plant's."""
+    return [
+        *controller_stages(controller),
+        ("the cable tensions (T1, T2)", tensions),
+        ("the state derivative", rhs),
+    ]
+
+
+# --- budgets -----------------------------------------------------------------------------------
+
+
+class Budget:
+    """Integrator steps and wall-clock time a run may use.
+
+    ``max_steps=None``: :data:`DEFAULT_STEPS` plus :data:`STEPS_PER_SECOND` per simulated
+    second reached (adaptive integrators) or ``t_final`` (fixed steps, checked before the run).
+    """
+
+    def __init__(self, max_steps: int | None, max_wall_time: float | None) -> None:
+        self.max_steps = max_steps
+        self.max_wall_time = max_wall_time
+        self.wall0 = time.perf_counter()
+
+    def allowed(self, t: float) -> int:
+        if self.max_steps is not None:
+            return self.max_steps
+        return DEFAULT_STEPS + math.ceil(STEPS_PER_SECOND * t)
+
+    def _what(self, t: float) -> str:
+        if self.max_steps is not None:
+            return f"max_steps = {self.max_steps:,}"
+        return (
+            f"the default max_steps budget, {self.allowed(t):,} at t = {t:.4g} s "
+            f"({DEFAULT_STEPS:,} + {STEPS_PER_SECOND:,} per simulated second)"
+        )
+
+    def steps_exceeded(self, steps: int, t: float, h: float | None = None) -> str | None:
+        """The message if ``steps`` steps to time ``t`` exceed the step budget, else None."""
+        if steps <= self.allowed(t):
+            return None
+        last = f"; the last step was {h:.3g} s long" if h is not None else ""
+        return (
+            f"BUDGET_EXCEEDED at t = {t:.6g} s: {steps:,} integrator steps, more than "
+            f"{self._what(t)}{last}; the trajectory up to that time is kept. Try: "
+            f"{advice(Status.BUDGET_EXCEEDED)}."
+        )
+
+    def wall_exceeded(self, steps: int, t: float) -> str | None:
+        """The message if the run has used more than ``max_wall_time``, else None."""
+        if self.max_wall_time is None:
+            return None
+        elapsed = time.perf_counter() - self.wall0
+        if elapsed <= self.max_wall_time:
+            return None
+        return (
+            f"BUDGET_EXCEEDED at t = {t:.6g} s: {elapsed:.3g} s of wall-clock time, more than "
+            f"max_wall_time = {self.max_wall_time:g} s ({steps:,} steps); the trajectory up to "
+            f"that time is kept. Try: {advice(Status.BUDGET_EXCEEDED)}."
+        )
+
+    def exceeded(self, steps: int, t: float, h: float | None = None) -> str | None:
+        """:meth:`steps_exceeded` or :meth:`wall_exceeded`."""
+        return self.steps_exceeded(steps, t, h) or self.wall_exceeded(steps, t)
+
+    def check_fixed(self, steps: int, t_final: float, what: str) -> None:
+        """Refuse a fixed-step run of ``steps`` steps over the budget, before it starts."""
+        if steps > self.allowed(t_final):
+            raise ValueError(
+                f"{what} takes {steps:,} steps over t_final = {t_final:g} s, more than "
+                f"{self._what(t_final)}: pass max_steps={steps} to allow them, or take "
+                "fewer, longer steps"
+            )
