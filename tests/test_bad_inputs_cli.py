@@ -1,7 +1,8 @@
 """Bad command-line inputs, as a table: each case is an ``argv``, the exit status it must end
 with, and what its message on stderr must name (the option, the scenario's dotted key, the
 file or the field). No case may print a traceback, and no message may repeat more than about
-80 characters of a value (some cases pass 40-MB values).
+80 characters of a value (some cases pass 40-MB values; the ``--set`` one 4 MB, as the
+scenario's parser takes about a second per 10 MB).
 
 Exit statuses (``tetherbar --help``): 0 success, 1 the run left the model's domain, 2 bad
 input, 3 an unexpected error (a bug; the traceback goes to a log file).
@@ -144,7 +145,7 @@ CASES = [
                            "reference.end=" + "[" * 5000 + "]" * 5000), 2, "reference.end",
       xfail=WAITS),  # fmt: skip
     C("set-huge-value", ("simulate", "hover-step", "--figures", "none", "--set",
-                         "gains.kp=" + "x" * 40_000_000), 2, "gains.kp"),
+                         "gains.kp=" + "x" * 4_000_000), 2, "gains.kp"),
     C("set-negative-gain", "simulate hover-step --set gains.kp=-1", 2, "gains.kp"),
     C("set-no-equals", "simulate hover-step --set gains.kp", 2, "KEY=VALUE"),
 ]  # fmt: skip

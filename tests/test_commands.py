@@ -489,16 +489,20 @@ def test_sweep_whose_runs_raised_exits_3(
 def test_robustness_and_reproduce_clear_their_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Both commands remove the files they write from an existing directory before writing
-    (here they fail at once after that: the grid and the runs are replaced by a refusal)."""
+    """Both commands remove the files they write from an existing directory once their runs
+    are done, before writing (here the writing is replaced by a refusal, and the runs by a
+    short one)."""
     from tetherbar.analysis import robustness as rb
     from tetherbar.cli import UsageError
 
     def stop(*args: Any, **kwargs: Any) -> Any:
-        raise UsageError("stopped after the directory was prepared")
+        raise UsageError("stopped after the directory was cleared")
 
-    monkeypatch.setattr(rb, "robustness_grid", stop)
-    monkeypatch.setattr(sc.Scenario, "simulate", stop)
+    short = sc.load_scenario("hover-step", ["duration=0.1"]).simulate()
+    monkeypatch.setattr(rb, "robustness_grid", lambda *args, **kwargs: [])
+    monkeypatch.setattr(rb, "write_table", stop)
+    monkeypatch.setattr(sc.Scenario, "simulate", lambda self, **kwargs: short)
+    monkeypatch.setattr(reproduce, "comparison_markdown", stop)
     for argv, stale in [
         (["robustness", "hover-step", "--out", "r"], ["robustness.png", "baselines.md"]),
         (["reproduce", "--out", "p"], ["fig4_c_position_error.pdf", "paper-circle.npz"]),
@@ -510,3 +514,21 @@ def test_robustness_and_reproduce_clear_their_files(
         code, _, err = run_cli(argv, capsys)
         assert code == 2 and "stopped after" in err
         assert [p.name for p in folder.iterdir()] == ["keep.txt"]
+
+
+def test_an_interrupted_run_leaves_the_earlier_results(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "run"
+    args = ["simulate", "hover-step", "--set", "duration=0.1", "--out", str(out), "--quiet",
+            "--figures", "none"]  # fmt: skip
+    assert run_cli(args, capsys)[0] == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def interrupt(self: Any, **kwargs: Any) -> Any:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sc.Scenario, "simulate", interrupt)
+    code, _, err = run_cli(args, capsys)
+    assert code == 130 and "interrupted" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -85,6 +85,7 @@ __all__ = [
     "UsageError",
     "output_dir",
     "fresh_output_dir",
+    "clear_outputs",
     "shorten",
     "internal_error",
     "crash_log_dir",
@@ -206,17 +207,17 @@ def output_dir(out: str, option: str = "--out") -> Path:
     return path
 
 
-def fresh_output_dir(out: str, patterns: Iterable[str], option: str = "--out") -> Path:
-    """:func:`output_dir`, and the files in it matching ``patterns`` (what the command
-    writes, e.g. ``fig4_*.png``) removed, so that none of an earlier run's stays beside the
-    new ones. Other files, and directories, are left alone."""
-    path = output_dir(out, option)
+def clear_outputs(path: Path, patterns: Iterable[str], option: str = "--out") -> None:
+    """Remove the files in ``path`` matching ``patterns`` (what the command writes, e.g.
+    ``fig4_*.png``), so that none of an earlier run's stays beside the new ones. Other files,
+    and directories, are left alone. Commands call it once their results are computed, just
+    before writing them: an interrupted or failed run leaves the earlier results in place."""
     patterns = tuple(patterns)
     try:
         entries = list(os.scandir(path))
     except OSError as exc:
         raise UsageError(
-            f"{option} {shorten(str(out))}: cannot list ({exc.strerror or exc})"
+            f"{option} {shorten(str(path))}: cannot list ({exc.strerror or exc})"
         ) from exc
     for entry in entries:
         if not any(fnmatch.fnmatchcase(entry.name, pat) for pat in patterns):
@@ -228,8 +229,14 @@ def fresh_output_dir(out: str, patterns: Iterable[str], option: str = "--out") -
         except FileNotFoundError:
             pass
         except OSError as exc:
-            raise UsageError(f"{option} {shorten(str(out))}: cannot remove the earlier "
+            raise UsageError(f"{option} {shorten(str(path))}: cannot remove the earlier "
                              f"{entry.name} ({exc.strerror or exc})") from exc  # fmt: skip
+
+
+def fresh_output_dir(out: str, patterns: Iterable[str], option: str = "--out") -> Path:
+    """:func:`output_dir`, then :func:`clear_outputs`."""
+    path = output_dir(out, option)
+    clear_outputs(path, patterns, option)
     return path
 
 
@@ -323,7 +330,7 @@ def _run_paper(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
 
     exact_scenario = load_scenario(EXACT_PRESET)
-    out = fresh_output_dir(args.out, PAPER_FILES)
+    out = output_dir(args.out)
     say = (lambda msg: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
 
     results: dict[str, SimulationResult] = {}
@@ -339,6 +346,7 @@ def _run_paper(args: argparse.Namespace) -> int:
         say(f"{label}: {res.status.name}, {res.t[-1]:g} s simulated in {res.wall_time_s:.2f} s")
     params = setups[PAPER_LABEL].params
     authors = _paper.load_authors_run()
+    clear_outputs(out, PAPER_FILES)
 
     # The figures need matplotlib; a GUI backend is never needed (fig4 draws on Figure
     # objects), but select Agg so that nothing tries to open a display.
@@ -408,8 +416,9 @@ exit status:
   130  interrupted
 
 output directories: a command that writes a directory (paper, simulate, reproduce,
-robustness, export-c) first removes from it the files it writes itself (its help lists
-them), so that no file of an earlier run stays beside the new ones; other files are kept.
+robustness, export-c) removes from it the files it writes itself (its help lists them)
+before writing the new ones, so that no file of an earlier run stays beside them; other
+files are kept.
 tetherbar sweep resumes instead. Start with: tetherbar paper, or tetherbar presets."""
 
 
@@ -433,9 +442,9 @@ def _parser() -> tuple[argparse.ArgumentParser, Any]:
         "--no-video, that run as a video (flight.mp4) and an interactive HTML report "
         "(report.html).",
         epilog="If DIR exists, the files listed above (fig4_*.png, summary.json, summary.md, "
-        "result.npz, scenario.toml, report.html, flight.mp4) are removed from it first; other "
-        "files are kept. Exit status: 0 success, 1 a run left the model's domain, 2 bad usage "
-        "or an unwritable DIR, 3 a bug (see tetherbar --help).",
+        "result.npz, scenario.toml, report.html, flight.mp4) are removed from it before the "
+        "new ones are written; other files are kept. Exit status: 0 success, 1 a run left the "
+        "model's domain, 2 bad usage or an unwritable DIR, 3 a bug (see tetherbar --help).",
     )
     p.add_argument("--out", default="out", metavar="DIR", help="output directory (default: out)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")

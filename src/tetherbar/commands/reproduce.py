@@ -14,7 +14,8 @@ Runs the presets ``paper-fig4`` (paper mode: the authors' scheme, 12.99 s) and
 
 If ``DIR`` exists, the files this command writes (:data:`WRITES`: ``fig4_*.png``,
 ``fig4_*.pdf``, the four scenario and result files, ``comparison.md``, ``summary.json``) are
-removed from it first; other files are left alone.
+removed from it once both runs are done, before the new ones are written; other files are left
+alone.
 
 Exit status: 0 on success, 1 if a run left the model's domain, 2 on bad usage, 3 on a bug.
 """
@@ -27,7 +28,7 @@ import sys
 from typing import Any
 
 from ..analysis.compare import comparison, comparison_markdown, deviation_from_authors
-from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, fresh_output_dir, shorten
+from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, clear_outputs, output_dir, shorten
 from ..paper import load_authors_run
 from ..results import save_result
 from ..scenario import load_scenario
@@ -56,8 +57,9 @@ def register(subparsers: Any) -> None:
         "run on the left and exact mode on the right; print how they differ.",
         epilog="If DIR exists, the files this command writes (fig4_*.png, fig4_*.pdf, "
         "paper-fig4.toml, paper-fig4.npz, paper-circle.toml, paper-circle.npz, comparison.md, "
-        "summary.json) are removed from it first; other files are kept. Exit status: 0 "
-        "success, 1 a run left the model's domain, 2 bad usage, 3 a bug (see tetherbar --help).",
+        "summary.json) are removed from it before the new ones are written; other files are "
+        "kept. Exit status: 0 success, 1 a run left the model's domain, 2 bad usage, 3 a bug "
+        "(see tetherbar --help).",
     )
     p.add_argument(
         "--out", default="out/reproduce", metavar="DIR", help="output directory "
@@ -79,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     scenarios = {label: load_scenario(preset, overrides)
                  for label, (preset, overrides) in RUNS.items()}  # fmt: skip
     names = [f"{s.name}{ext}" for s in scenarios.values() for ext in (".toml", ".npz")]
-    out = fresh_output_dir(args.out, (*WRITES, *names))
+    out = output_dir(args.out)
 
     def say(msg: str) -> None:
         if not args.quiet:
@@ -98,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
         say(f"{label} ({preset}): {res.status.name}, {res.t[-1]:g} s simulated in "
             f"{res.wall_time_s:.2f} s")  # fmt: skip
 
+    clear_outputs(out, (*WRITES, *names))
     authors = load_authors_run()
     deviation = deviation_from_authors(results["paper mode"], authors)
     rows = comparison(results, authors)

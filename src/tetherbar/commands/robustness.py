@@ -3,8 +3,8 @@
 Runs the default robustness grid (:func:`tetherbar.analysis.robustness.default_grid`) and the
 baselines on one scenario, and writes ``robustness.csv``/``.md``, ``baselines.csv``/``.md`` and
 ``robustness.png`` to ``DIR``. If ``DIR`` exists, those files (:data:`WRITES`) are removed
-from it first; other files are left alone. A figure that cannot be drawn is a warning: the
-tables are the result.
+from it once the grid has run, before the new ones are written; other files are left alone.
+A figure that cannot be drawn is a warning: the tables are the result.
 
 ``--duration S`` is ``--set duration=S``: checked as the scenario's ``duration`` key is.
 """
@@ -16,7 +16,7 @@ import sys
 from typing import Any
 
 from ..analysis import robustness as rb
-from ..cli import EXIT_OK, UsageError, fresh_output_dir, one_line, shorten
+from ..cli import EXIT_OK, UsageError, clear_outputs, one_line, output_dir, shorten
 from ..scenario import ScenarioError, load_scenario
 from ._shared import number
 
@@ -57,7 +57,7 @@ def _run(args: argparse.Namespace) -> int:
     cases = rb.default_grid(seed=args.seed)
     if args.quick:
         cases = [c for c in cases if c.level in ("-", "0.01", "50", "+30%", "0.5", "18", "0.05")]
-    out = fresh_output_dir(args.out, WRITES)
+    out = output_dir(args.out)
 
     def progress(k: int, n: int, case: rb.Case) -> None:
         if not args.quiet:
@@ -65,6 +65,7 @@ def _run(args: argparse.Namespace) -> int:
 
     rows = rb.robustness_grid(s.params, s.gains, s.reference, s.zbar0, duration, cases=cases,
                               progress=progress)  # fmt: skip
+    clear_outputs(out, WRITES)
     try:
         rb.write_table(rows, out / "robustness")
         if not args.no_baselines:
@@ -105,8 +106,9 @@ def register(sub: Any) -> None:
         "thrust limit, attitude lag; a documented seeded grid) and compare the paper's design "
         "choices with their alternatives; write CSV and Markdown tables and a figure.",
         epilog="If DIR exists, the files this command writes (robustness.csv, robustness.md, "
-        "robustness.png, baselines.csv, baselines.md) are removed from it first; other files "
-        "are kept. Exit status: 0 success, 2 bad usage, 3 a bug (see tetherbar --help).",
+        "robustness.png, baselines.csv, baselines.md) are removed from it before the new ones "
+        "are written; other files are kept. Exit status: 0 success, 2 bad usage, 3 a bug (see "
+        "tetherbar --help).",
     )
     p.add_argument("scenario", metavar="SCENARIO|PRESET")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key")

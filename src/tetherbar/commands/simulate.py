@@ -14,8 +14,9 @@ over that run) and ``out/<PRESET>`` for a preset:
 - the Fig. 4 panels of the run (``--figures png`` by default; ``png,pdf`` or ``none``).
 
 If ``DIR`` exists, the files this command writes (:data:`WRITES`: the four above and
-``fig4_*.png``, ``fig4_*.pdf``) are removed from it first, so that no figure of an earlier run
-stays beside the new results; other files are left alone.
+``fig4_*.png``, ``fig4_*.pdf``) are removed from it once the run is done, just before the new
+ones are written, so that no figure of an earlier run stays beside the new results; other
+files are left alone.
 
 A run that leaves the model's domain keeps everything up to that time, prints what happened,
 when, and what to try, and exits with status 1.
@@ -34,7 +35,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.trajectory import trajectory_columns, write_csv
-from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, fresh_output_dir, one_line, shorten
+from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, clear_outputs, one_line, output_dir, shorten
 from ..control import ControlDomainError
 from ..results import save_result
 from ..scenario import Scenario
@@ -67,8 +68,9 @@ def register(subparsers: Any) -> None:
         description="Run a scenario (a TOML file or a preset) and write DIR/scenario.toml (fully "
         "resolved), DIR/summary.json, DIR/trajectory.csv, DIR/result.npz and the Fig. 4 panels.",
         epilog="If DIR exists, the files this command writes (scenario.toml, summary.json, "
-        "trajectory.csv, result.npz, fig4_*.png, fig4_*.pdf) are removed from it first, so that "
-        "no figure of an earlier run stays beside the new results; other files are kept. "
+        "trajectory.csv, result.npz, fig4_*.png, fig4_*.pdf) are removed from it before the "
+        "new ones are written, so that no figure of an earlier run stays beside the new "
+        "results; other files are kept. "
         "Exit status: 0 success, 1 the run left the model's domain (the files up to that "
         "time are written), 2 bad usage or a bad scenario, 3 a bug (see tetherbar --help). "
         "Example: tetherbar simulate hover-step --set gains.kp=2.0 --out out/kp2",
@@ -112,18 +114,20 @@ def run(args: argparse.Namespace) -> int:
     scenario = load(args)
     formats = figure_formats(args.figures)
     target = args.out if args.out is not None else str(default_out(args.scenario))
-    out = fresh_output_dir(target, WRITES)
+    out = output_dir(target)
     bar = ProgressBar.for_terminal(scenario.duration, quiet=args.quiet)
     try:
         with say_warnings(args.quiet, PROG):
             controller = scenario.controller()
             result = scenario.simulate(controller=controller, progress=bar)
     except ControlDomainError as exc:
+        clear_outputs(out, WRITES)
         _write(out / "scenario.toml", scenario.to_toml())
         print(f"{PROG}: {scenario.name}: the control law is undefined {exc}", file=sys.stderr)
         return EXIT_DOMAIN
     finally:
         bar.close()
+    clear_outputs(out, WRITES)  # now that there is a run to write in their place
     files = write_run(out, scenario, result, reference=controller.reference, formats=formats)
     if not args.quiet:
         print(_report(scenario, result, out, files))
