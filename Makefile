@@ -9,7 +9,7 @@ EXTRAS  = dev,all,docs
 # the newest release of every dependency, for `make test-latest`
 VENV_LATEST ?= .venv-latest
 
-.PHONY: run test lint slow bench clean venv lock test-latest
+.PHONY: run test lint slow bench clean venv lock test-latest docs
 
 # The tested versions: pip, setuptools and wheel from the lock, then the package (editable,
 # built with the pinned setuptools) and everything it needs, each at its locked version.
@@ -55,6 +55,10 @@ lint: venv
 
 bench: venv
 	$(BIN)/python benchmarks/run_all.py
+
+## The documentation site, built with --strict into build/site/ (the maths checked in Chromium)
+docs: venv
+	PYTHON=$(BIN)/python docs/build.sh --check-math
 
 clean:
 	rm -rf $(VENV) $(VENV_LATEST) $(OUT) .pytest_cache .mypy_cache .ruff_cache
