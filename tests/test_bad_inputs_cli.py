@@ -417,6 +417,16 @@ def test_an_unexpected_error_exits_3_with_the_traceback_in_a_log(
     assert log.stat().st_mode & 0o077 == 0  # the user's alone
 
 
+def test_a_command_that_cannot_be_imported_is_a_bug(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(cli, "command_modules", lambda: ["tetherbar.commands.no_such_command"])
+    assert cli.main(["presets"]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith("tetherbar: internal error: tetherbar: ModuleNotFoundError: ")
+    assert "Traceback" not in err and str(tmp_path / "cache" / "logs") in err
+
+
 def test_the_log_falls_back_to_the_temporary_directory(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

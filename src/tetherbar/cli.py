@@ -84,7 +84,6 @@ __all__ = [
     "deviation_from_authors",
     "UsageError",
     "output_dir",
-    "fresh_output_dir",
     "clear_outputs",
     "shorten",
     "internal_error",
@@ -102,7 +101,7 @@ PAPER_LABEL, EXACT_LABEL = "paper mode", "exact mode"
 #: The preset that is the paper command's exact-mode run (same parameters, gains, reference,
 #: initial state and duration as ``tetherbar.paper.setup("exact")``).
 EXACT_PRESET = "paper-circle"
-#: What ``tetherbar paper`` writes (patterns), removed first from an existing ``--out``.
+#: What ``tetherbar paper`` writes (patterns): removed from an existing ``--out`` before writing.
 PAPER_FILES = ("fig4_*.png", "summary.json", "summary.md", "result.npz", "scenario.toml",
                "report.html", "flight.mp4")  # fmt: skip
 
@@ -115,9 +114,6 @@ MESSAGE_CHARS = 1000
 
 class UsageError(Exception):
     """A mistake of the user's: reported in one line, exit status 2, no traceback."""
-
-
-_UsageError = UsageError
 
 
 #: Further subcommands are the public modules of :mod:`tetherbar.commands`, found at start-up
@@ -233,13 +229,6 @@ def clear_outputs(path: Path, patterns: Iterable[str], option: str = "--out") ->
                              f"{entry.name} ({exc.strerror or exc})") from exc  # fmt: skip
 
 
-def fresh_output_dir(out: str, patterns: Iterable[str], option: str = "--out") -> Path:
-    """:func:`output_dir`, then :func:`clear_outputs`."""
-    path = output_dir(out, option)
-    clear_outputs(path, patterns, option)
-    return path
-
-
 # --- unexpected errors ------------------------------------------------------------------------
 
 
@@ -322,10 +311,6 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
-def _output_dir(out: str) -> Path:
-    return output_dir(out)
-
-
 def _run_paper(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
 
@@ -374,7 +359,7 @@ def _run_paper(args: argparse.Namespace) -> int:
         (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
         (out / "summary.md").write_text("# tetherbar paper: Fig. 4\n\n" + markdown)
     except OSError as exc:
-        raise _UsageError(f"--out {shorten(args.out)}: cannot write ({exc})") from exc
+        raise UsageError(f"--out {shorten(args.out)}: cannot write ({exc})") from exc
     say(f"wrote {len(files)} figures, summary.json, summary.md, result.npz and scenario.toml "
         f"(the exact-mode run) to {out}")  # fmt: skip
     if not args.no_video:
@@ -394,7 +379,7 @@ def _run_paper(args: argparse.Namespace) -> int:
             print(f"tetherbar paper: warning: no video ({exc}); pip install 'tetherbar[video]'",
                   file=sys.stderr)  # fmt: skip
         except OSError as exc:
-            raise _UsageError(f"--out {shorten(args.out)}: cannot write ({exc})") from exc
+            raise UsageError(f"--out {shorten(args.out)}: cannot write ({exc})") from exc
 
     if not args.quiet:
         print(markdown, end="")
@@ -489,10 +474,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parse(argv)
     except SystemExit as exc:  # argparse has printed the usage, the help or the version
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    except KeyboardInterrupt:
+        print("tetherbar: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a command module that cannot be imported, ...
+        summary = f"tetherbar: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        return internal_error(summary, traceback.format_exc(), argv)
     prog = f"tetherbar {args.command}"
     try:
         status: int = args.run(args)
-    except _UsageError as exc:
+    except UsageError as exc:
         print(f"{prog}: error: {one_line(str(exc))}", file=sys.stderr)
         return EXIT_USAGE
     except ControlDomainError as exc:
