@@ -133,10 +133,11 @@ CASES = [
       files={"s.toml": b'[sweep]\nname = "caf\xe9"\n'}),
     # --- scenario values (tetherbar.scenario validates them) ----------------------------------
     *[C(f"set-{key}", ("simulate", "hover-step", "--figures", "none", "--out", "{tmp}/o",
-                       "--set", f"{key}={value}"), 2, key, xfail=WAITS)
-      for key, value in [("params.m", "1e308"), ("duration", "1e9"),
-                         ("integrator.sample_dt", "1e-300"), ("plant.control_rate", "1e9"),
-                         ("params.l1", "1e300"), ("params.m1", "1e-9")]],  # fmt: skip
+                       "--set", f"{key}={value}"), 2, key, xfail=None if done else WAITS)
+      for key, value, done in [("params.m", "1e308", True), ("duration", "1e9", False),
+                               ("integrator.sample_dt", "1e-300", False),
+                               ("plant.control_rate", "1e9", False),
+                               ("params.l1", "1e300", True), ("params.m1", "1e-9", True)]],
     C("set-newline", ("simulate", "hover-step", "--figures", "none", "--out", "{tmp}/o",
                       "--set", "gains.kp=1.0\nparams.m=2"), 2, "gains.kp", xfail=WAITS),
     C("set-long-integer", ("simulate", "hover-step", "--figures", "none", "--set",
