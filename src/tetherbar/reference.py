@@ -22,6 +22,7 @@ array([0., 1., 0.])
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -29,6 +30,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from .state import shorten
 
 __all__ = [
     "ReferenceError_",
@@ -107,6 +110,13 @@ class PoseReference:
         name: str = "custom",
         check_times: Sequence[float] | NDArray[np.float64] | None = None,
     ) -> None:
+        if not isinstance(name, str):
+            raise TypeError(f"name must be a string, got {shorten(name)}")
+        if not (callable(position) and callable(direction)):
+            raise TypeError(
+                "position and direction must be functions of t, got "
+                f"{type(position).__name__} and {type(direction).__name__}"
+            )
         self.name = name
         self._position = position
         self._direction = direction
@@ -132,7 +142,20 @@ class PoseReference:
         self._derivs = ca.Function(
             "reference_derivatives", [t], [ca.horzcat(*p_derivs), ca.horzcat(*n_derivs)]
         )
-        times = np.linspace(0.0, 30.0, 41) if check_times is None else np.asarray(check_times)
+        if check_times is None:
+            times = np.linspace(0.0, 30.0, 41)
+        else:
+            try:
+                times = np.asarray(check_times, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ReferenceError_(
+                    f"check_times must be a sequence of times (s), got {shorten(check_times)}"
+                ) from exc
+            if times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times)):
+                raise ReferenceError_(
+                    f"check_times must be a non-empty sequence of finite times (s), got "
+                    f"{shorten(check_times)}"
+                )
         self._check(times)
 
     # -- symbolic access, used by the controller ---------------------------------------------
@@ -227,6 +250,8 @@ class Circle(PoseReference):
     """
 
     def __init__(self, radius: float = 2.0, rate: float = 2 * math.pi / 15, height: float = 0.5):
+        radius = _real("Circle radius", radius)
+        rate, height = _real("Circle rate", rate), _real("Circle height", height)
         if not (math.isfinite(radius) and radius > 0):
             raise ReferenceError_(f"Circle radius must be finite and > 0 m, got {radius!r}")
         if not (math.isfinite(rate) and rate != 0):
@@ -262,10 +287,14 @@ class FigureEight(PoseReference):
     """
 
     def __init__(self, size: float = 1.5, rate: float = 2 * math.pi / 20, height: float = 0.5):
+        size = _real("FigureEight size", size)
+        rate, height = _real("FigureEight rate", rate), _real("FigureEight height", height)
         if not (math.isfinite(size) and size > 0):
             raise ReferenceError_(f"FigureEight size must be finite and > 0 m, got {size!r}")
         if not (math.isfinite(rate) and rate != 0):
             raise ReferenceError_(f"FigureEight rate must be finite and non-zero, got {rate!r}")
+        if not math.isfinite(height):
+            raise ReferenceError_(f"FigureEight height must be finite, got {height!r}")
         self.size, self.rate, self.height = float(size), float(rate), float(height)
         s = 1.0 if rate > 0 else -1.0
 
@@ -290,20 +319,31 @@ class FigureEight(PoseReference):
 
 
 def _unit3(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ReferenceError_(f"{name} must be 3 finite numbers, got {value!r}")
+    arr = _vec3(name, value)
     length = float(np.linalg.norm(arr))
     if length == 0.0:
-        raise ReferenceError_(f"{name} must be non-zero, got {value!r}")
+        raise ReferenceError_(f"{name} must be non-zero, got {shorten(value)}")
     return arr / length
 
 
 def _vec3(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ReferenceError_(f"{name} must be 3 finite numbers, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        arr = np.full(0, np.nan)
+    if isinstance(value, str | bytes) or arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ReferenceError_(f"{name} must be 3 finite numbers, got {shorten(value)}")
     return arr
+
+
+def _real(name: str, value: Any) -> float:
+    """``value`` as a float if it is a real number (not a string, not a bool), else TypeError;
+    the ranges are each reference's own checks."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(
+            f"{name} must be a real number, got {shorten(value)} of type {type(value).__name__}"
+        )
+    return float(value)
 
 
 class Hover(PoseReference):
@@ -384,6 +424,14 @@ class PointToPoint(PoseReference):
         direction_end: ArrayLike | None = None,
         order: int = REQUIRED_ORDER,
     ) -> None:
+        if isinstance(order, bool) or not isinstance(order, int | np.integer):
+            raise TypeError(
+                f"PointToPoint order must be an integer, got {shorten(order)} of type "
+                f"{type(order).__name__}"
+            )
+        order = int(order)
+        t_start = _real("PointToPoint t_start", t_start)
+        duration = _real("PointToPoint duration", duration)
         if order < REQUIRED_ORDER:
             raise ReferenceError_(
                 f"PointToPoint order must be >= {REQUIRED_ORDER} (the controller uses "

@@ -21,7 +21,7 @@ from ..geometry import cross, dot, norm, nrm, proj, sqnorm
 from ..model import _cable_directions, _tensions, _vector_field
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
-from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, X, check_vector
+from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, X, check_number, check_vector
 from ..transforms import _bar_field, _from_cascade, _input_map, _to_cascade
 from . import bounded, cable, vehicle
 from .errors import IllPosedError, NonFiniteError, ThrottleUndefinedError
@@ -114,8 +114,7 @@ class Controller:
             raise ValueError(f"mode must be 'exact' or 'paper', got {mode!r}")
         if throttle not in ("cascade", "naive"):
             raise ValueError(f"throttle must be 'cascade' or 'naive', got {throttle!r}")
-        if not (np.isfinite(fd_step) and fd_step > 0):
-            raise ValueError(f"fd_step must be a positive number of seconds, got {fd_step!r}")
+        fd_step = check_number("fd_step", fd_step)
         self.params = params
         self.gains = gains
         self.reference = reference

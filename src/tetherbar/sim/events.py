@@ -15,10 +15,11 @@ status means the same thing and reads the same way whichever engine produced it.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,12 +77,40 @@ STEPS_PER_SECOND = 10_000
 MAX_SAMPLES = 1_000_000
 
 
+#: What to try when the reference is not finite at some time of a run.
+REFERENCE_ADVICE = (
+    "make the reference's p* and n* finite, with finite derivatives up to order 5, over the "
+    "whole run (construction checks it only at its check_times)"
+)
+
+
 # --- domain edges --------------------------------------------------------------------------
 
 
+_ZEROS: dict[int, NDArray[np.float64]] = {}
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def quiet(fn: F) -> F:
+    """Run ``fn`` without NumPy's floating-point warnings: a run reports its non-finite values
+    in its status (``inf * 0`` in :func:`all_finite` is how they are found)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with np.errstate(invalid="ignore", over="ignore"):
+            return fn(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
+
+
 def all_finite(values: NDArray[np.float64]) -> bool:
-    """True when every entry is finite (a dot product first: cheap on the hot path)."""
-    return math.isfinite(float(values.dot(values))) or bool(np.isfinite(values).all())
+    """True when every entry is finite: ``values . 0`` is 0 then, NaN otherwise (one dot
+    product, cheap on the hot path, and it cannot overflow)."""
+    n = values.shape[0]
+    zeros = _ZEROS.get(n)
+    if zeros is None:
+        zeros = _ZEROS[n] = np.zeros(n)
+    return values.dot(zeros) == 0.0
 
 
 def violation(margins: NDArray[np.float64]) -> int | None:
@@ -277,12 +306,7 @@ class Probe:
     def message(self, t: float, s: NDArray[np.float64], t_kept: float) -> str:
         """The message of a run that met a non-finite value at ``(t, s)``."""
         what, is_reference = self.explain(t, s)
-        tip = (
-            "make the reference's p* and n* finite, with finite derivatives up to order 5, "
-            "over the whole run (it is checked at construction only at its check_times)"
-            if is_reference
-            else advice(Status.NON_FINITE)
-        )
+        tip = REFERENCE_ADVICE if is_reference else advice(Status.NON_FINITE)
         return (
             f"NON_FINITE at t = {t:.4f} s: the first quantity that is not finite is {what}; "
             f"the trajectory up to t = {t_kept:.4f} s is kept. Try: {tip}."
@@ -369,8 +393,8 @@ class Budget:
             return None
         return (
             f"BUDGET_EXCEEDED at t = {t:.6g} s: {elapsed:.3g} s of wall-clock time, more than "
-            f"max_wall_time = {self.max_wall_time:g} s ({steps:,} steps); the trajectory up to "
-            f"that time is kept. Try: {advice(Status.BUDGET_EXCEEDED)}."
+            f"max_wall_time = {self.max_wall_time:g} s (steps taken: {steps:,}); the "
+            f"trajectory up to that time is kept. Try: {advice(Status.BUDGET_EXCEEDED)}."
         )
 
     def exceeded(self, steps: int, t: float, h: float | None = None) -> str | None:

@@ -39,6 +39,7 @@ from .events import (
     domain_message,
     failure,
     first_non_finite_time,
+    quiet,
     vehicle_stages,
 )
 from .result import advice
@@ -161,6 +162,7 @@ class Outcome:
 _CONTROLLER_EDGES = range(2, 8)
 
 
+@quiet
 def _run(
     params: SystemParams,
     fns: dict[Mode, dict[str, FastFunction]],

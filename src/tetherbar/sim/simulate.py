@@ -36,6 +36,7 @@ from .events import (
     MARGIN_STATUS,
     MAX_SAMPLES,
     NEAR_EDGE,
+    REFERENCE_ADVICE,
     Budget,
     NonFiniteTime,
     Probe,
@@ -48,6 +49,7 @@ from .events import (
     failure_message,
     first_non_finite_time,
     locate,
+    quiet,
     vehicle_stages,
     violation,
 )
@@ -418,9 +420,7 @@ def _reference_edge(
         what = ref.non_finite_at(t) or f"p*(t) = {p[k]}, n*(t) = {n[k]}"
         return keep, Status.NON_FINITE, (
             f"NON_FINITE at t = {t:.4f} s: the first quantity that is not finite is the "
-            f"reference {ref.name!r}: {what}; {kept}. Try: make the reference's p* and n* "
-            "finite over the whole run (it is checked at construction only at its "
-            "check_times)."
+            f"reference {ref.name!r}: {what}; {kept}. Try: {REFERENCE_ADVICE}."
         ), t  # fmt: skip
     return keep, Status.ILL_POSED, (
         f"ILL_POSED at t = {t:.4f} s: the reference {ref.name!r} left its domain: n*(t) must "
@@ -477,6 +477,7 @@ def assemble(
     )
 
 
+@quiet
 def _run_euler(
     loop: Loop,
     s0: NDArray[np.float64],
@@ -527,6 +528,7 @@ def _run_euler(
     return ts, states[:count], status, message, t_event, stats
 
 
+@quiet
 def _run_adaptive(
     rhs: FastFunction,
     monitor: FastFunction,
@@ -777,6 +779,7 @@ def _at_state(
     return lambda t, s: fn(t, z)
 
 
+@quiet
 def _run_sampled(
     controller: Controller,
     fns: dict[str, Any],
