@@ -83,3 +83,15 @@ def test_rejections():
         tb.reference.Circle(radius=-1.0)
     with pytest.raises(ReferenceError_, match="opposite"):
         tb.reference.PointToPoint(direction_start=(1, 0, 0), direction_end=(-1, 0, 0))
+
+
+def test_non_finite_at_names_the_lowest_order():
+    assert tb.reference.Circle().non_finite_at(100.0) is None
+    # sqrt(t - 1): NaN before t = 1 s, finite at t = 1 s with an infinite first derivative
+    ref = tb.reference.PoseReference(
+        lambda t: [np.sqrt(t - 1.0), 0 * t, 0 * t], lambda t: [1 + 0 * t, 0 * t, 0 * t],
+        check_times=[2.0],
+    )  # fmt: skip
+    assert ref.non_finite_at(2.0) is None
+    assert ref.non_finite_at(0.5).startswith("p*(t) = [nan")
+    assert ref.non_finite_at(1.0).startswith("p*'(t) = [inf")

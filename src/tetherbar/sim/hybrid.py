@@ -213,7 +213,7 @@ def _run(
             solver = DOP853(fun, t, y, t_final, rtol=rtol, atol=atol, max_step=max_step)
         except NonFiniteTime:
             return run, non_finite(t, y, t, mode)
-        if watch.t == t:  # the vector field is not finite where this mode starts
+        if not all_finite(solver.f):  # the vector field is not finite where this mode starts
             return run, non_finite(t, y, t, mode)
         switched = False
         while solver.status == "running":

@@ -103,7 +103,9 @@ class SimulationResult:
     message : str
         What happened, when and why; what to try.
     t_event : float or None
-        Time at which the run left the domain, s.
+        Time at which the run ended early, s: it left the domain, a value went non-finite
+        (the samples then stop at the last finite one, at or before ``t_event``) or the
+        budget ran out; ``None`` after ``SUCCESS``.
     wall_time_s : float
         Wall-clock time of the run, s.
     mode : str

@@ -249,9 +249,10 @@ def simulate(
         step, each control period), e.g. to draw a progress bar; it must be cheap.
     max_steps : int, optional
         Most integrator steps the run may take (adaptive steps, Euler steps or RK4 substeps).
-        Default: 5,000 plus 10,000 per simulated second (:data:`~tetherbar.sim.events.
-        DEFAULT_STEPS`): an adaptive run that needs more (a stiff or nearly singular
-        problem) ends with ``BUDGET_EXCEEDED``; a fixed-step run that would is refused.
+        Default: 5,000 plus 10,000 per simulated second (``DEFAULT_STEPS`` and
+        ``STEPS_PER_SECOND`` of :mod:`tetherbar.sim.events`): an adaptive run that needs more
+        (a stiff or nearly singular problem) ends with ``BUDGET_EXCEEDED``; a fixed-step run
+        that would is refused before it starts.
     max_wall_time : float, optional
         Most wall-clock seconds the integration may take; then ``BUDGET_EXCEEDED``.
 
@@ -263,8 +264,7 @@ def simulate(
     ------
     TypeError, ValueError
         A bad argument (the message names it): a state off the manifold, a non-positive or
-        non-finite number, an unknown method, more than :data:`~tetherbar.sim.events.
-        MAX_SAMPLES` samples.
+        non-finite number, an unknown method, more than ``MAX_SAMPLES`` (10^6) samples.
 
     Examples
     --------
@@ -572,7 +572,7 @@ def _run_adaptive(
         solver = solver_cls(fun, 0.0, s0, t_final, rtol=rtol, atol=atol, max_step=max_step)
     except NonFiniteTime:
         solver = None
-    if solver is None or watch.t == 0.0:
+    if solver is None or not all_finite(np.asarray(solver.f, dtype=float)):
         # the vector field is not finite at the initial state: no step can succeed
         stats["nfev"] = counter["nfev"]
         message = probe.message(0.0, s0, 0.0)
