@@ -119,13 +119,13 @@ def violation(margins: NDArray[np.float64]) -> int | None:
     return int(np.flatnonzero(bad)[0]) if bad.any() else None
 
 
-def domain_message(index: int, t: float, value: float, tip: str | None = None) -> str:
+def domain_message(index: int, t: float, value: float) -> str:
     """The message of a run that reached the edge ``MARGIN_NAMES[index]`` at ``t``."""
     status = MARGIN_STATUS[index]
     name = MARGIN_NAMES[index]
     return (
         f"{status.name} at t = {t:.4f} s: {MARGIN_TEXT[name]} ({name} = {value:.3g}); "
-        f"the trajectory up to that time is kept. Try: {tip or advice(status)}."
+        f"the trajectory up to that time is kept. Try: {advice(status)}."
     )
 
 
@@ -261,7 +261,7 @@ def _state_detail(s: NDArray[np.float64], size: int) -> str | None:
     names = [
         n for n in _STATE_NAMES if getattr(ZBAR, n).stop <= size and bad[getattr(ZBAR, n)].any()
     ]
-    if bad[30:].any() and size > 30:
+    if bad[30:].any():
         names.append("the actuator states")
     return f"non-finite in {', '.join(names)}"
 
