@@ -1,0 +1,543 @@
+"""Step 5 and the yaw law: torque inputs for rigid vehicles, exact mode (theory §9).
+
+The law is built once as a CasADi graph on ``(t, x)``, ``x`` the 48-entry rigid-vehicle state
+(:mod:`tetherbar.rigid`). It takes step 4's exact law (a :class:`Controller` in exact mode) as
+the desired motion of the thrust axes, adds a yaw rate that steers each vehicle's heading axis
+to a desired heading, and backsteps once more to body torques. Every time derivative is a
+directional derivative (``jtimes``) of the graph along the closed loop itself.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._backend import FastFunction, compile_function
+from ..geometry import cross, dot, norm, nrm, proj, sqnorm
+from ..model import vector_field
+from ..params import Gains, SystemParams
+from ..reference import PoseReference
+from ..rigid import (
+    X_RIGID_SIZE,
+    XR,
+    VehicleParams,
+    _rotation,
+    _rotation_from_thrust,
+    _row_major,
+    _skew,
+    _zbar_of,
+    vector_field_rigid,
+)
+from ..state import check_number, check_vector, shorten
+from .controller import DOMAIN_TOLERANCE, Controller
+from .errors import IllPosedError, NonFiniteError
+
+__all__ = ["RateGains", "TorqueController", "HEADING_CHECK_ORDER"]
+
+Sym = Any
+#: Derivative order of ``psi*_i`` checked finite on construction: the law uses ``psi*''``.
+HEADING_CHECK_ORDER = 2
+
+_RATE_BOUNDS = (1e-3, 1e3)  # 1/s, as the other rates (params.RATE)
+_WEIGHT_BOUNDS = (1e-6, 1e9)  # as the other Lyapunov weights (params.WEIGHT)
+
+
+@dataclass(frozen=True)
+class RateGains:
+    """Gains of step 5 and of the yaw law (theory §9.4 to §9.6).
+
+    Parameters
+    ----------
+    k_w : float
+        Rate-loop gain, 1/s: ``Delta_i = varpi_i - omega_di`` decays as ``exp(-k_w t)``.
+        Default 60 1/s, three times step 4's ``k_r = 20 1/s``: the rate loop must be faster
+        than the attitude loop it serves (theory §9.6). The law treats the torque as an input;
+        on a rotor plant with a first-order motor lag of 30-50 ms (a bandwidth of 20-33 1/s)
+        this rate is beyond the motors', which that plant's tuning has to account for.
+    k_Vw : float
+        Weight of ``(1/2)|Delta_i|^2`` in ``V5``, (s/rad)^2 times the unit of ``V4``. Default
+        2000, so that ``k_Vr/k_Vw = 100 1/s^2`` with the paper's ``k_Vr = 2e5``. This ratio is
+        the gain of the cross term ``(k_Vr/k_Vw)(r_i x rc_i)`` in the angular acceleration: at
+        100 1/s^2 it adds at most 100 rad/s^2 (1.2 N m on the default vehicle 1) at a 90 deg
+        attitude error, and about 10 rad/s^2 at 6 deg. Linearised, the pair (attitude error,
+        ``Delta_i``) has the characteristic polynomial
+        ``s^2 + (k_r + k_w) s + k_r k_w + k_Vr/k_Vw``, overdamped while
+        ``k_Vr/k_Vw <= (k_w - k_r)^2/4 = 400 1/s^2``: the cancelling term does not make the
+        loop ring.
+    k_psi : float
+        Yaw gain, 1/s: on the desired rate, the yaw error obeys ``phi' = -k_psi sin(phi)``.
+        Default 5 1/s (0.2 s), slower than the attitude loop: a quadrotor's yaw torque (rotor
+        drag) is an order of magnitude weaker than its roll and pitch torques.
+    k_Vpsi : float
+        Weight of ``(1 - cos phi_i)`` in ``V5``. Default 2e5 (as ``k_Vr``: a yaw error weighs as
+        much as a thrust-axis error), so that ``k_Vpsi/k_Vw = 100 1/s^2``, the yaw analogue of
+        ``k_Vr/k_Vw`` (overdamped while at most ``(k_w - k_psi)^2/4 = 756 1/s^2``).
+
+    Raises
+    ------
+    TypeError, ValueError
+        A gain that is not a finite positive number in its range; the message names the field.
+    """
+
+    k_w: float = 60.0
+    k_Vw: float = 2000.0
+    k_psi: float = 5.0
+    k_Vpsi: float = 2e5
+
+    def __post_init__(self) -> None:
+        for name in ("k_w", "k_psi"):
+            lo, hi = _RATE_BOUNDS
+            check_number(f"RateGains.{name}", getattr(self, name), minimum=lo, inclusive=True,
+                         maximum=hi)  # fmt: skip
+        for name in ("k_Vw", "k_Vpsi"):
+            lo, hi = _WEIGHT_BOUNDS
+            check_number(f"RateGains.{name}", getattr(self, name), minimum=lo, inclusive=True,
+                         maximum=hi)  # fmt: skip
+
+
+_DEFAULT = RateGains()
+
+HeadingFunction = Callable[[Any], Sequence[Any] | Any]
+
+
+def _call_quietly(f: HeadingFunction, t: Any) -> Any:
+    # NumPy's ufuncs on CasADi symbols forward to CasADi (as references rely on); CasADi >= 3.7
+    # warns about that legacy path on first use
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        return f(t)
+
+
+def _heading_column(heading: HeadingFunction | None, t: Sym) -> Sym:
+    """``(psi*_1(t), psi*_2(t))`` as a CasADi (2, 1) expression of ``t``."""
+    if heading is None:
+        return ca.DM.zeros(2)
+    try:
+        value = _call_quietly(heading, t)
+        if isinstance(value, ca.SX | ca.MX | ca.DM):
+            col = ca.vec(value)
+        else:
+            col = ca.vertcat(*[ca.SX(c) if not isinstance(c, ca.SX) else c for c in value])
+    except Exception as exc:  # noqa: BLE001 - any failure means "not usable on a symbol"
+        raise ValueError(
+            "heading must be a callable t -> (psi1, psi2) in rad that accepts a CasADi symbol: "
+            "use arithmetic, np.sin/np.cos/... or casadi's functions, not math.* or Python "
+            f"branching on t ({type(exc).__name__}: {shorten(str(exc))})"
+        ) from exc
+    if col.shape != (2, 1):
+        raise ValueError(f"heading must return 2 angles (psi1, psi2) in rad, got shape {col.shape}")
+    return col
+
+
+class TorqueController:
+    """Step 5 with the yaw law (theory §9): thrusts and body torques for rigid vehicles.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The model the controller is designed for.
+    vehicles : VehicleParams
+        The vehicles' inertias.
+    gains : Gains
+        Steps 1 to 4 (step 4's ``k_r`` and ``k_Vr`` included).
+    reference : PoseReference
+        The desired bar pose.
+    heading : callable, optional
+        ``t -> (psi*_1, psi*_2)``, the desired headings in rad, written like a reference (it is
+        evaluated on a CasADi symbol and differentiated exactly). Default: both zero.
+    compiled : bool
+        Evaluate the law and the closed loop as compiled C (as :class:`Controller`).
+    k_w, k_Vw, k_psi, k_Vpsi : float
+        Step 5's gains; see :class:`RateGains` for their meaning and the defaults' reasons.
+
+    Notes
+    -----
+    With ``zbar = (z, r_1, r_2)``, ``r_i = R_i e3``, ``b_i = R_i e1`` and ``varpi_i = R_i Omega_i``
+    (theory §9.1 to §9.5)::
+
+        omega_di = omega_ricl + s_i r_i,   s_i = r_i . (h_i x h_i^0') + k_psi sin(phi_i)
+        Delta_i = varpi_i - omega_di
+        varpi_i'_des = omega_di' - k_w Delta_i + (k_Vr/k_Vw)(r_i x rc_i)
+                       + (k_Vpsi/k_Vw) sin(phi_i)(r_i - a_i)
+        tau_i = J_i R_i^T varpi_i'_des + Omega_i x J_i Omega_i
+
+    ``omega_ricl`` and the throttle ``U_i`` are step 4's exact law at ``zbar``; ``omega_di'`` is
+    the derivative of ``omega_di(t, z, R_1, R_2)`` along the closed loop (it uses the current
+    ``Omega_j``, not ``Omega_j'``). Then ``dV5/dt = W5`` (theory §9.5, Identity 5) with::
+
+        V5 = V4 + k_Vpsi sum_i (1 - cos phi_i) + (k_Vw/2) sum_i |Delta_i|^2
+        W5 = W4 - k_Vpsi k_psi sum_i sin^2 phi_i - k_Vw k_w sum_i |Delta_i|^2
+
+    Examples
+    --------
+    >>> import numpy as np, tetherbar as tb
+    >>> from tetherbar.rigid import VehicleParams
+    >>> from tetherbar.control.torque import TorqueController
+    >>> s = tb.paper.setup("exact")
+    >>> tc = TorqueController(s.params, VehicleParams(), s.gains, s.reference)
+    >>> x = tc.equilibrium(0.0)
+    >>> U, tau = tc.torque_command(0.0, x)
+    >>> U.shape, tau.shape
+    ((2,), (2, 3))
+    >>> bool(tc.diagnostics(0.0, x)["V"][4] < 1e-12)
+    True
+    """
+
+    def __init__(
+        self,
+        params: SystemParams,
+        vehicles: VehicleParams,
+        gains: Gains,
+        reference: PoseReference,
+        heading: HeadingFunction | None = None,
+        compiled: bool = False,
+        *,
+        k_w: float = _DEFAULT.k_w,
+        k_Vw: float = _DEFAULT.k_Vw,
+        k_psi: float = _DEFAULT.k_psi,
+        k_Vpsi: float = _DEFAULT.k_Vpsi,
+        _cancel_step4: bool = True,
+        _cancel_yaw: bool = True,
+        _feedforward: bool = True,
+        _yaw_feedforward: bool = True,
+    ) -> None:
+        if not isinstance(vehicles, VehicleParams):
+            raise TypeError(
+                f"vehicles must be a tetherbar.rigid.VehicleParams, got {type(vehicles).__name__}"
+            )
+        if heading is not None and not callable(heading):
+            raise TypeError(
+                f"heading must be a callable t -> (psi1, psi2) or None, got {shorten(heading)}"
+            )
+        self.rate_gains = RateGains(k_w=k_w, k_Vw=k_Vw, k_psi=k_psi, k_Vpsi=k_Vpsi)
+        # step 4 in exact mode checks params, gains and reference (and warns on well-posedness)
+        self.step4 = Controller(params, gains, reference, mode="exact")
+        self.params, self.vehicles, self.gains = params, vehicles, gains
+        self.reference = reference
+        self.heading = heading
+        self._switches = {
+            "cancel_step4": bool(_cancel_step4),
+            "cancel_yaw": bool(_cancel_yaw),
+            "feedforward": bool(_feedforward),
+            "yaw_feedforward": bool(_yaw_feedforward),
+        }
+        self.functions: dict[str, ca.Function] = {}
+        self._build()
+        self._check_heading(np.linspace(0.0, 30.0, 41))
+        self.compiled = bool(compiled)
+        self._fast = {name: FastFunction(f) for name, f in self.functions.items()}
+        if self.compiled:
+            for name in ("torque", "closed_loop"):
+                self._fast[name] = FastFunction(compile_function(self.functions[name]))
+
+    # ------------------------------------------------------------------------------------
+    # graph construction
+
+    def _heading_functions(self, psi_fn: ca.Function) -> list[ca.Function]:
+        """Per vehicle: ``(t, r, w) -> (h, h^0', a, |Pi(r) c|)`` of theory §9.2 and §9.3.
+
+        ``h^0'`` is the derivative of ``h(t, r)`` in ``t`` and along ``r' = w x r``; ``a`` is the
+        vector with ``a . v = r . (h x D_r h[v x r])`` for every ``v`` (a Jacobian: the
+        expression is linear in ``v``).
+        """
+        out = []
+        for i in range(2):
+            t, r, w, v = ca.SX.sym("t"), ca.SX.sym("r", 3), ca.SX.sym("w", 3), ca.SX.sym("v", 3)
+            psi = psi_fn(t)[i]
+            c = ca.vertcat(ca.cos(psi), ca.sin(psi), 0)
+            pc = proj(r, c)
+            h = nrm(pc)
+            h0_dot = ca.jtimes(h, ca.vertcat(t, r), ca.vertcat(1, cross(w, r)))
+            Dh = ca.jtimes(h, r, cross(v, r))
+            a = ca.jacobian(dot(r, cross(h, Dh)), v).T
+            out.append(
+                ca.Function(f"heading{i + 1}", [t, r, w], [h, h0_dot, a, norm(pc)],
+                            ["t", "r", "w"], ["h", "h0_dot", "a", "margin"])
+            )  # fmt: skip
+        return out
+
+    def _build(self) -> None:
+        P, V, G, RG, sw = self.params, self.vehicles, self.gains, self.rate_gains, self._switches
+        F4 = self.step4.functions
+        t = ca.SX.sym("t")
+        psi_fn = ca.Function("heading", [t], [_heading_column(self.heading, t)])
+        self.functions["heading"] = psi_fn
+        heading_fns = self._heading_functions(psi_fn)
+
+        x = ca.SX.sym("x", X_RIGID_SIZE)
+        tx = ca.vertcat(t, x)
+        zbar = _zbar_of(x)
+        veh = F4["vehicle"](t=t, zbar=zbar)
+        lyap = F4["lyapunov"](t=t, zbar=zbar)
+        rc_all = F4["diagnostics"](t=t, zbar=zbar)["rc"]  # (6,): rc_1, rc_2 stacked
+        U = veh["U"]
+        Rs = [_rotation(x, i) for i in range(2)]
+        rs = [R[:, 2] for R in Rs]
+        bs = [R[:, 0] for R in Rs]
+        Oms = [x[XR.Omega[i]] for i in range(2)]
+        varpis = [ca.mtimes(Rs[i], Oms[i]) for i in range(2)]
+
+        omega_d, hs, sin_phi, cos_phi, a_s, margins_h, s_rate = ([] for _ in range(7))
+        for i in range(2):
+            w_ricl = veh["omega_r"][3 * i : 3 * i + 3]
+            hf = heading_fns[i](t=t, r=rs[i], w=w_ricl)
+            h, h0_dot = hf["h"], hf["h0_dot"]
+            sp = dot(rs[i], cross(bs[i], h))
+            cp = dot(bs[i], h)
+            s_i = RG.k_psi * sp
+            if sw["yaw_feedforward"]:
+                s_i = dot(rs[i], cross(h, h0_dot)) + s_i
+            omega_d.append(w_ricl + s_i * rs[i])
+            hs.append(h)
+            sin_phi.append(sp)
+            cos_phi.append(cp)
+            a_s.append(hf["a"])
+            margins_h.append(hf["margin"])
+            s_rate.append(s_i)
+        Deltas = [varpis[i] - omega_d[i] for i in range(2)]
+
+        # d/dt along the loop of anything that depends on (t, z, R_1, R_2), not on Omega_i
+        u_applied = ca.vertcat(U[0] * rs[0], U[1] * rs[1])
+        along = ca.vertcat(
+            1.0,
+            vector_field(P, x[XR.z], u_applied),
+            *[_row_major(ca.mtimes(Rs[i], _skew(Oms[i]))) for i in range(2)],
+            ca.DM.zeros(6),
+        )
+        omega_d_vec = ca.vertcat(*omega_d)
+        omega_d_dot = ca.jtimes(omega_d_vec, tx, along)
+        if not sw["feedforward"]:
+            omega_d_dot = ca.DM.zeros(6)
+
+        taus, acc = [], []
+        for i in range(2):
+            rc = rc_all[3 * i : 3 * i + 3]
+            a_i = omega_d_dot[3 * i : 3 * i + 3] - RG.k_w * Deltas[i]
+            if sw["cancel_step4"]:
+                a_i = a_i + (G.k_Vr / RG.k_Vw) * cross(rs[i], rc)
+            if sw["cancel_yaw"]:
+                a_i = a_i + (RG.k_Vpsi / RG.k_Vw) * sin_phi[i] * (rs[i] - a_s[i])
+            J = ca.DM(V.J_array(i))
+            tau = ca.mtimes(J, ca.mtimes(Rs[i].T, a_i)) + cross(Oms[i], ca.mtimes(J, Oms[i]))
+            taus.append(tau)
+            acc.append(a_i)
+        tau_vec = ca.vertcat(*taus)
+        margins = veh["margins"]
+        heading_margin = ca.vertcat(*margins_h)
+
+        V4, W4 = lyap["V"][3], lyap["W"][3]
+        # 1 - cos phi_i = |b_i - h_i|^2/2 for unit b_i, h_i: the same on SO(3), and never
+        # negative by rounding (b_i . h_i can exceed 1 by an ulp, which k_Vpsi would magnify)
+        V_yaw = 0.5 * RG.k_Vpsi * (sqnorm(bs[0] - hs[0]) + sqnorm(bs[1] - hs[1]))
+        W_yaw = -RG.k_Vpsi * RG.k_psi * (sin_phi[0] ** 2 + sin_phi[1] ** 2)
+        V_rate = 0.5 * RG.k_Vw * (sqnorm(Deltas[0]) + sqnorm(Deltas[1]))
+        W_rate = -RG.k_Vw * RG.k_w * (sqnorm(Deltas[0]) + sqnorm(Deltas[1]))
+        V5 = ca.vertcat(lyap["V"], V4 + V_yaw + V_rate)
+        W5 = ca.vertcat(lyap["W"], W4 + W_yaw + W_rate)
+
+        x_dot = vector_field_rigid(P, V, x, U, tau_vec)
+        self.functions["torque"] = ca.Function(
+            "torque", [t, x], [U, tau_vec, margins, heading_margin],
+            ["t", "x"], ["U", "tau", "margins", "heading_margin"],
+        )  # fmt: skip
+        self.functions["closed_loop"] = ca.Function(
+            "closed_loop_rigid", [t, x], [x_dot], ["t", "x"], ["x_dot"]
+        )
+        self.functions["lyapunov"] = ca.Function(
+            "lyapunov_rigid", [t, x], [V5, W5], ["t", "x"], ["V", "W"]
+        )
+        self.functions["desired_rate"] = ca.Function(
+            "desired_rate", [t, x], [omega_d_vec], ["t", "x"], ["omega_d"]
+        )
+        diag = {
+            "V": V5,
+            "W": W5,
+            "phi": ca.vertcat(*[ca.atan2(sin_phi[i], cos_phi[i]) for i in range(2)]),
+            "Delta": ca.vertcat(*Deltas),
+            "omega_d": omega_d_vec,
+            "omega_d_dot": omega_d_dot,
+            "yaw_rate": ca.vertcat(*s_rate),
+            "h": ca.vertcat(*hs),
+            "a": ca.vertcat(*a_s),
+            "rc": rc_all,
+            "U": U,
+            "tau": tau_vec,
+            "angular_acceleration": ca.vertcat(*acc),
+            "margins": margins,
+            "heading_margin": heading_margin,
+            "psi_ref": psi_fn(t),
+        }
+        self.functions["diagnostics"] = ca.Function(
+            "diagnostics_rigid", [t, x], list(diag.values()), ["t", "x"], list(diag)
+        )
+
+        # The equilibrium trajectory: step 4's, the heading axes on the desired ones (phi = 0),
+        # and the body rates that make Delta_i = 0.
+        zbar_star = F4["equilibrium"](t=t)["zbar_star"]
+        psi = psi_fn(t)
+        R_star = [
+            _rotation_from_thrust(
+                zbar_star[24 + 3 * i : 27 + 3 * i], ca.vertcat(ca.cos(psi[i]), ca.sin(psi[i]), 0)
+            )
+            for i in range(2)
+        ]
+        x_rest = ca.vertcat(zbar_star[0:24], _row_major(R_star[0]), _row_major(R_star[1]),
+                            ca.DM.zeros(6))  # fmt: skip
+        w_star = self.functions["desired_rate"](t, x_rest)
+        Om_star = [ca.mtimes(R_star[i].T, w_star[3 * i : 3 * i + 3]) for i in range(2)]
+        self.functions["equilibrium"] = ca.Function(
+            "equilibrium_rigid", [t], [ca.vertcat(x_rest[0:42], *Om_star)], ["t"], ["x_star"]
+        )
+
+    def _check_heading(self, times: NDArray[np.float64]) -> None:
+        if self.heading is None:
+            return
+        t = ca.SX.sym("t")
+        derivs = [self.functions["heading"](t)]
+        for _ in range(HEADING_CHECK_ORDER):
+            derivs.append(ca.jacobian(derivs[-1], t))
+        f = ca.Function("heading_derivatives", [t], [ca.horzcat(*derivs)])
+        for tk in times:
+            values = np.asarray(f(float(tk)), dtype=float)
+            if not np.all(np.isfinite(values)):
+                raise ValueError(
+                    f"heading: psi* or one of its first {HEADING_CHECK_ORDER} derivatives is not "
+                    f"finite at t = {tk:g} s (got {shorten(values.tolist())}); the law needs "
+                    "psi*'' (math.* functions turn symbols into nan: use np.* or casadi.*)"
+                )
+
+    # ------------------------------------------------------------------------------------
+    # evaluation
+
+    @staticmethod
+    def _check_time(t: float) -> float:
+        tf = float(t)
+        if not math.isfinite(tf):
+            raise NonFiniteError(0.0, f"t must be finite, got {shorten(t)}")
+        return tf
+
+    @staticmethod
+    def _state(t: float, x: ArrayLike) -> NDArray[np.float64]:
+        if type(x) is np.ndarray and x.shape == (X_RIGID_SIZE,) and np.isfinite(x).all():
+            return x
+        try:
+            return check_vector("x", x, X_RIGID_SIZE)
+        except ValueError as exc:
+            if "finite" in str(exc):
+                raise NonFiniteError(t, str(exc)) from exc
+            raise
+
+    @staticmethod
+    def check_margins(
+        t: float, margins: NDArray[np.float64], heading_margin: NDArray[np.float64]
+    ) -> None:
+        """Raise as step 4 does (``n_i . r_i``, ``|T_icl|``, ``|ucl_i|``), and when a desired
+        heading axis is undefined (``Pi(r_i) c_i = 0``, theory §9.6)."""
+        Controller.check_margins(t, margins)
+        for i in range(2):
+            if not heading_margin[i] > DOMAIN_TOLERANCE:
+                raise IllPosedError(
+                    t,
+                    f"the desired heading axis of vehicle {i + 1} is undefined (|Pi(r{i + 1}) "
+                    f"c{i + 1}| = {heading_margin[i]:.3g}): its thrust axis is horizontal and "
+                    "along the desired heading",
+                )
+
+    def torque_command(
+        self, t: float, x: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Thrusts and body torques of the vehicles (theory §9.5).
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        x : ndarray, shape (48,)
+            The rigid-vehicle state (:data:`tetherbar.rigid.XR`).
+
+        Returns
+        -------
+        U : ndarray, shape (2,)
+            Thrusts along ``r_i = R_i e3``, N (step 4's throttle).
+        tau : ndarray, shape (2, 3)
+            Body-frame torques, N m.
+
+        Raises
+        ------
+        ThrottleUndefinedError
+            ``n_i . r_i <= 0``.
+        IllPosedError
+            ``|T_icl|`` or ``|ucl_i|`` vanishes, or the desired heading axis is undefined.
+        NonFiniteError
+            Non-finite input or result.
+        """
+        tf = self._check_time(t)
+        xx = self._state(tf, x)
+        U, tau, margins, heading_margin = self._fast["torque"](tf, xx)
+        if not (
+            margins[:2].min() > 0.0
+            and margins[2:].min() > DOMAIN_TOLERANCE
+            and heading_margin.min() > DOMAIN_TOLERANCE
+        ):
+            self.check_margins(tf, margins, heading_margin)
+        if not (np.isfinite(U).all() and np.isfinite(tau).all()):
+            raise NonFiniteError(tf, f"torque command is not finite: U={U}, tau={tau}")
+        return U, tau.reshape(2, 3)
+
+    def margins(self, t: float, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Step 4's domain margins ``(n_i . r_i, |T_icl|, |ucl_i|)`` (6,) and the heading
+        margins ``|Pi(r_i) c_i|`` (2,), without raising."""
+        tf = self._check_time(t)
+        _, _, m, hm = self._fast["torque"](tf, self._state(tf, x))
+        return m, hm
+
+    def closed_loop(self, t: float, x: ArrayLike) -> NDArray[np.float64]:
+        """``x'`` of the rigid vehicles under this law, shape (48,), for integrators.
+
+        No domain checks (a simulator reads :meth:`margins`); outside the domain the result may
+        be non-finite.
+        """
+        return self._fast["closed_loop"](float(t), x)[0]
+
+    def lyapunov(self, t: float, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(V1..V5, W1..W5)``, each shape (5,)."""
+        tf = self._check_time(t)
+        V, W = self._fast["lyapunov"](tf, self._state(tf, x))
+        return V, W
+
+    def diagnostics(self, t: float, x: ArrayLike) -> Mapping[str, Any]:
+        """Everything the law computes at ``(t, x)``, by name.
+
+        Keys: ``V``, ``W`` (5,) (``V1..V5``, ``W1..W5``); ``phi`` (2,), the yaw errors, rad;
+        ``Delta``, ``omega_d``, ``omega_d_dot``, ``h``, ``a``, ``rc``, ``tau``,
+        ``angular_acceleration`` (2, 3); ``yaw_rate`` (2,), ``s_i`` in rad/s; ``U`` (2,);
+        ``margins`` (6,) and ``heading_margin`` (2,) (see :meth:`margins`); ``psi_ref`` (2,),
+        rad. Computed even outside the domain (values may be non-finite there).
+        """
+        tf = self._check_time(t)
+        out = self.functions["diagnostics"](t=tf, x=self._state(tf, x))
+        d: dict[str, Any] = {k: np.asarray(out[k], dtype=float).ravel() for k in out}
+        for k in ("Delta", "omega_d", "omega_d_dot", "h", "a", "rc", "tau",
+                  "angular_acceleration"):  # fmt: skip
+            d[k] = d[k].reshape(2, 3)
+        return d
+
+    def equilibrium(self, t: float) -> NDArray[np.float64]:
+        """The 48-state on the reference at ``t``: step 4's ``zbar*(t)``, ``R_i`` with thrust
+        axis ``r_i*`` and the desired heading (``phi_i = 0``), and ``Omega_i`` with
+        ``Delta_i = 0``. ``V5`` vanishes there and the closed loop keeps it on the trajectory."""
+        tf = self._check_time(t)
+        return self._fast["equilibrium"](tf)[0]
+
+    def __repr__(self) -> str:
+        return (
+            f"TorqueController(rate_gains={self.rate_gains!r}, compiled={self.compiled}, "
+            f"reference={self.reference!r})"
+        )

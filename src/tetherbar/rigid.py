@@ -1,0 +1,504 @@
+"""Vehicles as rigid bodies (theory §9.1): parameters, the 48-entry state and its vector field.
+
+The state of the system with rigid vehicles is ``x = (z, R_1, R_2, Omega_1, Omega_2)``, 48
+entries in a fixed layout (:data:`XR`):
+
+- ``[0:24]``: ``z``, the 24-state of the bar, cables and vehicle positions (theory §2.2);
+- ``[24:33]``, ``[33:42]``: ``R_1``, ``R_2``, rotations from body to world, row-major;
+- ``[42:45]``, ``[45:48]``: ``Omega_1``, ``Omega_2``, body-frame angular velocities, rad/s.
+
+``r_i = R_i e3`` is the thrust direction, ``b_i = R_i e1`` the heading axis and
+``varpi_i = R_i Omega_i`` the angular velocity in the world frame. The dynamics (theory §9.1)::
+
+    z' = Z(z, (U_1 r_1, U_2 r_2)),   R_i' = R_i S(Omega_i),
+    J_i Omega_i' = tau_i - Omega_i x J_i Omega_i
+
+As in :mod:`tetherbar.model`, every formula is written once on CasADi column vectors; the
+NumPy entry points evaluate a cached CasADi function built from the same code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._backend import is_symbolic
+from .geometry import cross, nrm, proj
+from .model import vector_field
+from .params import SystemParams
+from .state import Z_SIZE, ZBAR_SIZE, check_vector, shorten
+
+__all__ = [
+    "X_RIGID_SIZE",
+    "XR",
+    "VehicleParams",
+    "INERTIA_PER_KG",
+    "vector_field_rigid",
+    "rotations",
+    "body_rates",
+    "thrust_directions",
+    "heading_axes",
+    "world_rates",
+    "zbar_of",
+    "rotation_from_thrust",
+    "rigid_state",
+    "project_rotations",
+    "orthogonality_drift",
+]
+
+Sym = Any
+
+#: Length of the rigid-vehicle state ``x``.
+X_RIGID_SIZE = 48
+
+
+class _RigidLayout:
+    """Named slices of the 48-entry rigid-vehicle state (theory §9.1)."""
+
+    size = X_RIGID_SIZE
+    z = slice(0, 24)
+    R1 = slice(24, 33)
+    R2 = slice(33, 42)
+    Omega1 = slice(42, 45)
+    Omega2 = slice(45, 48)
+    #: ``(R_1, R_2)`` and ``(Omega_1, Omega_2)`` by vehicle index.
+    R = (R1, R2)
+    Omega = (Omega1, Omega2)
+    names = ("z", "R1", "R2", "Omega1", "Omega2")
+
+    def __repr__(self) -> str:
+        return f"XR(size={self.size}, names={self.names})"
+
+
+#: The slices of the rigid-vehicle state ``x`` (48,).
+XR = _RigidLayout()
+
+# --- vehicle parameters -------------------------------------------------------------------
+
+#: Inertia per kilogram of vehicle mass, kg m^2 / kg, of the default vehicles: a 450-mm X
+#: quadrotor of 1.2 kg has ``J ~ diag(0.012, 0.012, 0.022) kg m^2``. The numbers are a
+#: lumped-mass estimate of such a frame, not a measurement: four 70-g motor-and-propeller sets
+#: at 0.225 m from the centre (0.0071 kg m^2 about a horizontal axis, 0.0142 about the vertical
+#: one), arms of 0.2 kg in all, and a 0.8-kg central body (battery, electronics) of about
+#: 15 x 15 x 5 cm; together about (0.011, 0.011, 0.020), rounded up. The same frame carrying
+#: another payload scales in proportion to its mass (the geometry is kept).
+INERTIA_PER_KG = (0.012 / 1.2, 0.012 / 1.2, 0.022 / 1.2)
+#: Accepted range of the principal moments of inertia, kg m^2: a 30-g micro quadrotor has
+#: about 1e-5, a 50-kg multirotor about 10.
+INERTIA_RANGE = (1e-6, 1e4)
+#: Relative asymmetry ``|J - J^T| / |J|`` accepted (rounding of a typed-in matrix).
+SYMMETRY_RTOL = 1e-9
+
+Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+
+
+def _inertia_matrix(name: str, value: Any) -> Matrix3:
+    """One inertia, a 3-vector (principal moments) or a 3x3 matrix, checked; as nested tuples."""
+    what = f"{name} must be a 3-vector or a 3x3 matrix of numbers (kg m^2), got {shorten(value)}"
+    if isinstance(value, str | bytes):
+        raise TypeError(what)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(what) from exc
+    if arr.shape not in ((3,), (3, 3)):
+        raise ValueError(
+            f"{name} must be a 3-vector (a diagonal inertia) or a 3x3 matrix, kg m^2, got "
+            f"{shorten(value)} of shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {shorten(value)}")
+    J = np.diag(arr) if arr.shape == (3,) else arr
+    scale = float(np.abs(J).max())
+    if not np.all(np.abs(J - J.T) <= SYMMETRY_RTOL * scale):
+        raise ValueError(
+            f"{name} must be a symmetric matrix, got {shorten(value)} (J - J^T has entries up "
+            f"to {np.abs(J - J.T).max():.3g} kg m^2)"
+        )
+    J = 0.5 * (J + J.T)
+    moments = np.linalg.eigvalsh(J)
+    lo, hi = INERTIA_RANGE
+    if not moments[0] > 0.0:
+        raise ValueError(
+            f"{name} must be positive definite, got {shorten(value)} with principal moments "
+            f"{np.array2string(moments, precision=4)} kg m^2"
+        )
+    if not (lo <= moments[0] and moments[-1] <= hi):
+        raise ValueError(
+            f"{name} must have principal moments in [{lo:g}, {hi:g}] kg m^2, got "
+            f"{np.array2string(moments, precision=4)} from {shorten(value)}"
+        )
+    # a rigid body's principal moments satisfy the triangle inequality J_a <= J_b + J_c
+    if moments[-1] > (moments[0] + moments[1]) * (1.0 + 1e-9):
+        raise ValueError(
+            f"{name} is not the inertia of a rigid body: its principal moments "
+            f"{np.array2string(moments, precision=4)} kg m^2 break the triangle inequality "
+            "J_max <= J_a + J_b (check the units or a typo in the largest moment)"
+        )
+    return tuple(tuple(float(c) for c in row) for row in J)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """The vehicles as rigid bodies (theory §9.1): inertias, and room for the rotor geometry.
+
+    Parameters
+    ----------
+    inertia : pair of array_like
+        ``(J1, J2)``: each a 3x3 symmetric positive definite matrix in the body frame, or a
+        3-vector of principal moments (a diagonal matrix), kg m^2. Default: the 450-mm class
+        quadrotor of :data:`INERTIA_PER_KG` scaled to the paper's vehicle masses (``m1 = 1.2``,
+        ``m2 = 1.5`` kg), ``diag(0.012, 0.012, 0.022)`` and ``diag(0.015, 0.015, 0.0275)``.
+    rotors : object, optional
+        The rotor geometry (arm length, thrust and drag coefficients, motor lag, limits). Not
+        used by the rigid-body model; reserved for the rotor-level plant. Default ``None``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        An inertia that is not a 3-vector or 3x3 matrix of finite numbers, not symmetric, not
+        positive definite, out of :data:`INERTIA_RANGE`, or not a rigid body's (triangle
+        inequality); the message names ``VehicleParams.inertia[i]`` and the value.
+
+    Examples
+    --------
+    >>> import tetherbar as tb
+    >>> from tetherbar.rigid import VehicleParams
+    >>> v = VehicleParams()
+    >>> v.J(0)[2][2], v.J(1)[0][0]
+    (0.022, 0.015)
+    >>> VehicleParams(inertia=((1.0, 1.0, 2.0), [[1, 0, 0], [0, 1, 0], [0, 0, 1]])).J(0)[2]
+    (0.0, 0.0, 2.0)
+    """
+
+    inertia: tuple[Matrix3, Matrix3] = dataclasses.field(
+        default_factory=lambda: VehicleParams.inertias_for_masses(1.2, 1.5)
+    )
+    rotors: Any = None
+
+    def __post_init__(self) -> None:
+        value = self.inertia
+        if isinstance(value, str | bytes) or not hasattr(value, "__len__") or len(value) != 2:
+            raise ValueError(
+                f"VehicleParams.inertia must be a pair (J1, J2) of 3x3 matrices or 3-vectors, "
+                f"kg m^2, got {shorten(value)}"
+            )
+        checked = tuple(_inertia_matrix(f"VehicleParams.inertia[{i}]", value[i]) for i in (0, 1))
+        object.__setattr__(self, "inertia", checked)
+
+    @staticmethod
+    def inertias_for_masses(m1: float, m2: float) -> tuple[Matrix3, Matrix3]:
+        """The default frame's inertias (:data:`INERTIA_PER_KG`) for vehicle masses in kg."""
+        out: list[Matrix3] = []
+        for name, m in (("m1", m1), ("m2", m2)):
+            if isinstance(m, bool) or not (
+                isinstance(m, numbers.Real) and math.isfinite(m) and m > 0
+            ):
+                raise ValueError(f"{name} must be a positive mass in kg, got {shorten(m)}")
+            d = [round(m * k, 15) for k in INERTIA_PER_KG]
+            out.append(((d[0], 0.0, 0.0), (0.0, d[1], 0.0), (0.0, 0.0, d[2])))
+        return out[0], out[1]
+
+    @classmethod
+    def for_system(cls, params: SystemParams, rotors: Any = None) -> VehicleParams:
+        """The default frame scaled to the vehicle masses ``m1, m2`` of ``params``."""
+        return cls(inertia=cls.inertias_for_masses(params.m1, params.m2), rotors=rotors)
+
+    def J(self, i: int) -> Matrix3:
+        """``J_i`` of vehicle ``i`` (0 or 1) as nested tuples, kg m^2."""
+        return self.inertia[i]
+
+    def J_array(self, i: int) -> NDArray[np.float64]:
+        """``J_i`` as a (3, 3) array, kg m^2."""
+        return np.array(self.inertia[i], dtype=float)
+
+
+# --- the formulas, on CasADi symbols ----------------------------------------------------------
+
+
+def _rotation(x: Sym, i: int) -> Sym:
+    """``R_i`` as a 3x3 CasADi matrix from its row-major block of ``x``."""
+    return ca.reshape(x[XR.R[i]], 3, 3).T
+
+
+def _row_major(M: Sym) -> Sym:
+    """The row-major (9,) column of a 3x3 CasADi matrix."""
+    return ca.reshape(M.T, 9, 1)
+
+
+def _skew(a: Sym) -> Sym:
+    """``S(a)``, theory §1.2."""
+    return ca.vertcat(
+        ca.horzcat(0, -a[2], a[1]), ca.horzcat(a[2], 0, -a[0]), ca.horzcat(-a[1], a[0], 0)
+    )
+
+
+def _thrust_direction(x: Sym, i: int) -> Sym:
+    """``r_i = R_i e3``: the third column of ``R_i``."""
+    return _rotation(x, i)[:, 2]
+
+
+def _heading_axis(x: Sym, i: int) -> Sym:
+    """``b_i = R_i e1``: the first column of ``R_i``."""
+    return _rotation(x, i)[:, 0]
+
+
+def _world_rate(x: Sym, i: int) -> Sym:
+    """``varpi_i = R_i Omega_i``, rad/s."""
+    return ca.mtimes(_rotation(x, i), x[XR.Omega[i]])
+
+
+def _zbar_of(x: Sym) -> Sym:
+    """``zbar = (z, r_1, r_2)`` (30,), the step-4 state seen by the rigid vehicles."""
+    return ca.vertcat(x[XR.z], _thrust_direction(x, 0), _thrust_direction(x, 1))
+
+
+def _rotation_from_thrust(r: Sym, c: Sym) -> Sym:
+    """``R = [h, r x h, r]`` with ``h = nrm(Pi(r) c)``: thrust along ``r``, heading toward ``c``.
+
+    Theory §9.2: ``h`` is the desired heading axis for the horizontal direction ``c``.
+    """
+    h = nrm(proj(r, c))
+    return ca.horzcat(h, cross(r, h), r)
+
+
+def _euler_rate(J: NDArray[np.float64], Omega: Sym, tau: Sym) -> Sym:
+    """``Omega' = J^-1 (tau - Omega x J Omega)``, Euler's equations in the body frame."""
+    Jd = ca.DM(J)
+    return ca.mtimes(ca.DM(np.linalg.inv(J)), tau - cross(Omega, ca.mtimes(Jd, Omega)))
+
+
+def _vector_field_rigid(
+    params: SystemParams, vehicles: VehicleParams, x: Sym, U: Sym, tau: Sym
+) -> Sym:
+    """``x'`` of the rigid vehicles, theory §9.1; ``tau`` stacked (6,), body frame, N m."""
+    z = x[XR.z]
+    r1, r2 = _thrust_direction(x, 0), _thrust_direction(x, 1)
+    z_dot = vector_field(params, z, ca.vertcat(U[0] * r1, U[1] * r2))
+    R_dots, Omega_dots = [], []
+    for i in range(2):
+        Om = x[XR.Omega[i]]
+        R_dots.append(_row_major(ca.mtimes(_rotation(x, i), _skew(Om))))
+        Omega_dots.append(_euler_rate(vehicles.J_array(i), Om, tau[3 * i : 3 * i + 3]))
+    return ca.vertcat(z_dot, *R_dots, *Omega_dots)
+
+
+# --- NumPy entry points --------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=64)
+def _rigid_field_function(params: SystemParams, vehicles: VehicleParams) -> ca.Function:
+    x, U, tau = ca.SX.sym("x", X_RIGID_SIZE), ca.SX.sym("U", 2), ca.SX.sym("tau", 6)
+    return ca.Function(
+        "vector_field_rigid", [x, U, tau], [_vector_field_rigid(params, vehicles, x, U, tau)]
+    )
+
+
+def _stack_pairs(name: str, value: Any) -> Any:
+    """A per-vehicle pair of 3-vectors, (2, 3) or (6,), as one stacked (6,) vector."""
+    if is_symbolic(value):
+        return ca.vec(value.T) if value.shape == (2, 3) else value
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"{name} must be a numeric array of shape (2, 3), got {shorten(value)}"
+        ) from exc
+    if arr.shape not in ((2, 3), (6,)):
+        raise ValueError(f"{name} must have shape (2, 3) or (6,), got shape {arr.shape}")
+    return check_vector(name, arr.reshape(6), 6)
+
+
+def _check_types(params: Any, vehicles: Any) -> None:
+    if not isinstance(params, SystemParams):
+        raise TypeError(f"params must be a SystemParams, got {type(params).__name__}")
+    if not isinstance(vehicles, VehicleParams):
+        raise TypeError(
+            f"vehicles must be a tetherbar.rigid.VehicleParams, got {type(vehicles).__name__}"
+        )
+
+
+def vector_field_rigid(
+    params: SystemParams, vehicles: VehicleParams, x: ArrayLike, U: ArrayLike, tau: ArrayLike
+) -> Any:
+    """``x' = f(x, U, tau)`` of the system with rigid vehicles, theory §9.1.
+
+    Parameters
+    ----------
+    params : SystemParams
+    vehicles : VehicleParams
+    x : ndarray, shape (48,)
+        The rigid-vehicle state (layout :data:`XR`).
+    U : ndarray, shape (2,)
+        Thrusts along ``r_i = R_i e3``, N.
+    tau : ndarray, shape (2, 3) or (6,)
+        Body-frame torques of the vehicles, N m.
+
+    Returns
+    -------
+    ndarray, shape (48,)
+        ``x'`` in the layout of ``x`` (a CasADi expression for symbolic arguments).
+
+    Notes
+    -----
+    ``z' = Z(z, (U_1 r_1, U_2 r_2))`` (theory §2.5), ``R_i' = R_i S(Omega_i)`` and
+    ``J_i Omega_i' = tau_i - Omega_i x J_i Omega_i``.
+
+    Examples
+    --------
+    >>> import numpy as np, tetherbar as tb
+    >>> from tetherbar.rigid import VehicleParams, rigid_state, vector_field_rigid
+    >>> p = tb.SystemParams.paper()
+    >>> x = rigid_state(np.concatenate([tb.transforms.hover_state(p), [0, 0, 1, 0, 0, 1]]))
+    >>> U = [np.linalg.norm(tb.transforms.hover_forces(p)[i:i + 3]) for i in (0, 3)]
+    >>> bool(np.abs(vector_field_rigid(p, VehicleParams(), x, U, np.zeros((2, 3)))).max() < 1e-12)
+    True
+    """
+    _check_types(params, vehicles)
+    tau_flat = _stack_pairs("tau", tau)
+    if is_symbolic(x, U, tau_flat):
+        return _vector_field_rigid(params, vehicles, x, U, tau_flat)
+    xa = check_vector("x", x, X_RIGID_SIZE)
+    Ua = check_vector("U", U, 2)
+    out = _rigid_field_function(params, vehicles)(xa, Ua, tau_flat)
+    return np.asarray(out, dtype=float).ravel()
+
+
+def _leading(x: ArrayLike, name: str = "x") -> NDArray[np.float64]:
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 0 or arr.shape[-1] != X_RIGID_SIZE:
+        raise ValueError(f"{name} must have shape (..., {X_RIGID_SIZE}), got shape {arr.shape}")
+    return arr
+
+
+def rotations(x: ArrayLike) -> NDArray[np.float64]:
+    """``(R_1, R_2)`` stacked, shape ``(..., 2, 3, 3)`` (works on time-major arrays too)."""
+    arr = _leading(x)
+    return np.stack([arr[..., XR.R1], arr[..., XR.R2]], axis=-2).reshape(*arr.shape[:-1], 2, 3, 3)
+
+
+def body_rates(x: ArrayLike) -> NDArray[np.float64]:
+    """``(Omega_1, Omega_2)`` stacked, shape ``(..., 2, 3)``, rad/s (body frames)."""
+    arr = _leading(x)
+    return np.stack([arr[..., XR.Omega1], arr[..., XR.Omega2]], axis=-2)
+
+
+def thrust_directions(x: ArrayLike) -> NDArray[np.float64]:
+    """``r_i = R_i e3`` stacked, shape ``(..., 2, 3)``."""
+    return rotations(x)[..., :, 2]
+
+
+def heading_axes(x: ArrayLike) -> NDArray[np.float64]:
+    """``b_i = R_i e1`` stacked, shape ``(..., 2, 3)``."""
+    return rotations(x)[..., :, 0]
+
+
+def world_rates(x: ArrayLike) -> NDArray[np.float64]:
+    """``varpi_i = R_i Omega_i`` stacked, shape ``(..., 2, 3)``, rad/s (world frame)."""
+    return np.einsum("...ij,...j->...i", rotations(x), body_rates(x))
+
+
+def zbar_of(x: ArrayLike) -> NDArray[np.float64]:
+    """``zbar = (z, r_1, r_2)``, shape ``(..., 30)``: the step-4 state of a rigid-vehicle state."""
+    arr = _leading(x)
+    r = thrust_directions(arr)
+    return np.concatenate([arr[..., XR.z], r[..., 0, :], r[..., 1, :]], axis=-1)
+
+
+@functools.lru_cache(maxsize=1)
+def _rotation_function() -> ca.Function:
+    r, c = ca.SX.sym("r", 3), ca.SX.sym("c", 3)
+    return ca.Function("rotation_from_thrust", [r, c], [_row_major(_rotation_from_thrust(r, c))])
+
+
+def rotation_from_thrust(r: ArrayLike, psi: float = 0.0) -> NDArray[np.float64]:
+    """The rotation with thrust axis ``r`` and heading ``psi`` (rad), shape (3, 3).
+
+    ``R = [h, r x h, r]`` with ``h = nrm(Pi(r) c)`` and ``c = (cos psi, sin psi, 0)``
+    (theory §9.2): the heading axis ``b = R e1`` is the desired one, the yaw error is zero.
+
+    Raises
+    ------
+    ValueError
+        ``r`` is not a finite 3-vector of norm 1 (to 1e-9), or ``Pi(r) c`` vanishes (``r``
+        horizontal and along ``c``: the heading is undefined).
+    """
+    ra = check_vector("r", r, 3)
+    if abs(np.linalg.norm(ra) - 1.0) > 1e-9:
+        raise ValueError(f"r must be a unit vector, got {shorten(ra)} of norm {np.linalg.norm(ra)}")
+    psi_f = float(psi)
+    if not math.isfinite(psi_f):
+        raise ValueError(f"psi must be a finite angle in rad, got {shorten(psi)}")
+    c = np.array([math.cos(psi_f), math.sin(psi_f), 0.0])
+    if np.linalg.norm(c - ra * (ra @ c)) < 1e-9:
+        raise ValueError(
+            f"the heading psi = {psi_f:g} rad is undefined for the thrust axis r = {shorten(ra)}: "
+            "r is horizontal and along (cos psi, sin psi, 0)"
+        )
+    return np.asarray(_rotation_function()(ra, c), dtype=float).reshape(3, 3)
+
+
+def rigid_state(
+    zbar: ArrayLike,
+    headings: ArrayLike = (0.0, 0.0),
+    Omega: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """The 48-state with the thrust directions of ``zbar`` and the given headings.
+
+    Parameters
+    ----------
+    zbar : ndarray, shape (30,)
+        ``(z, r_1, r_2)``; ``r_i`` unit vectors.
+    headings : pair of float
+        ``(psi_1, psi_2)``, rad: ``R_i`` of :func:`rotation_from_thrust` (zero yaw error
+        with respect to these headings).
+    Omega : ndarray, shape (2, 3), optional
+        Body angular velocities, rad/s. Default zero.
+
+    Returns
+    -------
+    ndarray, shape (48,)
+    """
+    zb = check_vector("zbar", zbar, ZBAR_SIZE)
+    psi = check_vector("headings", headings, 2)
+    Om = np.zeros(6) if Omega is None else _stack_pairs("Omega", Omega)
+    Rs = [rotation_from_thrust(zb[Z_SIZE + 3 * i : Z_SIZE + 3 * i + 3], psi[i]) for i in (0, 1)]
+    return np.concatenate([zb[:Z_SIZE], Rs[0].ravel(), Rs[1].ravel(), Om])
+
+
+def _nearest_rotation(M: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The rotation nearest to ``M`` in the Frobenius norm (polar factor, by SVD)."""
+    U_, _, Vt = np.linalg.svd(M)
+    D = np.ones(3)
+    D[2] = np.sign(np.linalg.det(U_ @ Vt))
+    return (U_ * D) @ Vt
+
+
+def project_rotations(x: ArrayLike) -> NDArray[np.float64]:
+    """``x`` with each ``R_i`` replaced by the nearest rotation matrix (the polar factor).
+
+    The projection onto SO(3) used between integration steps: rotations are fixed points, and
+    a matrix off SO(3) by ``e`` moves by ``O(e)``. ``z`` and ``Omega_i`` are kept.
+    """
+    arr = check_vector("x", x, X_RIGID_SIZE).copy()
+    for s in XR.R:
+        arr[s] = _nearest_rotation(arr[s].reshape(3, 3)).ravel()
+    return arr
+
+
+def orthogonality_drift(x: ArrayLike) -> Any:
+    """``max_i |R_i^T R_i - I|`` (largest entry), the distance of ``x`` from SO(3) x SO(3).
+
+    Works on ``(48,)`` (returns a float) and on time-major ``(N, 48)`` arrays (returns (N,)).
+    """
+    R = rotations(x)
+    err = np.abs(np.einsum("...ki,...kj->...ij", R, R) - np.eye(3)).max(axis=(-1, -2, -3))
+    return float(err) if np.ndim(err) == 0 else err
