@@ -28,6 +28,7 @@ import tetherbar as tb
 from tetherbar import cli
 from tetherbar.analysis import maps
 from tetherbar.analysis import sweep as sw
+from tetherbar.sim.events import NEAR_EDGE
 
 SMALL = """
 [sweep]
@@ -214,7 +215,8 @@ def test_relative_to_scenario_reproduces_its_state() -> None:
 # --- running: in process, pool, Dask, resume ------------------------------------------------------
 
 
-def test_rows_in_process(reference_rows: list[dict]) -> None:
+def test_rows_in_process(small_file: Path, reference_rows: list[dict]) -> None:
+    rtol = sw.load_sweep(small_file).simulation["rtol"]
     by_status = {r["status"] for r in reference_rows}
     assert by_status == {"SUCCESS", "THROTTLE_UNDEFINED"}
     for r in reference_rows:
@@ -222,7 +224,15 @@ def test_rows_in_process(reference_rows: list[dict]) -> None:
         assert (r["t_event_s"] is not None) == left
         assert r["t_end_s"] == pytest.approx(r["t_event_s"] if left else 2.0)
         if left:
-            assert r["cable_rate_rad_s"] == 6.0 and r["min_n_dot_r"] < 1e-6
+            assert r["cable_rate_rad_s"] == 6.0
+            if "ceases to exist" in r["message"]:
+                # the integrator stopped short of the singular edge: the status promises a margin
+                # below NEAR_EDGE of its initial value (at most 1: a cosine)
+                assert 0.0 < r["min_n_dot_r"] < NEAR_EDGE
+            else:
+                # the crossing is located to machine precision in t on the dense output, so the
+                # margin there is zero to within the integrator's own accuracy, its rtol
+                assert abs(r["min_n_dot_r"]) <= rtol
         else:
             assert r["min_tension_N"] > 0 and r["min_n_dot_r"] > 0 and r["min_T_cl_norm_N"] > 0
         assert r["peak_position_error_m"] >= r["final_position_error_m"] >= 0

@@ -171,6 +171,19 @@ def failure_message(t: float, msg: str | None, monitor: FastFunction, y: Any) ->
     )
 
 
+#: Root finding in time to the last bit: an absolute ``xtol`` (as 1e-12 was) is coarse on the
+#: short steps an integrator takes next to a singular edge, where the margin moves fast: a step
+#: of 5e-11 s left ``n . r`` at 4.6e-5 instead of zero.
+CROSSING_XTOL, CROSSING_RTOL = 1e-300, 4.0 * float(np.finfo(float).eps)
+
+
+def crossing_time(
+    g: Callable[..., float], t_old: float, t_new: float, args: tuple[Any, ...] = ()
+) -> float:
+    """The time in ``[t_old, t_new]`` at which ``g`` changes sign, to machine precision."""
+    return float(brentq(g, t_old, t_new, args=args, xtol=CROSSING_XTOL, rtol=CROSSING_RTOL))
+
+
 def locate(
     monitor: FastFunction, dense: Any, t_old: float, t_new: float, j: int
 ) -> tuple[float, int]:
@@ -187,7 +200,7 @@ def locate(
         if g(t_old, k) <= 0.0:
             t_k = t_old
         else:
-            t_k = brentq(g, t_old, t_new, args=(k,), xtol=1e-12, rtol=1e-12)
+            t_k = crossing_time(g, t_old, t_new, args=(k,))
         if t_k < best_t:
             best_t, best_j = t_k, k
     if best_j in (0, 1):

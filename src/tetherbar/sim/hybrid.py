@@ -21,7 +21,6 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import DOP853
-from scipy.optimize import brentq
 
 from .._backend import FastFunction
 from ..control.controller import DOMAIN_TOLERANCE, Controller
@@ -36,6 +35,7 @@ from .events import (
     Probe,
     Watch,
     all_finite,
+    crossing_time,
     domain_message,
     failure,
     first_non_finite_time,
@@ -270,7 +270,7 @@ def _run(
                 for k in bad:
                     thr = 0.0 if k < 4 else DOMAIN_TOLERANCE
                     g = _margin(f["switch"], dense, int(k), thr)
-                    tk = brentq(g, t_old, solver.t, xtol=1e-13) if g(t_old) > 0 else t_old
+                    tk = crossing_time(g, t_old, solver.t) if g(t_old) > 0 else t_old
                     if tk < first:
                         first, k_first = tk, int(k)
                 t_stop = first
