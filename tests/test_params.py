@@ -9,6 +9,7 @@ import re
 import pytest
 
 import tetherbar as tb
+from tetherbar.params import bounds
 
 PAPER = {
     "m": 0.5,
@@ -45,6 +46,38 @@ PAPER_GAINS = {
 
 POSITIVE_PARAMS = ("m", "J", "m1", "m2", "l1", "l2", "g")
 
+# The bounds, as the messages write them (pinned here: a change of a bound is a decision).
+PARAM_RANGES = {
+    "m": "[0.001, 1000] kg",
+    "J": "[1e-07, 1e+07] kg m^2",
+    "m1": "[0.001, 1000] kg",
+    "m2": "[0.001, 1000] kg",
+    "d1": "[-100, 100] m",
+    "d2": "[-100, 100] m",
+    "l1": "[0.01, 100] m",
+    "l2": "[0.01, 100] m",
+    "g": "[0.1, 100] m/s^2",
+}
+GAIN_RANGES = {
+    "kp": "[1e-06, 1e+06] 1/s^2",
+    "kv": "[0.001, 1000] 1/s",
+    "sp": "[0.001, 1e+06] m",
+    "sv": "[0.001, 1e+06] m/s",
+    "beta": "[1e-06, 1e+09]",
+    "kp_n": "[1e-06, 1e+06] 1/s^2",
+    "kd_n": "[1e-06, 1e+06] rad/s^2",
+    "sd": "[0.001, 1e+06] rad/s",
+    "k": "[-1e+06, 1e+06] 1/s^2",
+    "k_xi": "[1e-06, 1e+09]",
+    "k_theta": "[1e-06, 1e+09]",
+    "k_gamma": "[0.001, 1000] 1/s",
+    "k_omega": "[0.001, 1000] 1/s",
+    "k_Vgamma": "[1e-06, 1e+09]",
+    "k_Vomega": "[1e-06, 1e+09]",
+    "k_r": "[0.001, 1000] 1/s",
+    "k_Vr": "[1e-06, 1e+09]",
+}
+
 
 # --- SystemParams -----------------------------------------------------------------------------
 
@@ -80,19 +113,66 @@ def test_params_non_finite(name: str, bad: float) -> None:
 @pytest.mark.parametrize("name", POSITIVE_PARAMS)
 @pytest.mark.parametrize("bad", [0.0, -1e-12, -2.5])
 def test_params_non_positive(name: str, bad: float) -> None:
-    msg = f"SystemParams.{name} must be > 0, got {bad!r}; expected a positive value in SI units"
+    msg = f"SystemParams.{name} must be > 0, got {bad!r}; expected a value in {PARAM_RANGES[name]}"
     with pytest.raises(ValueError, match=re.escape(msg)):
         tb.SystemParams(**{**PAPER, name: bad})
+
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_params_bounds_are_inclusive_and_refused_beyond(name: str) -> None:
+    """Each bound itself is admitted; a value 1 % beyond it is refused with the range and the
+    reason. (d1, d2 at their bounds keep their distance: the other attachment is the paper's.)"""
+    lo, hi = bounds(tb.SystemParams, name)
+    for edge in (lo, hi):
+        assert getattr(tb.SystemParams(**{**PAPER, name: edge}), name) == edge
+    why = dataclasses.fields(tb.SystemParams)[list(PAPER).index(name)].metadata["why"]
+    for beyond in (hi * 1.01, lo * 0.99 if lo > 0 else lo * 1.01):
+        msg = f"SystemParams.{name} must be in {PARAM_RANGES[name]}, got {beyond!r}: {why}"
+        with pytest.raises(ValueError, match=re.escape(msg)):
+            tb.SystemParams(**{**PAPER, name: beyond})
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "problem"),
+    [
+        ("m", 1e308, "must be in [0.001, 1000] kg, got 1e+308"),
+        ("l1", 1e300, "must be in [0.01, 100] m, got 1e+300"),
+        ("m1", 1e-9, "1e-9 kg stalls the integrator"),
+        ("m2", 10**400, "got an integer of 401 digits"),
+        ("J", 10**5000, "got an integer of 5001 digits"),
+    ],
+    ids=["m-1e308", "l1-1e300", "m1-1e-9", "m2-401-digits", "J-5001-digits"],
+)
+def test_params_huge_and_tiny_values(name: str, value: float, problem: str) -> None:
+    with pytest.raises(ValueError, match=re.escape(problem)) as info:
+        tb.SystemParams(**{**PAPER, name: value})
+    assert len(str(info.value)) < 250 and "\n" not in str(info.value)
+
+
+def test_params_non_number_is_shortened() -> None:
+    with pytest.raises(TypeError) as info:
+        tb.SystemParams(**{**PAPER, "m": "x" * 1_000_000})
+    message = str(info.value)
+    assert "(1000000 characters)" in message and len(message) < 250
+    assert "expected a number in [0.001, 1000] kg" in message
 
 
 @pytest.mark.parametrize("d", [0.3, 0.0, -0.2])
 def test_params_equal_attachments(d: float) -> None:
     msg = (
-        f"SystemParams.d1 and SystemParams.d2 must differ, got d1 = d2 = {d!r}; "
-        "expected two distinct attachment points on the bar"
+        f"SystemParams.d1 and SystemParams.d2 must differ by at least 0.01 m, got d1 = {d!r}, "
+        f"d2 = {d!r}; expected two distinct attachment points"
     )
     with pytest.raises(ValueError, match=re.escape(msg)):
         tb.SystemParams(**{**PAPER, "d1": d, "d2": d})
+
+
+def test_params_attachments_closer_than_a_centimetre() -> None:
+    with pytest.raises(
+        ValueError, match=r"must differ by at least 0.01 m, got d1 = 0.3, d2 = 0.2951"
+    ):
+        tb.SystemParams(**{**PAPER, "d1": 0.3, "d2": 0.2951})
+    assert tb.SystemParams(**{**PAPER, "d1": 0.3, "d2": 0.29}).d2 == 0.29
 
 
 @pytest.mark.parametrize("d1, d2", [(0.3, 0.1), (-0.2, -0.7), (0.0, 0.4), (-0.4, 0.0)])
@@ -170,12 +250,54 @@ GAIN_NAMES_POSITIVE = sorted(n for n in PAPER_GAINS if n != "k")
 @pytest.mark.parametrize("name", GAIN_NAMES_POSITIVE)
 @pytest.mark.parametrize("bad", [0.0, -1.0])
 def test_gains_non_positive(name: str, bad: float) -> None:
-    msg = f"Gains.{name} must be > 0, got {bad!r}; expected a positive value in SI units"
+    msg = f"Gains.{name} must be > 0, got {bad!r}; expected a value in {GAIN_RANGES[name]}"
     with pytest.raises(ValueError, match=re.escape(msg)):
         tb.Gains.paper().replace(**{name: bad})
 
 
-@pytest.mark.parametrize("k", [0.0, -3.5, -1e6, 1e-9])
+@pytest.mark.parametrize("name", sorted(PAPER_GAINS))
+def test_gains_bounds_are_inclusive_and_refused_beyond(name: str) -> None:
+    lo, hi = bounds(tb.Gains, name)
+    base = tb.Gains.paper()
+    # kd_n / sd is bounded too: kd_n at its maximum needs a large sd, sd at its minimum a small kd_n
+    if name == "kd_n":
+        base = base.replace(sd=1e6)
+    if name == "sd":
+        base = base.replace(kd_n=1e-3)
+    for edge in (lo, hi):
+        assert getattr(base.replace(**{name: edge}), name) == edge
+    for beyond in (hi * 1.01, lo * 0.99 if lo > 0 else lo * 1.01):
+        msg = f"Gains.{name} must be in {GAIN_RANGES[name]}, got {beyond!r}: "
+        with pytest.raises(ValueError, match=re.escape(msg)):
+            base.replace(**{name: beyond})
+
+
+def test_gains_damping_rate_is_bounded() -> None:
+    """kd_n/sd is the attitude damping rate near rest: above 1e3 1/s the run is stiff."""
+    g = tb.Gains.paper()
+    assert g.replace(kd_n=2500.0).kd_n == 2500.0  # sd = 2.5: exactly 1e3 1/s
+    with pytest.raises(
+        ValueError, match=r"Gains.kd_n / Gains.sd = 4e\+05 1/s must be at most 1000"
+    ):
+        g.replace(kd_n=1e6)
+    with pytest.raises(ValueError, match=r"lower kd_n or raise sd"):
+        g.replace(sd=1e-3)
+
+
+@pytest.mark.parametrize("cls", [tb.SystemParams, tb.Gains])
+def test_every_field_documents_its_unit_meaning_and_bounds(cls: type) -> None:
+    """The one source of the schema's bounds: every field has unit, doc, bounds and why, and
+    the bounds admit the paper's values with room (inside, not at an edge)."""
+    paper = cls.paper()  # type: ignore[attr-defined]
+    for f in dataclasses.fields(cls):
+        md = f.metadata
+        assert set(md) == {"unit", "doc", "bounds", "why"}, f.name
+        lo, hi = md["bounds"]
+        assert lo < getattr(paper, f.name) < hi, f.name
+        assert md["doc"] and len(md["why"]) > 20, f.name
+
+
+@pytest.mark.parametrize("k", [0.0, -3.5, -1e6, 1e-9, 1e6])
 def test_gains_any_finite_k(k: float) -> None:
     assert tb.Gains.paper().replace(k=k).k == k
 

@@ -146,12 +146,12 @@ BAD: list[tuple[str, dict[str, Any], str, str]] = [
     ("table as value", {"params": 3}, "params", "expected a table"),
     ("wrong type", {"params": {"m": "heavy"}}, "params.m", "got a string"),
     ("bool for a number", {"duration": True}, "duration", "got a boolean"),
-    ("negative mass", {"params": {"m": -0.5}}, "params.m", "expected a number > 0"),
-    ("zero cable", {"params": {"l2": 0}}, "params.l2", "> 0"),
+    ("negative mass", {"params": {"m": -0.5}}, "params.m", "expected a number in [0.001, 1000]"),
+    ("zero cable", {"params": {"l2": 0}}, "params.l2", "in [0.01, 100]"),
     ("nan", {"params": {"J": math.nan}}, "params.J", "params.J = nan"),
     ("infinite duration", {"duration": math.inf}, "duration", "expected a number > 0"),
     ("d1 == d2", {"params": {"d1": 0.3, "d2": 0.3}}, "params.d2", "must differ"),
-    ("negative gain", {"gains": {"kv": -1.0}}, "gains.kv", "expected a number > 0"),
+    ("negative gain", {"gains": {"kv": -1.0}}, "gains.kv", "expected a number in [0.001, 1000]"),
     ("bad choice", {"mode": "exakt"}, "mode", 'did you mean "exact"'),
     ("short vector", {"reference": {"kind": "hover", "position": [1, 2]}},
      "reference.position", "expected a list of 3 numbers"),
@@ -162,7 +162,7 @@ BAD: list[tuple[str, dict[str, Any], str, str]] = [
     ("float order", {"reference": {"kind": "point-to-point", "order": 5.5}},
      "reference.order", "expected an integer"),
     ("low order", {"reference": {"kind": "point-to-point", "order": 3}},
-     "reference.order", ">= 5"),
+     "reference.order", "an integer in [5, 10]"),
     ("opposite turn", {"reference": {"kind": "point-to-point", "direction_end": [-1, 0, 0]}},
      "reference.direction_end", "opposite"),
     ("pose key without pose", {"initial": {"p": [0, 0, 1]}}, "initial.p", "initial.kind"),
@@ -171,7 +171,7 @@ BAD: list[tuple[str, dict[str, Any], str, str]] = [
     ("cable along the bar", {"initial": {"kind": "pose", "n2": [1, 0, 0]}},
      "initial.n2", "not along the bar"),
     ("unknown plant option", {"plant": {"wind": 1.0}}, "plant.wind", "unknown key"),
-    ("negative lag", {"plant": {"tau_att": -0.1}}, "plant.tau_att", ">= 0"),
+    ("negative lag", {"plant": {"tau_att": -0.1}}, "plant.tau_att", "0 or a number in [0.001, 10]"),
     ("noise without a rate", {"plant": {"noise_position": 0.01}}, "plant.control_rate", "> 0"),
     ("ill-posed gains", {"gains": {"kp": 30.0}}, "gains.kp", "well-posedness"),
     ("ill-posed separation", {"gains": {"k": 80.0}}, "gains.k", "well-posedness"),
@@ -189,7 +189,7 @@ def test_bad_scenarios_name_the_key(what: str, data: dict[str, Any], key: str, t
 
 def test_message_shows_value_and_expectation() -> None:
     msg = str(_error({"params": {"m": -0.5}}))
-    assert msg == "test.toml: params.m = -0.5: expected a number > 0 (bar mass, kg)"
+    assert msg == "test.toml: params.m = -0.5: expected a number in [0.001, 1000] (bar mass, kg)"
 
 
 def test_well_posedness_message_says_what_to_lower() -> None:

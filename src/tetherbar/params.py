@@ -12,32 +12,145 @@ import numbers
 from dataclasses import dataclass, fields
 from typing import Any
 
-__all__ = ["SystemParams", "Gains"]
+__all__ = [
+    "SystemParams",
+    "Gains",
+    "bounds",
+    "range_text",
+    "in_bounds",
+    "count_digits",
+    "paper_separation",
+    "MIN_SEPARATION",
+]
+
+# --- bounds -----------------------------------------------------------------------------------
+# Every field carries metadata: its unit, a one-line meaning, closed bounds (lo, hi) and why.
+# The bounds keep a run finite and the integrator's work bounded (measured on the paper's circle:
+# see each reason); they admit the paper's values and every shipped preset with room to spare.
+# The scenario schema (tetherbar.scenario.SCHEMA) reads them from here.
+
+#: Masses, kg: a gram to a tonne.
+MASS = (1e-3, 1e3)
+_MASS_WHY = (
+    "lighter makes the run stiff (accelerations grow as 1/mass: 1e-9 kg stalls the integrator), "
+    "heavier is beyond any multirotor team"
+)
+#: Lengths, m: a centimetre to a hundred metres.
+LENGTH = (1e-2, 1e2)
+_LENGTH_WHY = (
+    "shorter makes the run stiff (the pendulum rate sqrt(g/l) and the step-4 correction grow "
+    "as 1/l), longer is beyond any tethered flight"
+)
+#: Rates, 1/s: time constants from 1 ms to 1000 s.
+RATE = (1e-3, 1e3)
+_RATE_WHY = (
+    "a time constant below 1 ms is beyond any vehicle's actuators and makes the run stiff, "
+    "above 1000 s the term does nothing within a run"
+)
+#: Squares of rates, 1/s^2.
+RATE2 = (RATE[0] ** 2, RATE[1] ** 2)
+_RATE2_WHY = "the square of a rate in [1e-3, 1e3] 1/s (a time constant from 1 ms to 1000 s)"
+#: Saturation levels (m, m/s, rad/s).
+SATURATION = (1e-3, 1e6)
+_SATURATION_WHY = (
+    "below 1e-3 the saturation acts as a sign function (the law chatters, the run stalls); "
+    "above 1e6 it never acts"
+)
+#: Weights of Lyapunov terms (dimensionless).
+WEIGHT = (1e-6, 1e9)
+_WEIGHT_WHY = "weights spread over more than 15 decades lose the smaller Lyapunov terms in float64"
+#: Closest two attachment points may be, m (the smallest length).
+MIN_SEPARATION = LENGTH[0]
+#: Fastest damping rate ``kd_n / sd`` of the attitude law near ``y = 0``, 1/s.
+MAX_DAMPING_RATE = RATE[1]
 
 
-def _check_finite(obj: Any) -> None:
+def _spec(
+    unit: str, doc: str, lo_hi: tuple[float, float], why: str, default: float | None = None
+) -> Any:
+    metadata = {"unit": unit, "doc": doc, "bounds": lo_hi, "why": why}
+    if default is None:
+        return dataclasses.field(metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def bounds(cls: type, name: str) -> tuple[float, float]:
+    """Closed bounds ``(lo, hi)`` of field ``name`` of :class:`SystemParams` or :class:`Gains`.
+
+    >>> bounds(SystemParams, "m")
+    (0.001, 1000.0)
+    """
+    lo_hi: tuple[float, float] = {f.name: f for f in fields(cls)}[name].metadata["bounds"]
+    return lo_hi
+
+
+def range_text(lo: float, hi: float, unit: str = "") -> str:
+    """``"in [lo, hi] unit"``, as the messages write a range.
+
+    >>> range_text(0.001, 1000.0, "kg")
+    'in [0.001, 1000] kg'
+    """
+    return f"in [{lo:g}, {hi:g}]" + (f" {unit}" if unit else "")
+
+
+def in_bounds(value: Any, lo: float, hi: float) -> bool:
+    """``lo <= value <= hi``, exact for integers of any size (no conversion to float)."""
+    return bool(lo <= value <= hi)
+
+
+def count_digits(n: int) -> int:
+    """Decimal digits of ``|n|``, for integers too long to print (Python refuses ``str`` of
+    more than 4300 digits).
+
+    >>> count_digits(10**5000), count_digits(-999), count_digits(0)
+    (5001, 3, 1)
+    """
+    n = abs(n)
+    d = max(int((n.bit_length() - 1) * math.log10(2)) - 1, 0)  # at most the true count - 1
+    while 10 ** (d + 1) <= n:
+        d += 1
+    return d + 1
+
+
+def _short(value: Any) -> str:
+    """``repr(value)`` of at most about 80 characters (a huge value is never echoed)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
+        return f"an integer of {count_digits(value)} digits"
+    text = repr(value) if not isinstance(value, str) or len(value) <= 80 else repr(value[:60])
+    if isinstance(value, str) and len(value) > 80:
+        return f"{text[:-1]}...{text[-1]} ({len(value)} characters)"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _check_fields(obj: Any) -> None:
+    """Every field a real number (not a bool) within its bounds; the message names the field,
+    the value received and the range expected."""
+    owner = type(obj).__name__
     for f in fields(obj):
         value = getattr(obj, f.name)
+        lo, hi = f.metadata["bounds"]
+        unit = f.metadata["unit"]
+        name = f"{owner}.{f.name}"
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise TypeError(
-                f"{type(obj).__name__}.{f.name} must be a real number, got {value!r} "
-                f"of type {type(value).__name__}"
+                f"{name} must be a real number, got {_short(value)} of type "
+                f"{type(value).__name__}; expected a number {range_text(lo, hi, unit)}"
             )
-        if not math.isfinite(value):
+        if not isinstance(value, numbers.Integral) and not math.isfinite(value):
             raise ValueError(
-                f"{type(obj).__name__}.{f.name} must be finite, got {value!r}; "
-                "expected a finite real number"
+                f"{name} must be finite, got {value!r}; expected a finite real number "
+                f"{range_text(lo, hi, unit)}"
             )
-
-
-def _check_positive(obj: Any, names: tuple[str, ...]) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if value <= 0.0:
+        if in_bounds(value, lo, hi):
+            continue
+        if lo > 0 and value <= 0:
             raise ValueError(
-                f"{type(obj).__name__}.{name} must be > 0, got {value!r}; "
-                "expected a positive value in SI units"
+                f"{name} must be > 0, got {_short(value)}; expected a value "
+                f"{range_text(lo, hi, unit)}"
             )
+        raise ValueError(
+            f"{name} must be {range_text(lo, hi, unit)}, got {_short(value)}: {f.metadata['why']}"
+        )
 
 
 @dataclass(frozen=True)
@@ -63,9 +176,11 @@ class SystemParams:
 
     Raises
     ------
+    TypeError
+        A value is not a real number (a string, a bool, None).
     ValueError
-        A value is not finite, a mass, the inertia, a cable length or ``g`` is not positive,
-        or ``d1 == d2``.
+        A value is not finite or outside its bounds (:func:`bounds`; each field's metadata
+        gives its unit, bounds and why), or ``|d1 - d2| < 0.01`` m.
 
     Examples
     --------
@@ -75,26 +190,42 @@ class SystemParams:
     >>> SystemParams.paper().replace(l1=-1.0)
     Traceback (most recent call last):
     ...
-    ValueError: SystemParams.l1 must be > 0, got -1.0; expected a positive value in SI units
+    ValueError: SystemParams.l1 must be > 0, got -1.0; expected a value in [0.01, 100] m
     """
 
-    m: float
-    J: float
-    m1: float
-    m2: float
-    d1: float
-    d2: float
-    l1: float
-    l2: float
-    g: float = 9.81
+    m: float = _spec("kg", "bar mass", MASS, _MASS_WHY)
+    J: float = _spec(
+        "kg m^2", "bar moment of inertia about its centre, perpendicular to it",
+        (1e-7, 1e7),  # MASS times LENGTH squared
+        "J = m r^2 with m and r within their bounds; outside, the bar's rotation is stiff or "
+        "frozen",
+    )  # fmt: skip
+    m1: float = _spec("kg", "mass of vehicle 1", MASS, _MASS_WHY)
+    m2: float = _spec("kg", "mass of vehicle 2", MASS, _MASS_WHY)
+    d1: float = _spec(
+        "m", "signed distance from the bar's centre to cable 1's attachment, along n",
+        (-LENGTH[1], LENGTH[1]), "a bar longer than 200 m is beyond any cable-suspended load",
+    )  # fmt: skip
+    d2: float = _spec(
+        "m", "signed distance from the bar's centre to cable 2's attachment, along n",
+        (-LENGTH[1], LENGTH[1]), "a bar longer than 200 m is beyond any cable-suspended load",
+    )  # fmt: skip
+    l1: float = _spec("m", "length of cable 1", LENGTH, _LENGTH_WHY)
+    l2: float = _spec("m", "length of cable 2", LENGTH, _LENGTH_WHY)
+    g: float = _spec(
+        "m/s^2", "gravitational acceleration", (0.1, 100.0),
+        "from a tenth of the Moon's 1.62 to four times Jupiter's 24.8: every force of the laws "
+        "scales with g (theory §7)", default=9.81,
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
-        _check_finite(self)
-        _check_positive(self, ("m", "J", "m1", "m2", "l1", "l2", "g"))
-        if self.d1 == self.d2:
+        _check_fields(self)
+        if abs(self.d1 - self.d2) < MIN_SEPARATION:
             raise ValueError(
-                f"SystemParams.d1 and SystemParams.d2 must differ, got d1 = d2 = {self.d1!r}; "
-                "expected two distinct attachment points on the bar"
+                f"SystemParams.d1 and SystemParams.d2 must differ by at least "
+                f"{MIN_SEPARATION:g} m, got d1 = {self.d1!r}, d2 = {self.d2!r}; expected two "
+                "distinct attachment points (the desired cable forces divide by d1 - d2, "
+                "theory §5.1)"
             )
 
     @classmethod
@@ -157,33 +288,56 @@ class Gains:
         run), so the vehicle attitude loop stays as fast as ``k_r`` sets it while the
         closed loop keeps ``dV4/dt = W4 <= 0``.
 
+    Raises
+    ------
+    TypeError
+        A value is not a real number.
+    ValueError
+        A value is not finite or outside its bounds (:func:`bounds`, with the reason in each
+        field's metadata), or ``kd_n / sd`` (the attitude damping rate near rest) exceeds
+        1e3 1/s.
+
     Examples
     --------
     >>> round(Gains.paper().k, 12)
     13.7953125
     """
 
-    kp: float
-    kv: float
-    sp: float
-    sv: float
-    beta: float
-    kp_n: float
-    kd_n: float
-    sd: float
-    k: float
-    k_xi: float
-    k_theta: float
-    k_gamma: float
-    k_omega: float
-    k_Vgamma: float
-    k_Vomega: float
-    k_r: float
-    k_Vr: float = 2e5
+    kp: float = _spec("1/s^2", "position law, proportional gain", RATE2, _RATE2_WHY)
+    kv: float = _spec("1/s", "position law, derivative gain", RATE, _RATE_WHY)
+    sp: float = _spec("m", "saturation level of the position error", SATURATION, _SATURATION_WHY)
+    sv: float = _spec("m/s", "saturation level of the velocity error", SATURATION, _SATURATION_WHY)
+    beta: float = _spec("", "cross-term weight of V_xi", WEIGHT, _WEIGHT_WHY)
+    kp_n: float = _spec("1/s^2", "bar attitude law, proportional gain", RATE2, _RATE2_WHY)
+    kd_n: float = _spec("rad/s^2", "bar attitude law, damping bound", RATE2, _RATE2_WHY)
+    sd: float = _spec(
+        "rad/s", "saturation level of the attitude damping term", SATURATION, _SATURATION_WHY
+    )
+    k: float = _spec(
+        "1/s^2", "separation degree of freedom (any sign)", (-RATE2[1], RATE2[1]),
+        "|k| is the square of a rate of at most 1e3 1/s (a 1 ms time constant)",
+    )  # fmt: skip
+    k_xi: float = _spec("", "weight of V_xi in V1", WEIGHT, _WEIGHT_WHY)
+    k_theta: float = _spec("", "weight of V_theta in V1", WEIGHT, _WEIGHT_WHY)
+    k_gamma: float = _spec("1/s", "cable direction gain", RATE, _RATE_WHY)
+    k_omega: float = _spec("1/s", "cable angular velocity gain", RATE, _RATE_WHY)
+    k_Vgamma: float = _spec("", "weight of the cable direction terms in V2", WEIGHT, _WEIGHT_WHY)
+    k_Vomega: float = _spec("", "weight of the cable velocity terms in V3", WEIGHT, _WEIGHT_WHY)
+    k_r: float = _spec("1/s", "vehicle attitude gain", RATE, _RATE_WHY)
+    k_Vr: float = _spec(
+        "", "weight of the vehicle attitude terms in V4 (step-4 backstepping)", WEIGHT,
+        _WEIGHT_WHY, default=2e5,
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
-        _check_finite(self)
-        _check_positive(self, tuple(f.name for f in fields(self) if f.name != "k"))
+        _check_fields(self)
+        if self.kd_n > MAX_DAMPING_RATE * self.sd:
+            raise ValueError(
+                f"Gains.kd_n / Gains.sd = {self.kd_n / self.sd:.3g} 1/s must be at most "
+                f"{MAX_DAMPING_RATE:g} 1/s (kd_n = {self.kd_n!r}, sd = {self.sd!r}): it is the "
+                "attitude law's damping rate near rest (theory §4.4), faster makes the run "
+                "stiff; lower kd_n or raise sd"
+            )
 
     @classmethod
     def paper(cls, params: SystemParams | None = None) -> Gains:
@@ -199,7 +353,7 @@ class Gains:
             kp_n=1.69,
             kd_n=2.0 * half_sqrt2 * 1.3,
             sd=2.5,
-            k=0.25 * p.m * p.g * p.d1 / p.J,
+            k=paper_separation(p),
             k_xi=1.1,
             k_theta=0.9,
             k_gamma=3.24,
@@ -213,3 +367,13 @@ class Gains:
     def replace(self, **changes: float) -> Gains:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+
+def paper_separation(params: SystemParams) -> float:
+    """The authors' separation gain ``k = 0.25 m g d1 / J`` of ``params`` (theory §10.4), 1/s^2
+    (not checked against the bounds of :attr:`Gains.k`: :class:`Gains` does that).
+
+    >>> round(paper_separation(SystemParams.paper()), 12)
+    13.7953125
+    """
+    return 0.25 * params.m * params.g * params.d1 / params.J

@@ -5,9 +5,12 @@ the controller's mode, the duration and the integrator's options; every key is o
 has the default :data:`SCHEMA` gives it (the paper's system, the authors' gains, the paper's
 circle, the paper's initial state, exact mode, 30 s). :func:`load_scenario` reads a file or a
 preset shipped with the package, applies ``--set key.path=value`` overrides and checks every
-key: an unknown key, a value of the wrong type or out of range, parameters the model rejects
-(``d1 == d2``) and gains that violate the well-posedness condition badly raise a
-:class:`ScenarioError` naming the key's dotted path, the value and what is expected.
+key: an unknown key, a value of the wrong type or out of its bounds, parameters the model rejects
+(``d1 == d2``), gains that violate the well-posedness condition badly, and a run that would
+store more than :data:`MAX_SAMPLES` samples raise a :class:`ScenarioError` naming the key's dotted
+path, the value (shortened: never more than about 80 characters of it) and what is expected, in
+one line. Every number has bounds, with the reason in :attr:`Key.why`; those of ``[params]`` and
+``[gains]`` are the fields' own (:func:`tetherbar.params.bounds`).
 :meth:`Scenario.to_toml` writes the fully resolved scenario back (every key with its value);
 loading that text gives the same scenario.
 
@@ -33,12 +36,14 @@ True
 >>> try:
 ...     load_scenario("paper-circle", ["params.m=-1"])
 ... except ScenarioError as exc:
-...     print(exc.key, "|", exc)
-params.m | preset paper-circle: params.m = -1 (from --set): expected a number > 0 (bar mass, kg)
+...     print(exc.key, "|", exc)  # doctest: +NORMALIZE_WHITESPACE
+params.m | preset paper-circle: params.m = -1 (from --set):
+    expected a number in [0.001, 1000] (bar mass, kg)
 """
 
 from __future__ import annotations
 
+import codecs
 import dataclasses
 import difflib
 import math
@@ -56,7 +61,7 @@ from numpy.typing import NDArray
 from . import __version__
 from .control import Controller
 from .control.wellposedness import WellPosedness, well_posedness
-from .params import Gains, SystemParams
+from .params import Gains, SystemParams, count_digits, in_bounds, paper_separation
 from .reference import Circle, FigureEight, Hover, PointToPoint, PoseReference, ReferenceError_
 from .sim.result import SimulationResult
 
@@ -66,6 +71,8 @@ if TYPE_CHECKING:
 __all__ = [
     "SCHEMA",
     "TABLES",
+    "MAX_SAMPLES",
+    "MAX_DURATION",
     "Key",
     "Scenario",
     "ScenarioError",
@@ -81,6 +88,29 @@ TABLES = ("params", "gains", "reference", "initial", "integrator", "plant")
 REFERENCE_KINDS = ("circle", "figure-eight", "hover", "point-to-point")
 INITIAL_KINDS = ("paper", "equilibrium", "pose")
 METHODS = ("DOP853", "RK45", "Radau", "euler")
+
+#: Longest simulated time, s (the simulator's step budget and the result grow with it).
+MAX_DURATION = 1e4
+#: Most samples a run may store (``duration / sample_dt``, or ``duration / dt`` for Euler),
+#: checked before anything runs: a result holds 65 numbers per sample, so about 0.5 GB (e.g.
+#: 1e4 s sampled every 10 ms). ``tetherbar.sim`` refuses the same number at its own level.
+MAX_SAMPLES = 1_000_000
+#: Most control periods of a sampled-data run (``control_rate * duration``): each period is one
+#: segment of the integrator, at least one step.
+MAX_CONTROL_PERIODS = 1_000_000
+#: Largest gain ``k_Vomega / (k_Vr m_i l_i)`` of the step-4 correction, 1/(kg m). The correction
+#: ``|ucl_i| zeta_i / (k_Vr m_i l_i n_i.r_i)`` (theory §5.5) speeds the vehicle attitude loop up:
+#: measured on the paper's circle, DOP853 at rtol 1e-10 takes about 50 times this gain steps per
+#: simulated second (the paper's values: 0.067; 1e-9 kg vehicles: 7e7, a run that never ends).
+MAX_STEP4_GAIN = 100.0
+#: Longest value of a ``--set`` (no key takes more than a few hundred characters).
+MAX_OVERRIDE_CHARS = 10_000
+#: Largest scenario file, bytes (a resolved scenario is about 5 kB).
+MAX_FILE_BYTES = 1_000_000
+#: Most characters of a value that a message repeats.
+SHOW_CHARS = 80
+#: Shortest direction vector (normalised where it is used).
+MIN_DIRECTION = 1e-6
 
 
 class ScenarioError(ValueError):
@@ -112,6 +142,11 @@ class Key:
     value, or a function of the keys resolved so far (``default_doc`` then says what it is).
     ``only_for = (selector, values)`` makes the key valid only when the selector key (e.g.
     ``reference.kind``) has one of ``values``.
+
+    ``gt``, ``ge``, ``nonzero`` and ``allow_inf`` say what a value means (the sign a mass must
+    have); ``bounds = (lo, hi)`` is the closed range a run needs, with the reason in ``why``:
+    of ``|value|`` with ``magnitude``, of each entry of a vector, and besides 0 (off) with
+    ``off``. ``max_chars`` bounds a string, which must also be one line.
     """
 
     kind: Literal["float", "int", "str", "bool", "vec3", "direction"]
@@ -125,24 +160,48 @@ class Key:
     allow_inf: bool = False
     choices: tuple[str, ...] = ()
     only_for: tuple[str, tuple[str, ...]] | None = None
+    bounds: tuple[float, float] | None = None
+    magnitude: bool = False
+    off: bool = False
+    why: str = ""
+    max_chars: int | None = None
 
     def expected(self) -> str:
         """What a valid value is and what it means, in words (for messages)."""
         what = self.doc + (f", {self.unit}" if self.unit else "")
-        return f"{self.type_text()} ({what})"
+        return f"{self.type_text(bounds=True)} ({what})"
 
-    def type_text(self) -> str:
-        """What a valid value is: type and range."""
+    def type_text(self, bounds: bool = False) -> str:
+        """What a valid value is: its type and sign, and with ``bounds`` the range a run needs."""
         if self.kind == "str":
             text = (
                 "one of " + ", ".join(f'"{c}"' for c in self.choices)
                 if self.choices
                 else "a string"
             )
+            if bounds and self.max_chars is not None:
+                text += f" of at most {self.max_chars} characters, on one line"
         elif self.kind == "bool":
             text = "true or false"
         elif self.kind in ("vec3", "direction"):
-            text = "a list of 3 numbers" + (", not all zero" if self.kind == "direction" else "")
+            text = "a list of 3 numbers"
+            if bounds and self.bounds is not None:
+                text += f" in [{_num(self.bounds[0])}, {_num(self.bounds[1])}]"
+            if self.kind == "direction":
+                text += ", not all zero"
+        elif bounds and self.bounds is not None:
+            lo, hi = self.bounds
+            text = "an integer" if self.kind == "int" else "a number"
+            if self.off:
+                text = "0 or " + text
+            if self.magnitude:
+                text += f" with |value| in [{_num(lo)}, {_num(hi)}]"
+            elif self.gt is not None and self.gt >= lo:
+                text += f" > {_num(self.gt)} and <= {_num(hi)}"
+            else:
+                text += f" in [{_num(lo)}, {_num(hi)}]"
+            if self.allow_inf:
+                text += ", or inf"
         else:
             text = "an integer" if self.kind == "int" else "a number"
             if self.gt is not None:
@@ -156,48 +215,41 @@ class Key:
         return text
 
 
+def _num(x: float) -> str:
+    """A bound as messages write it: integers exactly, other numbers with ``:g``."""
+    if isinstance(x, int) or (float(x).is_integer() and abs(x) < 1e6):
+        return str(int(x))
+    return f"{x:g}"
+
+
 def _paper_gain(name: str) -> Callable[[Resolved], float]:
+    """The authors' gain ``name``; ``k`` follows the scenario's parameters (and is checked with
+    the other gains, so that a default out of bounds is named as one)."""
+
     def default(r: Resolved) -> float:
-        params = SystemParams(**{k: r[f"params.{k}"] for k in _PARAM_NAMES})
-        value: float = getattr(Gains.paper(params), name)
+        if name == "k":
+            return paper_separation(SystemParams(**{k: r[f"params.{k}"] for k in _PARAM_NAMES}))
+        value: float = getattr(_PAPER_GAINS, name)
         return value
 
     return default
 
 
 _PAPER = SystemParams.paper()
+_PAPER_GAINS = Gains.paper()
 _PARAM_NAMES = tuple(f.name for f in dataclasses.fields(SystemParams))
 _GAIN_NAMES = tuple(f.name for f in dataclasses.fields(Gains))
-_PARAM_DOC = {
-    "m": ("bar mass", "kg"),
-    "J": ("bar moment of inertia about its centre, perpendicular to it", "kg m^2"),
-    "m1": ("mass of vehicle 1", "kg"),
-    "m2": ("mass of vehicle 2", "kg"),
-    "d1": ("signed distance from the bar's centre to cable 1's attachment, along n", "m"),
-    "d2": ("signed distance from the bar's centre to cable 2's attachment, along n", "m"),
-    "l1": ("length of cable 1", "m"),
-    "l2": ("length of cable 2", "m"),
-    "g": ("gravitational acceleration", "m/s^2"),
-}
-_GAIN_DOC = {
-    "kp": ("position law, proportional gain", "1/s^2"),
-    "kv": ("position law, derivative gain", "1/s"),
-    "sp": ("saturation level of the position error", "m"),
-    "sv": ("saturation level of the velocity error", "m/s"),
-    "beta": ("cross-term weight of V_xi", ""),
-    "kp_n": ("bar attitude law, proportional gain", "1/s^2"),
-    "kd_n": ("bar attitude law, damping bound", "rad/s^2"),
-    "sd": ("saturation level of the attitude damping term", "rad/s"),
-    "k": ("separation degree of freedom (any sign)", "1/s^2"),
-    "k_xi": ("weight of V_xi in V1", ""),
-    "k_theta": ("weight of V_theta in V1", ""),
-    "k_gamma": ("cable direction gain", "1/s"),
-    "k_omega": ("cable angular velocity gain", "1/s"),
-    "k_Vgamma": ("weight of the cable direction terms in V2", ""),
-    "k_Vomega": ("weight of the cable velocity terms in V3", ""),
-    "k_r": ("vehicle attitude gain", "1/s"),
-    "k_Vr": ("weight of the vehicle attitude terms in V4 (step-4 backstepping)", ""),
-}
+
+
+def _field_key(cls: type, name: str, default: Any, default_doc: str | None = None) -> Key:
+    """The key of a field of :class:`SystemParams` or :class:`Gains`: its meaning, unit, bounds
+    and their reason are the field's metadata (``> 0`` where the lower bound is positive)."""
+    md = {f.name: f for f in dataclasses.fields(cls)}[name].metadata
+    lo = md["bounds"][0]
+    return Key("float", md["doc"], default=default, default_doc=default_doc, unit=md["unit"],
+               gt=0.0 if lo > 0 else None, bounds=md["bounds"], why=md["why"])  # fmt: skip
+
+
 _CIRCLE, _EIGHT, _HOVER, _P2P = ({"circle"}, {"figure-eight"}, {"hover"}, {"point-to-point"})
 
 
@@ -208,121 +260,185 @@ def _ref(kinds: set[str]) -> tuple[str, tuple[str, ...]]:
 _POSE = ("initial.kind", ("pose",))
 _ZERO3 = [0.0, 0.0, 0.0]
 
+# Bounds of the keys outside [params] and [gains], with their reasons (those two tables have
+# the fields' own, from tetherbar.params).
+_POSITION = (-1e4, 1e4)
+_POSITION_WHY = "farther than 10 km is beyond any tethered flight (and 1e300 overflows)"
+_TIME = (0.0, MAX_DURATION)
+_TIME_WHY = "the longest run is 1e4 s: its step budget and its result grow with the duration"
+_DIRECTION = (-1e6, 1e6)
+_DIRECTION_WHY = "normalised where used: entries over 1e6 overflow, a length under 1e-6 is noise"
+_SPEED = (-1e2, 1e2)
+_SPEED_WHY = "100 m/s is faster than any multirotor flies"
+_SPIN = (-1e2, 1e2)
+_SPIN_WHY = "100 rad/s (16 turns a second) is beyond any swing of a cable or spin of a bar"
+_FORCE = (-1e4, 1e4)
+_FORCE_WHY = "1e4 N (a tonne-force) is beyond what any vehicle within the mass bounds resists"
+_LAG = (1e-3, 10.0)
+_LAG_WHY = "0 is no lag; a lag under 1 ms makes the run stiff, over 10 s the vehicles never respond"
+_NOISE_WHY = "noise larger than that is not a measurement"
+_SEED = (0, 2**63 - 1)
+_SEED_WHY = "a seed of at most 64 bits"
+_MISMATCH = (-1.0, 10.0)
+_MISMATCH_WHY = "a plant over 11 times the controller's is not a mismatch"
+
 #: The schema: every key of a scenario file, by dotted path, in the order of resolution.
 SCHEMA: dict[str, Key] = {
-    "name": Key("str", "the scenario's name, used in reports", default_doc="the file's stem"),
-    "description": Key("str", "one line on what the scenario shows", default=""),
+    "name": Key("str", "the scenario's name, used in reports", default_doc="the file's stem",
+                max_chars=100),
+    "description": Key("str", "one line on what the scenario shows", default="", max_chars=300),
     "mode": Key("str", "controller mode: exact (as published) or paper (the authors' scheme)",
                 default="exact", choices=("exact", "paper")),
-    "duration": Key("float", "simulated time", default=30.0, unit="s", gt=0.0),
+    "duration": Key("float", "simulated time", default=30.0, unit="s", gt=0.0, bounds=_TIME,
+                    why=_TIME_WHY),
     "throttle": Key("str", "throttle law: cascade (eq. 45) or naive (r_i . ucl_i, a baseline)",
                     default="cascade", choices=("cascade", "naive")),
     "compiled": Key("bool", "evaluate the law as compiled C (needs a C compiler)", default=False),
+    **{f"params.{n}": _field_key(SystemParams, n, getattr(_PAPER, n)) for n in _PARAM_NAMES},
     **{
-        f"params.{n}": Key("float", _PARAM_DOC[n][0], default=getattr(_PAPER, n),
-                           unit=_PARAM_DOC[n][1], gt=None if n in ("d1", "d2") else 0.0)
-        for n in _PARAM_NAMES
-    },
-    **{
-        f"gains.{n}": Key("float", _GAIN_DOC[n][0], default=_paper_gain(n),
-                          default_doc="0.25 m g d1 / J" if n == "k" else "the authors'",
-                          unit=_GAIN_DOC[n][1], gt=None if n == "k" else 0.0)
+        f"gains.{n}": _field_key(Gains, n, _paper_gain(n),
+                                 "0.25 m g d1 / J" if n == "k" else "the authors'")
         for n in _GAIN_NAMES
     },
     "reference.kind": Key("str", "the desired bar pose", default="circle", choices=REFERENCE_KINDS),
     "reference.radius": Key("float", "circle radius", default=2.0, unit="m", gt=0.0,
-                            only_for=_ref(_CIRCLE)),
+                            only_for=_ref(_CIRCLE), bounds=(0.0, _POSITION[1]),
+                            why=_POSITION_WHY),
     "reference.size": Key("float", "half the eight's length", default=1.5, unit="m", gt=0.0,
-                          only_for=_ref(_EIGHT)),
+                          only_for=_ref(_EIGHT), bounds=(0.0, _POSITION[1]), why=_POSITION_WHY),
     "reference.rate": Key("float", "angular rate w (one lap takes 2 pi/|w|)", unit="rad/s",
                           default=lambda r: 2 * math.pi / (15 if r["reference.kind"] == "circle"
                                                            else 20),
                           default_doc="2 pi/15 (circle), 2 pi/20 (figure-eight)", nonzero=True,
-                          only_for=_ref(_CIRCLE | _EIGHT)),
+                          only_for=_ref(_CIRCLE | _EIGHT), bounds=(1e-6, 1e2), magnitude=True,
+                          why="a lap takes from 63 ms to 72 days: the reference's 4th "
+                              "derivative grows as w^4"),
     "reference.height": Key("float", "height of the path", default=0.5, unit="m",
-                            only_for=_ref(_CIRCLE | _EIGHT)),
+                            only_for=_ref(_CIRCLE | _EIGHT), bounds=_POSITION,
+                            why=_POSITION_WHY),
     "reference.position": Key("vec3", "hover position", default=[0.0, 0.0, 0.5], unit="m",
-                              only_for=_ref(_HOVER)),
+                              only_for=_ref(_HOVER), bounds=_POSITION, why=_POSITION_WHY),
     "reference.direction": Key("direction", "hover bar direction", default=[1.0, 0.0, 0.0],
-                               only_for=_ref(_HOVER)),
+                               only_for=_ref(_HOVER), bounds=_DIRECTION, why=_DIRECTION_WHY),
     "reference.start": Key("vec3", "start position", default=[0.0, 0.0, 0.0], unit="m",
-                           only_for=_ref(_P2P)),
+                           only_for=_ref(_P2P), bounds=_POSITION, why=_POSITION_WHY),
     "reference.end": Key("vec3", "end position", default=[1.0, 0.0, 0.5], unit="m",
-                         only_for=_ref(_P2P)),
+                         only_for=_ref(_P2P), bounds=_POSITION, why=_POSITION_WHY),
     "reference.t_start": Key("float", "start of the move", default=1.0, unit="s", ge=0.0,
-                             only_for=_ref(_P2P)),
+                             only_for=_ref(_P2P), bounds=_TIME, why=_TIME_WHY),
     "reference.duration": Key("float", "duration of the move", default=5.0, unit="s", gt=0.0,
-                              only_for=_ref(_P2P)),
+                              only_for=_ref(_P2P), bounds=(1e-2, MAX_DURATION),
+                              why="a move under 10 ms asks for derivatives beyond any vehicle "
+                                  "(the 4th grows as 1/duration^4); at most the longest run"),
     "reference.direction_start": Key("direction", "bar direction at the start",
-                                     default=[1.0, 0.0, 0.0], only_for=_ref(_P2P)),
+                                     default=[1.0, 0.0, 0.0], only_for=_ref(_P2P),
+                                     bounds=_DIRECTION, why=_DIRECTION_WHY),
     "reference.direction_end": Key("direction", "bar direction at the end (not opposite)",
                                    default=lambda r: r["reference.direction_start"],
-                                   default_doc="direction_start", only_for=_ref(_P2P)),
+                                   default_doc="direction_start", only_for=_ref(_P2P),
+                                   bounds=_DIRECTION, why=_DIRECTION_WHY),
     "reference.order": Key("int", "continuity order of the move's smoothstep", default=5, ge=5,
-                           only_for=_ref(_P2P)),
+                           only_for=_ref(_P2P), bounds=(5, 10),
+                           why="above 10 the smoothstep's binomial coefficients cancel in "
+                               "float64: it overshoots by 1e-8 at order 10, 2e-4 at 15"),
     "initial.kind": Key("str", "paper (cables vertical, at rest), equilibrium (on the reference) "
                         "or pose (the keys below)", default="paper",
                         choices=INITIAL_KINDS),
-    "initial.p": Key("vec3", "bar position", default=_ZERO3, unit="m", only_for=_POSE),
-    "initial.n": Key("direction", "bar direction", default=[1.0, 0.0, 0.0], only_for=_POSE),
+    "initial.p": Key("vec3", "bar position", default=_ZERO3, unit="m", only_for=_POSE,
+                     bounds=_POSITION, why=_POSITION_WHY),
+    "initial.n": Key("direction", "bar direction", default=[1.0, 0.0, 0.0], only_for=_POSE,
+                     bounds=_DIRECTION, why=_DIRECTION_WHY),
     "initial.n1": Key("direction", "cable 1 direction, bar to vehicle", default=[0.0, 0.0, 1.0],
-                      only_for=_POSE),
+                      only_for=_POSE, bounds=_DIRECTION, why=_DIRECTION_WHY),
     "initial.n2": Key("direction", "cable 2 direction, bar to vehicle", default=[0.0, 0.0, 1.0],
-                      only_for=_POSE),
-    "initial.v": Key("vec3", "bar velocity", default=_ZERO3, unit="m/s", only_for=_POSE),
+                      only_for=_POSE, bounds=_DIRECTION, why=_DIRECTION_WHY),
+    "initial.v": Key("vec3", "bar velocity", default=_ZERO3, unit="m/s", only_for=_POSE,
+                     bounds=_SPEED, why=_SPEED_WHY),
     "initial.omega": Key("vec3", "bar angular velocity (the part along n is dropped)",
-                         default=_ZERO3, unit="rad/s", only_for=_POSE),
+                         default=_ZERO3, unit="rad/s", only_for=_POSE, bounds=_SPIN,
+                         why=_SPIN_WHY),
     "initial.omega1": Key("vec3", "cable 1 angular velocity (the part along n1 is dropped)",
-                          default=_ZERO3, unit="rad/s", only_for=_POSE),
+                          default=_ZERO3, unit="rad/s", only_for=_POSE, bounds=_SPIN,
+                          why=_SPIN_WHY),
     "initial.omega2": Key("vec3", "cable 2 angular velocity (the part along n2 is dropped)",
-                          default=_ZERO3, unit="rad/s", only_for=_POSE),
+                          default=_ZERO3, unit="rad/s", only_for=_POSE, bounds=_SPIN,
+                          why=_SPIN_WHY),
     "initial.r1": Key("direction", "thrust direction of vehicle 1",
-                      default=lambda r: r["initial.n1"], default_doc="n1", only_for=_POSE),
+                      default=lambda r: r["initial.n1"], default_doc="n1", only_for=_POSE,
+                      bounds=_DIRECTION, why=_DIRECTION_WHY),
     "initial.r2": Key("direction", "thrust direction of vehicle 2",
-                      default=lambda r: r["initial.n2"], default_doc="n2", only_for=_POSE),
+                      default=lambda r: r["initial.n2"], default_doc="n2", only_for=_POSE,
+                      bounds=_DIRECTION, why=_DIRECTION_WHY),
     "integrator.method": Key("str", "integrator", choices=METHODS,
                              default=lambda r: "euler" if r["mode"] == "paper" else "DOP853",
                              default_doc='"euler" in paper mode, "DOP853" in exact mode'),
-    "integrator.rtol": Key("float", "relative tolerance (adaptive methods)", default=1e-10, gt=0.0),
-    "integrator.atol": Key("float", "absolute tolerance (adaptive methods)", default=1e-10, gt=0.0),
+    "integrator.rtol": Key("float", "relative tolerance (adaptive methods)", default=1e-10, gt=0.0,
+                           bounds=(1e-13, 1e-2),
+                           why="an integrator cannot meet less than 100 float64 epsilons "
+                               "(2.2e-14); looser than 1e-2 the run does not solve the model"),
+    "integrator.atol": Key("float", "absolute tolerance (adaptive methods)", default=1e-10, gt=0.0,
+                           bounds=(1e-15, 1.0),
+                           why="in the state's units (m, m/s, rad/s, of order 1): below 1e-15 is "
+                               "below float64 resolution, above 1 the run does not solve the "
+                               "model"),
     "integrator.sample_dt": Key("float", "sampling interval of the result (adaptive methods)",
-                                default=0.01, unit="s", gt=0.0),
+                                default=0.01, unit="s", gt=0.0, bounds=(1e-4, 10.0),
+                                why="finer than 0.1 ms resolves nothing the gains allow (time "
+                                    "constants >= 1 ms); coarser than 10 s shows nothing"),
     "integrator.dt": Key("float", "step of the Euler scheme, every step sampled", default=0.01,
-                         unit="s", gt=0.0),
+                         unit="s", gt=0.0, bounds=(1e-4, 0.1),
+                         why="Euler is unstable above 2/k_r = 0.1 s for the paper's k_r; "
+                             "finer than 0.1 ms resolves nothing the gains allow"),
     "integrator.max_step": Key("float", "largest step (adaptive methods)", default=math.inf,
-                               unit="s", gt=0.0, allow_inf=True),
+                               unit="s", gt=0.0, allow_inf=True, bounds=(1e-3, MAX_DURATION),
+                               why="a limit under 1 ms forces 1000 steps per simulated second "
+                                   "for no time constant the gains allow (inf: no limit)"),
     "plant.slack": Key("str", "a cable whose tension reaches 0: stop the run, or fly on with the "
                        "slack-cable hybrid model", default="stop", choices=("stop", "hybrid")),
     "plant.thrust_max": Key("float", "thrust limit 0 <= U_i <= thrust_max (inf: none)",
-                            default=math.inf, unit="N", gt=0.0, allow_inf=True),
+                            default=math.inf, unit="N", gt=0.0, allow_inf=True,
+                            bounds=(0.0, 1e6),
+                            why="1e6 N is beyond any vehicle within the mass bounds (inf: no "
+                                "limit)"),
     "plant.tau_att": Key("float", "lag of the vehicles' angular velocity (0: none)", default=0.0,
-                         unit="s", ge=0.0),
+                         unit="s", ge=0.0, bounds=_LAG, off=True, why=_LAG_WHY),
     "plant.tau_thrust": Key("float", "lag of the thrust magnitude (0: none)", default=0.0,
-                            unit="s", ge=0.0),
+                            unit="s", ge=0.0, bounds=_LAG, off=True, why=_LAG_WHY),
     "plant.control_rate": Key("float", "sampled-data control with zero-order hold (0: "
-                              "continuous)", default=0.0, unit="Hz", ge=0.0),
+                              "continuous)", default=0.0, unit="Hz", ge=0.0, bounds=(1.0, 1e3),
+                              off=True,
+                              why="each period is one integration segment; 1 kHz is the "
+                                  "fastest flight-control loop"),
     "plant.noise_position": Key("float", "measurement noise std on p, p_i", default=0.0,
-                                unit="m", ge=0.0),
+                                unit="m", ge=0.0, bounds=(0.0, 10.0), why=_NOISE_WHY),
     "plant.noise_direction": Key("float", "measurement noise std on n, r_i", default=0.0,
-                                 unit="rad", ge=0.0),
+                                 unit="rad", ge=0.0, bounds=(0.0, 1.0), why=_NOISE_WHY),
     "plant.noise_velocity": Key("float", "measurement noise std on v, v_i", default=0.0,
-                                unit="m/s", ge=0.0),
+                                unit="m/s", ge=0.0, bounds=(0.0, 10.0), why=_NOISE_WHY),
     "plant.noise_angular_velocity": Key("float", "measurement noise std on omega", default=0.0,
-                                        unit="rad/s", ge=0.0),
-    "plant.noise_seed": Key("int", "seed of the measurement noise", default=0, ge=0),
-    "plant.wind_bar": Key("vec3", "steady wind force on the bar", default=_ZERO3, unit="N"),
+                                        unit="rad/s", ge=0.0, bounds=(0.0, 10.0),
+                                        why=_NOISE_WHY),
+    "plant.noise_seed": Key("int", "seed of the measurement noise", default=0, ge=0,
+                            bounds=_SEED, why=_SEED_WHY),
+    "plant.wind_bar": Key("vec3", "steady wind force on the bar", default=_ZERO3, unit="N",
+                          bounds=_FORCE, why=_FORCE_WHY),
     "plant.wind_vehicle1": Key("vec3", "steady wind force on vehicle 1", default=_ZERO3,
-                               unit="N"),
+                               unit="N", bounds=_FORCE, why=_FORCE_WHY),
     "plant.wind_vehicle2": Key("vec3", "steady wind force on vehicle 2", default=_ZERO3,
-                               unit="N"),
+                               unit="N", bounds=_FORCE, why=_FORCE_WHY),
     "plant.gust": Key("float", "gust force std on every body and axis", default=0.0, unit="N",
-                      ge=0.0),
+                      ge=0.0, bounds=(0.0, _FORCE[1]), why=_FORCE_WHY),
     "plant.gust_bandwidth": Key("float", "highest gust frequency", default=1.0, unit="Hz",
-                                gt=0.0),
-    "plant.wind_seed": Key("int", "seed of the gusts", default=0, ge=0),
+                                gt=0.0, bounds=(0.1, 100.0),
+                                why="gusts are sinusoids from 0.05 Hz up to it: above 100 Hz the "
+                                    "integrator must resolve them, below 0.1 Hz the band is "
+                                    "empty"),
+    "plant.wind_seed": Key("int", "seed of the gusts", default=0, ge=0, bounds=_SEED,
+                           why=_SEED_WHY),
     **{
         f"plant.mismatch_{n}": Key("float", f"the plant's {n} is (1 + this) times the "
-                                   "controller's (parameter mismatch)", default=0.0, gt=-1.0)
+                                   "controller's (parameter mismatch)", default=0.0, gt=-1.0,
+                                   bounds=_MISMATCH, why=_MISMATCH_WHY)
         for n in ("m", "J", "m1", "m2", "d1", "d2", "l1", "l2")
     },
 }  # fmt: skip
@@ -360,11 +476,11 @@ def preset_descriptions() -> dict[str, str]:
 
 def _not_found(what: str) -> str:
     names = preset_names()
-    close = difflib.get_close_matches(what, names, n=1)
+    close = difflib.get_close_matches(what, names, n=1) if len(what) < 100 else []
     hint = f"; did you mean {close[0]}?" if close else ""
     return (
-        f"{what!r} is neither a scenario file nor a preset{hint} (presets: {', '.join(names)}; "
-        "tetherbar presets lists them)"
+        f"{_show(what)} is neither a scenario file nor a preset{hint} (presets: "
+        f"{', '.join(names)}; tetherbar presets lists them)"
     )
 
 
@@ -406,12 +522,52 @@ def _toml_string(s: str) -> str:
     return '"' + "".join(out) + '"'
 
 
-def _show(value: Any) -> str:
-    """A value as it would be written in the file, for messages."""
+def _show(value: Any, limit: int = SHOW_CHARS) -> str:
+    """A value as it would be written in the file, for messages: at most about ``limit``
+    characters of it (a longer string says its length, a longer list its number of items, an
+    integer too long to print its number of digits; nesting is cut at 3 levels).
+
+    >>> _show("x" * 40_000_000, limit=10)
+    '"xxxxxxxxxx..." (40000000 characters)'
+    >>> _show([[[[[[1.0]]]]]])
+    '[[[[...]]]]'
+    """
+    text = _render(value, limit, 0)
+    return text if len(text) <= limit + 40 else text[:limit] + "..."
+
+
+def _render(value: Any, limit: int, depth: int) -> str:
+    if isinstance(value, str):
+        if len(value) <= limit:
+            return _toml_string(value)
+        return _toml_string(value[:limit])[:-1] + f'..." ({len(value)} characters)'
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 256:
+        return f"<an integer of {count_digits(value)} digits>"
+    if isinstance(value, list | tuple):
+        if depth >= 3:
+            return "[...]"
+        parts: list[str] = []
+        size = 0
+        for item in value:
+            if size > limit:
+                return "[" + ", ".join(parts) + f", ...] ({len(value)} items)"
+            parts.append(_render(item, limit, depth + 1))
+            size += len(parts[-1]) + 2
+        return "[" + ", ".join(parts) + "]"
+    if isinstance(value, dict):
+        return "{...}"
     try:
-        return toml_value(value)
+        text = toml_value(value)
     except TypeError:
-        return repr(value)
+        text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _show_name(text: str) -> str:
+    """A key, a file name or a preset name for messages: itself, or its start and length."""
+    if len(text) <= SHOW_CHARS:
+        return text
+    return f"{text[:SHOW_CHARS]}... ({len(text)} characters)"
 
 
 _TYPE_NAMES = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
@@ -426,14 +582,22 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
+def _finite(value: int | float) -> bool:
+    """A Python integer of any size is finite (``math.isfinite`` would overflow on it)."""
+    return isinstance(value, int) or math.isfinite(value)
+
+
 def _check(key: str, spec: Key, value: Any, note: str) -> Any:
     """``value`` checked against ``spec`` (numbers of a float key returned as floats)."""
 
-    def fail(problem: str = "") -> ScenarioError:
+    def fail(problem: str = "", why: bool = False) -> ScenarioError:
         got = f", got {problem}" if problem else ""
         if problem.startswith("did you mean"):
             got = f"; {problem}"
-        return ScenarioError(f"{key} = {_show(value)}{note}: expected {spec.expected()}{got}", key)
+        reason = f": {spec.why}" if why and spec.why else ""
+        return ScenarioError(
+            f"{key} = {_show(value)}{note}: expected {spec.expected()}{got}{reason}", key
+        )
 
     if spec.kind == "bool":
         if not isinstance(value, bool):
@@ -443,31 +607,44 @@ def _check(key: str, spec: Key, value: Any, note: str) -> Any:
         if not isinstance(value, str):
             raise fail(_type_name(value))
         if spec.choices and value not in spec.choices:
-            close = difflib.get_close_matches(value, spec.choices, n=1)
+            close = difflib.get_close_matches(value, spec.choices, n=1) if len(value) < 40 else []
             raise fail(f'did you mean "{close[0]}"?' if close else "")
+        if spec.max_chars is not None and len(value) > spec.max_chars:
+            raise fail("" if len(value) > SHOW_CHARS else f"{len(value)} characters")
+        if any(ord(c) < 0x20 or ord(c) == 0x7F for c in value):
+            raise fail("a line break or another control character")
         return value
     if spec.kind in ("vec3", "direction"):
         if not isinstance(value, list) or len(value) != 3:
             raise fail(_type_name(value) if not isinstance(value, list) else f"{len(value)} items")
-        if not all(_is_number(v) and math.isfinite(v) for v in value):
+        if not all(_is_number(v) and _finite(v) for v in value):
             raise fail("an entry that is not a finite number")
+        if spec.bounds is not None and not all(in_bounds(v, *spec.bounds) for v in value):
+            raise fail(why=True)
         vec = [float(v) for v in value]
         if spec.kind == "direction":
             length = math.sqrt(sum(v * v for v in vec))
             if length == 0.0:
                 raise fail("the zero vector")
+            if length < MIN_DIRECTION:
+                raise fail(f"a vector of length {length:.3g}", why=True)
         return vec
     if spec.kind == "int":
         if not isinstance(value, int) or isinstance(value, bool):
             raise fail(_type_name(value))
     elif not _is_number(value):
         raise fail(_type_name(value))
-    if math.isnan(value) or (math.isinf(value) and not (spec.allow_inf and value > 0)):
-        raise fail()
+    if not _finite(value):
+        if math.isnan(value) or not (spec.allow_inf and value > 0):
+            raise fail()
+        return value
     if (spec.gt is not None and not value > spec.gt) or (spec.ge is not None and value < spec.ge):
         raise fail()
     if spec.nonzero and value == 0:
         raise fail()
+    if spec.bounds is not None and not (spec.off and value == 0):
+        if not in_bounds(abs(value) if spec.magnitude else value, *spec.bounds):
+            raise fail(why=True)
     return value if spec.kind == "int" else float(value)
 
 
@@ -478,21 +655,48 @@ _KEY_PATH = re.compile(r"^[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*$")
 
 def parse_override(text: str) -> tuple[str, Any]:
     """``"key.path=value"`` as ``(key, value)``; the value is read as a TOML value, or taken as
-    a string when it is not one (``mode=paper`` is ``mode = "paper"``)."""
+    a string when it is not one (``mode=paper`` is ``mode = "paper"``).
+
+    Refused, naming the key: a value with a line break (one key per ``--set``), longer than
+    :data:`MAX_OVERRIDE_CHARS`, with arrays nested deeper than the TOML reader can follow, or
+    an integer of more digits than Python reads (4300).
+    """
     key, sep, raw = text.partition("=")
     key = key.strip()
-    if not sep or not _KEY_PATH.match(key):
+    if not sep or len(key) > 200 or not _KEY_PATH.match(key):
         raise ScenarioError(
-            f"--set {text!r}: expected KEY=VALUE with a dotted key, e.g. --set gains.kp=2.0 or "
-            "--set reference.kind=hover"
+            f"--set {_show(text)}: expected KEY=VALUE with a dotted key, e.g. --set gains.kp=2.0 "
+            "or --set reference.kind=hover"
         )
     raw = raw.strip()
+    expected = SCHEMA[key].expected() if key in SCHEMA else "a TOML value"
     if not raw:
-        raise ScenarioError(f"--set {text!r}: the value of {key} is empty", key)
+        raise ScenarioError(f"--set {_show(text)}: the value of {key} is empty", key)
+    if "\n" in raw or "\r" in raw:
+        raise ScenarioError(
+            f"--set {key}={_show(raw)}: the value has a line break; expected one value on one "
+            "line (give each key its own --set)",
+            key,
+        )
+    if len(raw) > MAX_OVERRIDE_CHARS:
+        raise ScenarioError(
+            f"--set {key}={_show(raw)}: expected a value of at most {MAX_OVERRIDE_CHARS} "
+            f"characters ({expected})",
+            key,
+        )
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
+    except RecursionError:
+        raise ScenarioError(
+            f"--set {key}={_show(raw)}: arrays nested too deeply to read; expected {expected}",
+            key,
+        ) from None
+    except ValueError:  # an integer of more than 4300 digits (sys.get_int_max_str_digits)
+        raise ScenarioError(
+            f"--set {key}={_show(raw)}: a number too long to read; expected {expected}", key
+        ) from None
     return key, value
 
 
@@ -826,30 +1030,100 @@ def load_scenario(
     Raises
     ------
     ScenarioError
-        The file cannot be read or parsed, or a key is unknown, of the wrong type, out of
-        range, or rejected by the model (the message names the key's dotted path).
+        The file cannot be read (missing, a directory, larger than :data:`MAX_FILE_BYTES`, not
+        UTF-8: the message gives the byte offset) or parsed (not TOML, arrays nested too deeply,
+        an integer too long), or a key is unknown, of the wrong type, out of its bounds, or
+        rejected by the model (the message names the key's dotted path). A UTF-8 byte order
+        mark is accepted.
     """
     path = Path(path_or_preset)
-    if path.is_file():
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"{path}: cannot read the scenario file ({exc})") from exc
-        source, name = str(path), path.stem
+    shown = _show_name(str(path_or_preset))
+    if _safely(path.is_file):
+        text = _read_text(path, shown)
+        source, name = shown, path.stem
     elif str(path_or_preset) in preset_names():
         name = str(path_or_preset)
         text, source = preset_text(name), f"preset {name}"
-    elif path.exists():
-        raise ScenarioError(f"{path}: is not a file (expected a scenario .toml file or a preset)")
+    elif _safely(path.exists):
+        raise ScenarioError(f"{shown}: is not a file (expected a scenario .toml file or a preset)")
     else:
         raise ScenarioError(_not_found(str(path_or_preset)))
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML: {exc}") from exc
+    data = _loads(text, source)
     return parse_scenario(
         data, overrides, source=source, name=name, check_well_posedness=check_well_posedness
     )
+
+
+def _safely(test: Callable[[], bool]) -> bool:
+    """``path.is_file()`` or ``path.exists()``, False for a name the system refuses (too long,
+    a NUL byte)."""
+    try:
+        return test()
+    except (OSError, ValueError):
+        return False
+
+
+def _read_text(path: Path, shown: str) -> str:
+    """The file's text: at most :data:`MAX_FILE_BYTES`, UTF-8 (a byte order mark dropped)."""
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(
+                f"{shown}: {size} bytes; expected a scenario file of at most {MAX_FILE_BYTES} "
+                "bytes (a resolved scenario is about 5 kB)"
+            )
+        with path.open("rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ScenarioError(f"{shown}: cannot read the scenario file ({exc.strerror})") from None
+    skip = len(codecs.BOM_UTF8) if data.startswith(codecs.BOM_UTF8) else 0
+    try:
+        return data[skip:].decode("utf-8")
+    except UnicodeDecodeError as exc:
+        offset = skip + exc.start
+        raise ScenarioError(
+            f"{shown}: not UTF-8 text: byte 0x{data[offset]:02x} at offset {offset} cannot be "
+            f"decoded as utf-8 ({exc.reason}); save the file as UTF-8"
+        ) from None
+
+
+def _loads(text: str, source: str) -> dict[str, Any]:
+    """``tomllib.loads``, every failure a :class:`ScenarioError` (naming the key when it can)."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        key = _key_whose_value(text, _DEEP)
+        problem = "arrays or inline tables nested too deeply to read"
+    except ValueError:  # an integer of more than 4300 digits (sys.get_int_max_str_digits)
+        key = _key_whose_value(text, _LONG_INT)
+        problem = "an integer of more than 4300 digits"
+    if key is None:
+        raise ScenarioError(f"{source}: {problem}")
+    expected = SCHEMA[key].expected() if key in SCHEMA else "a value of the schema"
+    raise ScenarioError(f"{source}: {key}: {problem}; expected {expected}", key)
+
+
+_HEADER = re.compile(r"[ \t]*\[[ \t]*([A-Za-z0-9_.-]+)[ \t]*\][ \t]*(#.*)?$")
+_ASSIGN = re.compile(r"[ \t]*([A-Za-z0-9_.-]+)[ \t]*=[ \t]*")
+_DEEP = re.compile(r"[\[{](?:[ \t]*[\[{]){40}")
+_LONG_INT = re.compile(r"[+-]?[0-9_]{4300}")
+
+
+def _key_whose_value(text: str, value: re.Pattern[str]) -> str | None:
+    """The dotted key of the first line ``key = ...`` whose value starts with ``value``."""
+    table = ""
+    for line in text.splitlines():
+        header = _HEADER.match(line)
+        if header:
+            table = header.group(1)
+            continue
+        assign = _ASSIGN.match(line)
+        if assign and value.match(line, assign.end()):
+            name = assign.group(1)
+            return _show_name(f"{table}.{name}" if table else name)
+    return None
 
 
 def parse_scenario(
@@ -886,6 +1160,7 @@ def _parse(
         _apply_override(raw, key, value)
         overridden[key] = text
     flat = _flatten(raw)
+    given = {**{k: 1 for k in flat}, **{k: 2 for k in overridden}}
 
     def note(key: str) -> str:
         return " (from --set)" if key in overridden else ""
@@ -895,9 +1170,10 @@ def _parse(
     gains: Gains | None = None
     for key, spec in SCHEMA.items():
         if key.startswith("gains.") and params is None:
-            params = _make(SystemParams, "params", resolved, overridden)
+            params = _make(SystemParams, "params", resolved, given)
         if key.startswith("reference.") and gains is None:
-            gains = _make(Gains, "gains", resolved, overridden)
+            gains = _make(Gains, "gains", resolved, given)
+            _check_step4(params, gains, resolved, given, note)
         if spec.only_for is not None and resolved[spec.only_for[0]] not in spec.only_for[1]:
             if key in flat:
                 raise ScenarioError(_not_for(key, spec.only_for[0], resolved, note(key)), key)
@@ -941,8 +1217,95 @@ def _parse(
         plant=table("plant"),
         source=source,
     )
-    scenario.plant_options()  # validates the [plant] table as a whole
+    _check_run_size(scenario, given, note)
     return scenario
+
+
+def _given(keys: Sequence[str], given: Mapping[str, int], default: str) -> str:
+    """The key to name of ``keys``: the last one given with --set, else the last one the file
+    gives, else ``default`` (``given``: 2 for a key from --set, 1 for one from the file)."""
+    rank = max((given.get(k, 0) for k in keys), default=0)
+    if rank == 0:
+        return default
+    return [k for k in keys if given.get(k, 0) == rank][-1]
+
+
+def _check_step4(
+    params: SystemParams | None,
+    gains: Gains,
+    resolved: Mapping[str, Any],
+    given: Mapping[str, int],
+    note: Callable[[str], str],
+) -> None:
+    """Refuse a step-4 correction so strong that the run is stiff (:data:`MAX_STEP4_GAIN`)."""
+    assert params is not None
+    for i, (m_i, l_i) in enumerate(zip(params.vehicle_masses, params.cable_lengths, strict=True)):
+        gain = gains.k_Vomega / (gains.k_Vr * m_i * l_i)
+        if gain <= MAX_STEP4_GAIN:
+            continue
+        key = _given(
+            (f"params.m{i + 1}", f"params.l{i + 1}", "gains.k_Vomega", "gains.k_Vr"),
+            given,
+            "gains.k_Vr",
+        )
+        need = gains.k_Vomega / (MAX_STEP4_GAIN * m_i * l_i)
+        raise ScenarioError(
+            f"{key} = {_show(resolved[key])}{note(key)}: k_Vomega/(k_Vr m{i + 1} l{i + 1}) = "
+            f"{gain:.3g} 1/(kg m), the gain of the step-4 correction, exceeds "
+            f"{MAX_STEP4_GAIN:g}: the run would be stiff (about 50 steps per simulated second "
+            f"per unit); expected gains.k_Vr >= {need:.3g}",
+            key,
+        )
+
+
+def _check_run_size(
+    scenario: Scenario, given: Mapping[str, int], note: Callable[[str], str]
+) -> None:
+    """The ``[plant]`` table as a whole, the plant's parameters, and what the run will hold:
+    at most :data:`MAX_SAMPLES` samples and :data:`MAX_CONTROL_PERIODS` control periods."""
+    plant = scenario.plant_options()  # validates the [plant] table as a whole
+    try:
+        scenario.plant_params()
+    except ValueError as exc:
+        named = re.findall(r"SystemParams\.(\w+)", str(exc))
+        keys = [f"plant.mismatch_{n}" for n in named]
+        key = _given(keys, given, keys[-1] if keys else "plant.mismatch_m")
+        value = scenario.plant.get(key.partition(".")[2], 0.0)
+        raise ScenarioError(
+            f"{key} = {_show(value)}{note(key)}: the plant's parameters are out of bounds: {exc}",
+            key,
+        ) from None
+    duration, opts = scenario.duration, scenario.integrator
+    euler = opts["method"] == "euler" and plant is None
+    step_key = "integrator.dt" if euler else "integrator.sample_dt"
+    step = opts["dt"] if euler else opts["sample_dt"]
+    if euler and step > duration:
+        key = _given(("duration", step_key), given, step_key)
+        raise ScenarioError(
+            f"{key} = {_show(scenario.values()[key])}{note(key)}: expected the Euler step "
+            f"integrator.dt = {step:g} s no longer than duration = {duration:g} s (the run "
+            "takes whole steps)",
+            key,
+        )
+    samples = duration / step
+    if samples > MAX_SAMPLES:
+        key = _given(("duration", step_key), given, "duration")
+        raise ScenarioError(
+            f"{key} = {_show(scenario.values()[key])}{note(key)}: duration/"
+            f"{step_key.partition('.')[2]} = {samples:.3g} samples; expected at most "
+            f"{MAX_SAMPLES:.0e} (a result holds 65 numbers per sample: "
+            f"{samples * 65 * 8 / 2**30:.3g} GiB); shorten the run or sample it less often",
+            key,
+        )
+    rate = scenario.plant["control_rate"]
+    if rate * duration > MAX_CONTROL_PERIODS:
+        key = _given(("duration", "plant.control_rate"), given, "plant.control_rate")
+        raise ScenarioError(
+            f"{key} = {_show(scenario.values()[key])}{note(key)}: control_rate*duration = "
+            f"{rate * duration:.3g} control periods; expected at most {MAX_CONTROL_PERIODS:.0e} "
+            "(each is an integration segment)",
+            key,
+        )
 
 
 _SELECTORS = ("reference.kind", "initial.kind")
@@ -991,45 +1354,48 @@ def _flatten(raw: Mapping[str, Any]) -> dict[str, Any]:
             for name, v in value.items():
                 key = f"{top}.{name}"
                 if isinstance(v, dict):
-                    raise ScenarioError(f"{key}: unknown table (expected a value)", key)
+                    shown = _show_name(key)
+                    raise ScenarioError(f"{shown}: unknown table (expected a value)", shown)
                 if key not in SCHEMA:
-                    raise ScenarioError(_unknown(key), key)
+                    raise ScenarioError(_unknown(key), _show_name(key))
                 flat[key] = v
         elif isinstance(value, dict):
-            raise ScenarioError(_unknown(top, table=True), top)
+            raise ScenarioError(_unknown(top, table=True), _show_name(top))
         elif top not in SCHEMA:
-            raise ScenarioError(_unknown(top), top)
+            raise ScenarioError(_unknown(top), _show_name(top))
         else:
             flat[top] = value
     return flat
 
 
 def _unknown(key: str, table: bool = False) -> str:
+    short = len(key) < 100  # difflib takes quadratic time
     if table:
-        close = difflib.get_close_matches(key, TABLES, n=1)
+        close = difflib.get_close_matches(key, TABLES, n=1) if short else []
         known = "tables: " + ", ".join(f"[{t}]" for t in TABLES)
     else:
-        prefix = key.rpartition(".")[0]
+        prefix = key.partition(".")[0] if "." in key and key.partition(".")[0] in TABLES else ""
         candidates = [k for k in SCHEMA if k.rpartition(".")[0] == prefix]
-        close = difflib.get_close_matches(key, candidates, n=1)
+        close = difflib.get_close_matches(key, candidates, n=1) if short else []
         known = ("keys of [" + prefix + "]: " if prefix else "top-level keys: ") + ", ".join(
             k.rpartition(".")[2] for k in candidates
         )
     hint = f"; did you mean {close[0]}?" if close else ""
-    return f"{key}: unknown {'table' if table else 'key'}{hint} ({known})"
+    return f"{_show_name(key)}: unknown {'table' if table else 'key'}{hint} ({known})"
 
 
-def _make(cls: Any, table: str, resolved: Mapping[str, Any], overridden: Mapping[str, str]) -> Any:
-    """``SystemParams`` or ``Gains`` from the table, their own checks naming the key."""
+def _make(cls: Any, table: str, resolved: Mapping[str, Any], given: Mapping[str, int]) -> Any:
+    """``SystemParams`` or ``Gains`` from the table, their own checks naming the key (the one
+    given in the file or with --set, of those the message names)."""
     names = _PARAM_NAMES if cls is SystemParams else _GAIN_NAMES
     try:
         return cls(**{n: resolved[f"{table}.{n}"] for n in names})
     except (TypeError, ValueError) as exc:
-        named = re.findall(rf"{cls.__name__}\.(\w+)", str(exc))
-        field_name = named[-1] if named else names[0]
-        key = f"{table}.{field_name}"
-        given = [f"{table}.{n}" for n in named if f"{table}.{n}" in overridden]
-        how = " (from --set)" if given else ""
+        named = [f"{table}.{n}" for n in re.findall(rf"{cls.__name__}\.(\w+)", str(exc))]
+        key = _given(named, given, named[-1] if named else f"{table}.{names[0]}")
+        how = " (from --set)" if given.get(key) == 2 else ""
+        if key not in given:
+            how = f" (the default, {SCHEMA[key].default_doc or 'the paper'})"
         raise ScenarioError(f"{key} = {_show(resolved[key])}{how}: {exc}", key) from None
 
 
