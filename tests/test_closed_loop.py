@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import tetherbar as tb
-from tetherbar.sim.simulate import ILL_POSED_TIE
+from tetherbar.sim.events import ILL_POSED_TIE
 
 P = tb.SystemParams.paper()
 G = tb.Gains.paper(P)
@@ -61,7 +61,7 @@ def test_cable_slack_event_keeps_trajectory():
     assert res.status is tb.Status.CABLE_SLACK
     assert 0.0 < res.t_event < 0.5 and res.t[-1] == pytest.approx(res.t_event)
     assert "cable 1 went slack" in res.message and f"t = {res.t_event:.4f} s" in res.message
-    # brentq puts T1 = 0 within 1e-12 s (+ 1e-12 t) (sim.simulate._locate): |T1| <= that times
+    # brentq puts T1 = 0 within 1e-12 s (+ 1e-12 t) (sim.events.locate): |T1| <= that times
     # |dT1/dt| (10 x the last secant, for curvature), plus the rounding of T1 (64 eps x max T)
     slope = abs((res.tensions[-1, 0] - res.tensions[-2, 0]) / (res.t[-1] - res.t[-2]))
     bound = 10 * slope * 1e-12 * (1 + res.t_event) + 64 * np.finfo(float).eps * res.tensions.max()

@@ -120,13 +120,13 @@ def test_option_validation():
 
 
 def test_slack_advice_names_the_clipped_thrust():
-    from tetherbar.sim.simulate import _thrust_limit_advice
+    from tetherbar.sim.simulate import thrust_limit_advice
 
     message = "CABLE_SLACK at t = 1.0000 s: cable 2 went slack (T2 = 0); kept. Try: lower kp."
-    at_max = _thrust_limit_advice(message, np.array([12.0, 16.0]), 16.0)
+    at_max = thrust_limit_advice(message, np.array([12.0, 16.0]), 16.0)
     assert at_max.startswith("CABLE_SLACK at t = 1.0000 s: cable 2 went slack")
     assert "lower kp" not in at_max and "U2 = thrust_max = 16 N" in at_max
     assert at_max.endswith("raise thrust_max or slow the reference.")
-    at_zero = _thrust_limit_advice(message, np.array([0.0, 9.0]), 16.0)
+    at_zero = thrust_limit_advice(message, np.array([0.0, 9.0]), 16.0)
     assert "U1 = 0 N" in at_zero and "push downwards" in at_zero and "U2" not in at_zero
-    assert _thrust_limit_advice(message, np.array([12.0, 9.0]), 16.0) == message
+    assert thrust_limit_advice(message, np.array([12.0, 9.0]), 16.0) == message

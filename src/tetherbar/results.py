@@ -47,8 +47,8 @@ _LAYOUT: dict[str, tuple[tuple[tuple[int, ...], ...], bool]] = {
     "e_p": (((3,),), False),
     "theta": (((),), False),
     "gamma": (((2,),), True),
-    "V": (((4,), (3,)), False),
-    "W": (((4,), (3,)), False),
+    "V": (((4,), (3,), (0,)), False),
+    "W": (((4,), (3,), (0,)), False),
     "T_cl_norm": (((2,),), False),
     "n_dot_r": (((2,),), True),
     "constraint_drift": (((),), False),
@@ -91,6 +91,7 @@ def save_result(result: SimulationResult, path: str | Path) -> Path:
         "wall_time_s": result.wall_time_s,
         "mode": result.mode,
         "stats": result.stats,
+        "d_i": None if result.d_i is None else list(result.d_i),
     }
     np.savez_compressed(path, meta=np.array(json.dumps(meta)), **arrays)
     return path
@@ -148,6 +149,16 @@ def _check_meta(path: Path, text: str) -> dict[str, Any]:
         ):
             continue
         raise ResultFileError(path, f"expected {what}, got {type(value).__name__}", f"meta.{name}")
+    d_i = meta.get("d_i")
+    if d_i is not None and not (
+        isinstance(d_i, list) and len(d_i) == 2
+        and all(isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d)
+                for d in d_i)
+    ):  # fmt: skip
+        raise ResultFileError(
+            path, f"expected two finite numbers (d1, d2 in m) or null, got {str(d_i)[:80]}",
+            "meta.d_i",
+        )  # fmt: skip
     return meta
 
 
@@ -218,6 +229,8 @@ def load_result(path: str | Path) -> SimulationResult:
     if fields["t_event"] is not None and not math.isfinite(fields["t_event"]):
         fields["t_event"] = None
     fields.setdefault("stats", {})
+    if fields.get("d_i") is not None:
+        fields["d_i"] = tuple(fields["d_i"])
     return SimulationResult(**fields)
 
 
@@ -255,7 +268,7 @@ def _check_headers(path: Path, headers: dict[str, tuple[tuple[int, ...], np.dtyp
         )  # fmt: skip
     vehicle = headers["state"][0][1:] == (30,)
     for key in ("V", "W"):
-        if (headers[key][0][1:] == (4,)) != vehicle:
+        if headers[key][0][1:] != (0,) and (headers[key][0][1:] == (4,)) != vehicle:
             raise ResultFileError(
                 path, f"shape {_show_shape(headers[key][0])} does not match state's "
                 f"{_show_shape(headers['state'][0])} (V, W have 4 columns with 30 state "

@@ -1,6 +1,20 @@
-"""Closed-loop simulation: integrators, events, the realistic plant, the result and its status."""
+"""Closed-loop simulation: one entry point, the plants, the solvers, the domain's margins, the
+result and its status.
+
+Modules: :mod:`~tetherbar.sim.simulate` (:func:`simulate`, the ideal and realistic plants),
+:mod:`~tetherbar.sim.protocol` (what a controller and a plant must offer),
+:mod:`~tetherbar.sim.solvers` (adaptive, Euler, zero-order hold),
+:mod:`~tetherbar.sim.margins` (the table of the domain's edges),
+:mod:`~tetherbar.sim.events` (how a run stops and what it says),
+:mod:`~tetherbar.sim.result` (:class:`SimulationResult`, :class:`Status`, ``assemble``),
+:mod:`~tetherbar.sim.metrics` (the numbers of a run's summary),
+:mod:`~tetherbar.sim.loops` (closed loops as CasADi functions),
+:mod:`~tetherbar.sim.plant` (plant options), :mod:`~tetherbar.sim.hybrid` (slack cables),
+:mod:`~tetherbar.sim.generic` (any controller, through its Python method).
+"""
 
 from .plant import Noise, PlantOptions, Wind, mismatched
+from .protocol import VehicleController
 from .result import SimulationResult, Status
 from .simulate import PAPER_DT, simulate, simulate_fully_actuated
 
@@ -10,6 +24,7 @@ __all__ = [
     "PlantOptions",
     "SimulationResult",
     "Status",
+    "VehicleController",
     "Wind",
     "mismatched",
     "simulate",

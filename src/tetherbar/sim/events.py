@@ -3,9 +3,9 @@
 Every simulator (adaptive, Euler, sampled-data, hybrid) stops through the functions here, so a
 status means the same thing and reads the same way whichever engine produced it.
 
-- **Domain edges** (:data:`MARGIN_NAMES`): a margin reaching its threshold is located on the
-  dense output (:func:`locate`); an integrator failure next to an edge names that edge
-  (:func:`failure`).
+- **Domain edges** (the table of :mod:`tetherbar.sim.margins`): a margin reaching its
+  threshold is located on the dense output (:func:`locate`); an integrator failure next to an
+  edge names that edge (:func:`failure`).
 - **Non-finite values**: the first non-finite evaluation is recorded (:class:`Watch`) and
   explained (:class:`Probe`): the first quantity that is not finite, in causal order (the
   state, the reference, the controller's desired forces and inputs, the tensions, the state
@@ -25,15 +25,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
-from .._backend import FastFunction
-from ..control.controller import DOMAIN_TOLERANCE
-from ..state import ZBAR
-from .loops import MARGIN_NAMES
-from .result import Status, advice
+from ..state import ZBAR, ZBAR_SIZE
+from .margins import MARGIN_NAMES, MARGINS, THRESHOLDS
+from .protocol import graph
+from .result import REFERENCE_ADVICE, Status
 
 __all__ = [
-    "THRESHOLDS",
-    "MARGIN_STATUS",
     "ILL_POSED_TIE",
     "NEAR_EDGE",
     "DEFAULT_STEPS",
@@ -49,21 +46,6 @@ ILL_POSED_TIE = 1e-6
 #: On an integrator failure, a margin below this fraction of its initial value names the edge.
 NEAR_EDGE = 0.05
 
-#: Threshold of each margin of :data:`MARGIN_NAMES`: the run leaves the domain at or below it.
-THRESHOLDS = np.array([0.0, 0.0, 0.0, 0.0] + [DOMAIN_TOLERANCE] * 4)
-#: The status of each margin's edge.
-MARGIN_STATUS = [Status.CABLE_SLACK] * 2 + [Status.THROTTLE_UNDEFINED] * 2 + [Status.ILL_POSED] * 4
-MARGIN_TEXT = {
-    "T1": "cable 1 went slack (tension T1 reached 0 N)",
-    "T2": "cable 2 went slack (tension T2 reached 0 N)",
-    "n1_dot_r1": "n1 . r1 reached 0: the throttle law of vehicle 1 is undefined",
-    "n2_dot_r2": "n2 . r2 reached 0: the throttle law of vehicle 2 is undefined",
-    "T1cl_norm": "the desired force of cable 1 vanished",
-    "T2cl_norm": "the desired force of cable 2 vanished",
-    "ucl1_norm": "the desired force of vehicle 1 vanished",
-    "ucl2_norm": "the desired force of vehicle 2 vanished",
-}
-
 #: Step budget of the adaptive integrators when ``max_steps`` is not given: this many steps,
 #: plus :data:`STEPS_PER_SECOND` per simulated second reached. The paper's circle takes 36
 #: steps per simulated second at ``rtol = 1e-10`` (73 at ``1e-12``): a run slower than that by
@@ -77,18 +59,14 @@ STEPS_PER_SECOND = 10_000
 MAX_SAMPLES = 1_000_000
 
 
-#: What to try when the reference is not finite at some time of a run.
-REFERENCE_ADVICE = (
-    "make the reference's p* and n* finite, with finite derivatives up to order 5, over the "
-    "whole run (construction checks it only at its check_times)"
-)
-
-
 # --- domain edges --------------------------------------------------------------------------
 
 
 _ZEROS: dict[int, NDArray[np.float64]] = {}
 F = TypeVar("F", bound=Callable[..., Any])
+#: ``monitor(t, s)[0]``: the margins of :data:`tetherbar.sim.margins.MARGINS` at ``(t, s)``
+#: (a compiled CasADi function or a Python callable).
+Monitor = Callable[..., Any]
 
 
 def quiet(fn: F) -> F:
@@ -121,16 +99,15 @@ def violation(margins: NDArray[np.float64]) -> int | None:
 
 def domain_message(index: int, t: float, value: float) -> str:
     """The message of a run that reached the edge ``MARGIN_NAMES[index]`` at ``t``."""
-    status = MARGIN_STATUS[index]
-    name = MARGIN_NAMES[index]
+    margin = MARGINS[index]
     return (
-        f"{status.name} at t = {t:.4f} s: {MARGIN_TEXT[name]} ({name} = {value:.3g}); "
-        f"the trajectory up to that time is kept. Try: {advice(status)}."
+        f"{margin.status.name} at t = {t:.4f} s: {margin.message} ({margin.name} = "
+        f"{value:.3g}); the trajectory up to that time is kept. Try: {margin.advice}."
     )
 
 
 def failure(
-    monitor: FastFunction,
+    monitor: Monitor,
     m0: NDArray[np.float64],
     t: float,
     y: NDArray[np.float64],
@@ -151,23 +128,23 @@ def failure(
     if not candidates:
         return None
     j = min(candidates, key=lambda k: ratio[k])
-    status = MARGIN_STATUS[j]
-    name = MARGIN_NAMES[j]
+    margin = MARGINS[j]
+    name = margin.name
     text = (
-        f"{status.name} at t = {t:.4f} s: {MARGIN_TEXT[name]}: the solution ceases to exist "
-        f"as {name} -> 0 ({name} = {margins[j]:.3g} at the last accepted step, "
+        f"{margin.status.name} at t = {t:.4f} s: {margin.message}: the solution ceases to "
+        f"exist as {name} -> 0 ({name} = {margins[j]:.3g} at the last accepted step, "
         f"{ratio[j]:.1%} of its initial value; the integrator stopped: {msg})"
     )
-    return status, f"{text}; the trajectory up to that time is kept. Try: {advice(status)}."
+    return margin.status, f"{text}; the trajectory up to that time is kept. Try: {margin.advice}."
 
 
-def failure_message(t: float, msg: str | None, monitor: FastFunction, y: Any) -> str:
+def failure_message(t: float, msg: str | None, monitor: Monitor, y: Any) -> str:
     """The message of an integrator failure away from every edge."""
     margins = monitor(t, y)[0]
     detail = ", ".join(f"{n} = {v:.3g}" for n, v in zip(MARGIN_NAMES, margins, strict=True))
     return (
         f"INTEGRATOR_FAILURE at t = {t:.4f} s: {msg or 'the step failed'} ({detail}); the "
-        f"trajectory up to that time is kept. Try: {advice(Status.INTEGRATOR_FAILURE)}."
+        f"trajectory up to that time is kept. Try: {Status.INTEGRATOR_FAILURE.advice}."
     )
 
 
@@ -184,9 +161,7 @@ def crossing_time(
     return float(brentq(g, t_old, t_new, args=args, xtol=CROSSING_XTOL, rtol=CROSSING_RTOL))
 
 
-def locate(
-    monitor: FastFunction, dense: Any, t_old: float, t_new: float, j: int
-) -> tuple[float, int]:
+def locate(monitor: Monitor, dense: Any, t_old: float, t_new: float, j: int) -> tuple[float, int]:
     """Earliest time in ``(t_old, t_new]`` at which some margin crosses its threshold."""
 
     def g(t: float, k: int) -> float:
@@ -274,7 +249,7 @@ def _state_detail(s: NDArray[np.float64], size: int) -> str | None:
     names = [
         n for n in _STATE_NAMES if getattr(ZBAR, n).stop <= size and bad[getattr(ZBAR, n)].any()
     ]
-    if bad[30:].any():
+    if bad[ZBAR_SIZE:].any():
         names.append("the actuator states")
     return f"non-finite in {', '.join(names)}"
 
@@ -319,7 +294,7 @@ class Probe:
     def message(self, t: float, s: NDArray[np.float64], t_kept: float) -> str:
         """The message of a run that met a non-finite value at ``(t, s)``."""
         what, is_reference = self.explain(t, s)
-        tip = REFERENCE_ADVICE if is_reference else advice(Status.NON_FINITE)
+        tip = REFERENCE_ADVICE if is_reference else Status.NON_FINITE.advice
         return (
             f"NON_FINITE at t = {t:.4f} s: the first quantity that is not finite is {what}; "
             f"the trajectory up to t = {t_kept:.4f} s is kept. Try: {tip}."
@@ -329,14 +304,14 @@ class Probe:
 def controller_stages(controller: Any) -> list[Stage]:
     """Probe stages of the vehicle controller at ``(t, zbar)``, in the order it computes them:
     desired cable forces, desired vehicle forces, thrusts, thrust-direction rates."""
-    diag = controller.functions["diagnostics"]
+    diag = graph(controller, "diagnostics")
     cache: dict[tuple[float, bytes], Any] = {}
 
     def d(t: float, s: NDArray[np.float64], key: str) -> Any:
-        k = (t, s[:30].tobytes())
+        k = (t, s[:ZBAR_SIZE].tobytes())
         if k not in cache:
             cache.clear()
-            cache[k] = diag(t=t, zbar=s[:30])
+            cache[k] = diag(t=t, zbar=s[:ZBAR_SIZE])
         return np.asarray(cache[k][key], dtype=float)
 
     return [
@@ -394,7 +369,7 @@ class Budget:
         return (
             f"BUDGET_EXCEEDED at t = {t:.6g} s: {steps:,} integrator steps, more than "
             f"{self._what(t)}{last}; the trajectory up to that time is kept. Try: "
-            f"{advice(Status.BUDGET_EXCEEDED)}."
+            f"{Status.BUDGET_EXCEEDED.advice}."
         )
 
     def wall_exceeded(self, steps: int, t: float) -> str | None:
@@ -407,7 +382,7 @@ class Budget:
         return (
             f"BUDGET_EXCEEDED at t = {t:.6g} s: {elapsed:.3g} s of wall-clock time, more than "
             f"max_wall_time = {self.max_wall_time:g} s (steps taken: {steps:,}); the "
-            f"trajectory up to that time is kept. Try: {advice(Status.BUDGET_EXCEEDED)}."
+            f"trajectory up to that time is kept. Try: {Status.BUDGET_EXCEEDED.advice}."
         )
 
     def exceeded(self, steps: int, t: float, h: float | None = None) -> str | None:

@@ -1,11 +1,11 @@
 """The slack-cable hybrid model: cables that go slack and snap taut again.
 
-While taut, a cable is the rigid constraint of spec 1; when its tension reaches zero it goes
+While taut, a cable is the rigid constraint of the model; when its tension reaches zero it goes
 slack, and its vehicle and the bar's end fly freely of it (the other cable may still hold). A
 slack cable becomes taut again when its length reaches ``l_i`` while the ends move apart: an
 inelastic impact along the cable, by impulses ``Lambda >= 0`` on every taut cable that stop the
 ends separating, ``M_T Lambda = m w`` (``w_j`` the separation speeds; the same matrix that maps
-tensions to relative accelerations maps impulses to relative velocity changes, spec 1.3).
+tensions to relative accelerations maps impulses to relative velocity changes, theory §2).
 Energy is conserved in free flight (up to the inputs' work) and lost only at re-tension.
 """
 
@@ -22,14 +22,18 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import DOP853
 
-from .._backend import FastFunction
-from ..control.controller import DOMAIN_TOLERANCE, Controller
-from ..geometry import cross, norm
-from ..model import _cable_offsets, _energy, _project, _tension_matrix, _tensions, _vector_field
+from ..control.controller import Controller
 from ..params import SystemParams
-from ..state import ZBAR, Z
+from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z, vehicle_positions
+from ..symbolic.backend import FastFunction
+from ..symbolic.dynamics import cable_offsets as _cable_offsets
+from ..symbolic.dynamics import energy as _energy
+from ..symbolic.dynamics import project as _project
+from ..symbolic.dynamics import tension_matrix as _tension_matrix
+from ..symbolic.dynamics import tensions as _tensions
+from ..symbolic.dynamics import vector_field as _vector_field
+from ..symbolic.geometry import cross, norm
 from .events import (
-    MARGIN_STATUS,
     Budget,
     NonFiniteTime,
     Probe,
@@ -42,9 +46,12 @@ from .events import (
     quiet,
     vehicle_stages,
 )
-from .result import advice
+from .loops import closed_loop, sample_outputs
+from .margins import CONTROLLER_MARGINS, MARGIN_STATUS, MARGINS, THRESHOLDS
+from .protocol import cache_for, graph
+from .result import Integration, SimulationResult, Status, assemble
 
-__all__ = ["HybridRun", "simulate_hybrid", "fly_open_loop_hybrid", "retension_impulse"]
+__all__ = ["HybridRun", "HybridPlant", "fly_open_loop_hybrid", "retension_impulse"]
 
 Mode = tuple[bool, bool]
 MODES: tuple[Mode, ...] = ((True, True), (False, True), (True, False), (False, False))
@@ -69,7 +76,7 @@ def _mode_functions(
     thrust-direction rates, and the controller's domain margins (or ones).
     """
     t = ca.SX.sym("t")
-    zb = ca.SX.sym("zbar", 30)
+    zb = ca.SX.sym("zbar", ZBAR_SIZE)
     z = zb[ZBAR.z]
     u, omega_r, margins = inputs(t, zb)
     a1, a2 = _cable_offsets(params, z)
@@ -159,7 +166,7 @@ class Outcome:
 
 
 #: The controller's margins among a mode's switching functions (``switch[2:]``).
-_CONTROLLER_EDGES = range(2, 8)
+_CONTROLLER_EDGES = range(len(MARGINS) - len(CONTROLLER_MARGINS), len(MARGINS))
 
 
 @quiet
@@ -177,8 +184,6 @@ def _run(
     probe: Callable[[Mode], Probe] | None = None,
 ) -> tuple[HybridRun, Outcome]:
     """Integrate mode by mode; returns the samples and how the run ended."""
-    from .result import Status
-
     budget = budget or Budget(None, None)
     run = HybridRun()
     grid = np.arange(int(math.floor(t_final / sample_dt + 1e-9)) + 1) * sample_dt
@@ -239,7 +244,7 @@ def _run(
             if progress is not None:
                 progress(solver.t)
             m = f["switch"](solver.t, solver.y)[0]
-            bad = np.flatnonzero(~(m > np.r_[0.0, 0.0, 0.0, 0.0, [DOMAIN_TOLERANCE] * 4]))
+            bad = np.flatnonzero(~(m > THRESHOLDS))
             t_stop = solver.t
             dense = None
             over = None
@@ -251,7 +256,7 @@ def _run(
 
                 t_ok, t_bad = first_non_finite_time(finite_at, t_old, solver.t)
                 m_ok = f["switch"](t_ok, dense(t_ok))[0]
-                bad_ok = np.flatnonzero(~(m_ok > np.r_[0.0, 0.0, 0.0, 0.0, [DOMAIN_TOLERANCE] * 4]))
+                bad_ok = np.flatnonzero(~(m_ok > THRESHOLDS))
                 if not bad_ok.size:
                     while next_sample < len(grid) and grid[next_sample] <= t_ok + 1e-12:
                         run.t.append(float(grid[next_sample]))
@@ -268,7 +273,7 @@ def _run(
                 dense = dense or solver.dense_output()
                 first, k_first = t_stop, int(bad[0])
                 for k in bad:
-                    thr = 0.0 if k < 4 else DOMAIN_TOLERANCE
+                    thr = float(THRESHOLDS[k])
                     g = _margin(f["switch"], dense, int(k), thr)
                     tk = crossing_time(g, t_old, solver.t) if g(t_old) > 0 else t_old
                     if tk < first:
@@ -306,8 +311,8 @@ def _run(
                 y = y_stop
             else:  # a slack cable reached its length: inelastic re-tension
                 mode = (True, mode[1]) if j == 0 else (mode[0], True)
-                z_new, lam = retension_impulse(params, y_stop[:24], mode)
-                y = np.concatenate([z_new, y_stop[24:]])
+                z_new, lam = retension_impulse(params, y_stop[:Z_SIZE], mode)
+                y = np.concatenate([z_new, y_stop[Z_SIZE:]])
                 run.events.append({"t": t_stop, "cable": j + 1, "event": "taut",
                                    "impulse_Ns": lam.tolist()})  # fmt: skip
             y = _project_mode(params, y, mode)
@@ -319,50 +324,33 @@ def _run(
     return run, Outcome("end")
 
 
-def simulate_hybrid(
-    params: SystemParams,
-    controller: Controller,
-    zbar0: NDArray[np.float64],
-    t_final: float,
-    *,
-    rtol: float = 1e-10,
-    atol: float = 1e-10,
-    sample_dt: float = 0.01,
-    **options: Any,
-) -> Any:
-    """Fly the vehicles with ``controller`` through slack and re-tensioned cables.
+@dataclass(frozen=True)
+class HybridPlant:
+    """The model with cables that go slack and snap taut again (``PlantOptions(slack=
+    "hybrid")``): DOP853 mode by mode. The result's ``stats["events"]`` lists the switches
+    (time, cable, ``"slack"`` or ``"taut"`` with the impulses) and ``stats["slack_fraction"]``
+    the share of samples with a slack cable. Tensions of slack cables are 0."""
 
-    The same as ``tetherbar.simulate(..., plant=PlantOptions(slack="hybrid"))`` (and checked
-    the same way); ``options`` are :func:`~tetherbar.simulate`'s other keywords. Returns a
-    :class:`~tetherbar.SimulationResult`; ``stats["events"]`` lists the switches (time,
-    cable, ``"slack"`` or ``"taut"`` with the impulses) and ``stats["slack_fraction"]`` the
-    share of samples with a slack cable. Tensions of slack cables are 0.
-    """
-    from .plant import PlantOptions
-    from .simulate import simulate
+    params: SystemParams
 
-    return simulate(params, controller, zbar0, t_final, rtol=rtol, atol=atol,
-                    sample_dt=sample_dt, plant=PlantOptions(slack="hybrid"),
-                    **options)  # fmt: skip
+    def fly(
+        self, controller: Controller, zbar0: NDArray[np.float64], args: Any
+    ) -> SimulationResult:
+        return _fly_hybrid(self.params, controller, zbar0, args)
 
 
-def run_hybrid(
+def _fly_hybrid(
     params: SystemParams, controller: Controller, zbar0: NDArray[np.float64], args: Any
-) -> Any:
-    """The hybrid engine of :func:`tetherbar.simulate`, on checked arguments."""
-    from .loops import closed_loop
-    from .result import Status
-    from .simulate import assemble, sample_outputs
-
+) -> SimulationResult:
     wall0 = time.perf_counter()
-    veh = controller.functions["vehicle"]
+    veh = graph(controller, "vehicle")
 
     def inputs(t: Any, zb: Any) -> tuple[Any, Any, Any]:
         c = veh(t=t, zbar=zb)
         u = ca.vertcat(c["U"][0] * zb[ZBAR.r1], c["U"][1] * zb[ZBAR.r2])
         return u, c["omega_r"], c["margins"]
 
-    cache = controller.__dict__.setdefault("_hybrid", {})
+    cache = cache_for(controller, "hybrid")
     if params not in cache:
         cache[params] = _mode_functions(params, inputs)
     fns = cache[params]
@@ -371,7 +359,7 @@ def run_hybrid(
         f = fns[mode]
         stages = vehicle_stages(controller, lambda t, s: f["tensions"](t, s)[0],
                                 lambda t, s: f["rhs"](t, s)[0])  # fmt: skip
-        return Probe(controller.reference, stages, 30)
+        return Probe(controller.reference, stages, ZBAR_SIZE)
 
     run, end = _run(params, fns, np.asarray(zbar0, float), args.t_final, args.rtol, args.atol,
                     args.sample_dt, args.max_step, args.budget(), args.progress,
@@ -398,7 +386,7 @@ def run_hybrid(
                 "cables (it reads n_i = (p_i - p - d_i n)/l_i, no longer unit), and degenerates "
                 "in free flight"
             )
-        message += f"; the trajectory up to that time is kept. Try: {advice(status)}."
+        message += f"; the trajectory up to that time is kept. Try: {status.advice}."
     else:
         status, message = end.status, end.message
     if end.kind in ("domain", "edge") and not all(run.mode[-1]):
@@ -414,8 +402,9 @@ def run_hybrid(
         message += f" ({len(run.events)} cable switches; slack in {slack.mean():.1%} of samples)"
     applied = {"U": outputs["U"], "omega_r": outputs["omega_r"], "u": u, "tensions": tensions}
     stats = {"method": "DOP853-hybrid", "events": run.events, "slack_fraction": float(slack.mean())}
-    return assemble(controller, "vehicle", ts, states, outputs, applied, status, message,
-                    t_event, wall0, stats)  # fmt: skip
+    record = Integration(ts, states, status, message, t_event, stats, applied)
+    return assemble(record, outputs, vehicle=True, mode=controller.mode, wall0=wall0,
+                    reference=controller.reference, d_i=(params.d1, params.d2))  # fmt: skip
 
 
 def fly_open_loop_hybrid(
@@ -439,9 +428,9 @@ def fly_open_loop_hybrid(
     fns = _mode_functions(params, inputs)
     zbar0 = np.concatenate([np.asarray(z0, float), [0, 0, 1, 0, 0, 1]])
     run, _ = _run(params, fns, zbar0, t_final, rtol, atol, sample_dt)
-    energy = ca.Function("E", [s := ca.SX.sym("z", 24)], [_energy(params, s)])
-    E = np.array([float(energy(x[:24])) for x in run.state])
-    f = np.asarray(forces, dtype=float)
-    work = np.array([f[0:3] @ (x[6:9] - zbar0[6:9]) + f[3:6] @ (x[9:12] - zbar0[9:12])
-                     for x in run.state])  # fmt: skip
+    energy = ca.Function("E", [s := ca.SX.sym("z", Z_SIZE)], [_energy(params, s)])
+    E = np.array([float(energy(x[:Z_SIZE])) for x in run.state])
+    f = np.asarray(forces, dtype=float).reshape(2, 3)
+    p_i0 = vehicle_positions(zbar0)
+    work = np.array([np.sum(f * (vehicle_positions(x) - p_i0)) for x in run.state])
     return run, E - E[0] - work

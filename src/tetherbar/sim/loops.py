@@ -1,36 +1,39 @@
 """Closed loops as CasADi functions: the controller's graph composed with a plant model.
 
 The plant's parameters may differ from the controller's (parameter mismatch); by default they
-are the same. Each loop is built once per (controller, plant) and cached on the controller.
+are the same. Each loop is built once per (controller, plant) and kept as long as the
+controller lives (:func:`tetherbar.sim.protocol.cache_for`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
 
-from .._backend import FastFunction, compile_function
 from ..control.controller import Controller
-from ..model import _constraint_residual, _project, _tensions, _vector_field
 from ..params import SystemParams
-from ..state import Z_SIZE, ZBAR, ZBAR_SIZE
+from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z
+from ..symbolic.backend import FastFunction, compile_function
+from ..symbolic.dynamics import constraint_residual as _constraint_residual
+from ..symbolic.dynamics import project as _project
+from ..symbolic.dynamics import tensions as _tensions
+from ..symbolic.dynamics import vector_field as _vector_field
+from .protocol import cache_for, graph
 
-__all__ = ["Loop", "closed_loop"]
+__all__ = ["Loop", "LoopKind", "closed_loop", "sample_outputs"]
 
 LoopKind = Literal["vehicle", "fully_actuated"]
-
-#: Order of the monitored margins; the run leaves the domain when one reaches zero.
-MARGIN_NAMES = ("T1", "T2", "n1_dot_r1", "n2_dot_r2", "T1cl_norm", "T2cl_norm", "ucl1_norm",
-                "ucl2_norm")  # fmt: skip
 
 
 @dataclass
 class Loop:
     """The functions a simulator needs for one closed loop.
 
-    ``rhs(t, s) -> s'``; ``monitor(t, s) -> margins`` (:data:`MARGIN_NAMES`);
+    ``rhs(t, s) -> s'``; ``monitor(t, s) -> margins`` (:data:`tetherbar.sim.margins.MARGINS`);
     ``sample(t, s) -> outputs`` (named; with ``ref_p``, ``ref_n``, the reference ``p*(t)``,
     ``n*(t)``); ``euler(t, s, dt) -> (s_next, margins)`` (paper
     mode: one Euler step followed by the projection of spec 1.2).
@@ -49,7 +52,7 @@ class Loop:
 
 def closed_loop(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
     """The closed loop of ``controller`` on the model with parameters ``plant``."""
-    cache = controller.__dict__.setdefault("_loops", {})
+    cache = cache_for(controller, "loops")
     key = (plant, kind)
     if key not in cache:
         cache[key] = _build(controller, plant, kind)
@@ -58,13 +61,12 @@ def closed_loop(controller: Controller, plant: SystemParams, kind: LoopKind) -> 
 
 
 def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
-    f = controller.functions
     t = ca.SX.sym("t")
     dt = ca.SX.sym("dt")
     if kind == "vehicle":
         s = ca.SX.sym("zbar", ZBAR_SIZE)
         z = s[ZBAR.z]
-        d = f["diagnostics"](t=t, zbar=s)
+        d = graph(controller, "diagnostics")(t=t, zbar=s)
         u = ca.vertcat(d["U"][0] * s[ZBAR.r1], d["U"][1] * s[ZBAR.r2])
         om = d["omega_r"]
         s_dot = ca.vertcat(
@@ -81,11 +83,12 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
     else:
         s = ca.SX.sym("z", Z_SIZE)
         z = s
-        u = f["ucl"](t, z)
+        u = graph(controller, "ucl")(t, z)
         s_dot = _vector_field(plant, z, u)
         lyap_zbar = ca.vertcat(z, ca.DM([0, 0, 1, 0, 0, 1]))
-        lyap = f["lyapunov"](t=t, zbar=lyap_zbar)  # V1..V3 do not depend on r_i
-        s1 = f["step1"](t=t, x1=ca.vertcat(z[0:3], z[12:15], z[3:6], z[15:18]))
+        lyap = graph(controller, "lyapunov")(t=t, zbar=lyap_zbar)  # V1..V3 do not depend on r_i
+        x1 = ca.vertcat(z[Z.p], z[Z.v], z[Z.n], z[Z.omega])
+        s1 = graph(controller, "step1")(t=t, x1=x1)
         T_cl_norm = ca.vertcat(ca.norm_2(s1["u1"]), ca.norm_2(s1["u2"]))
         margins_dom = ca.DM([1.0, 1.0])
         outputs = {
@@ -121,3 +124,16 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
         fast_monitor=FastFunction(fast(monitor_fn)),
         fast_euler=FastFunction(fast(euler)),
     )
+
+
+def sample_outputs(
+    loop: Loop, ts: NDArray[np.float64], states: NDArray[np.float64]
+) -> dict[str, Any]:
+    """Evaluate the loop's named outputs at every sample in one mapped call."""
+    n = len(ts)
+    f = loop.sample
+    if n == 0:
+        return {f.name_out(i): np.zeros((0, f.size1_out(i))) for i in range(f.n_out())}
+    mapped = f.map(n)
+    res = mapped(ca.DM(ts).T, ca.DM(states.T))
+    return {f.name_out(i): np.asarray(ca.densify(res[i])).T for i in range(f.n_out())}

@@ -22,10 +22,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import Controller
-from ..geometry import cross
-from ..model import _project, _tensions, _vector_field
 from ..params import SystemParams
-from ..state import ZBAR, check_number, check_vector, shorten
+from ..state import ZBAR, ZBAR_SIZE, check_number, check_vector, shorten
+from ..symbolic.dynamics import project as _project
+from ..symbolic.dynamics import tensions as _tensions
+from ..symbolic.dynamics import vector_field as _vector_field
+from ..symbolic.geometry import cross
+from .protocol import graph
 
 __all__ = ["PlantOptions", "Noise", "Wind", "mismatched"]
 
@@ -209,13 +212,13 @@ def plant_functions(
     """
     n_extra = options.extra_states
     t = ca.SX.sym("t")
-    s = ca.SX.sym("s", 30 + n_extra)
+    s = ca.SX.sym("s", ZBAR_SIZE + n_extra)
     U_cmd = ca.SX.sym("U_cmd", 2)
     w_cmd = ca.SX.sym("w_cmd", 6)
-    zb = s[0:30]
+    zb = s[:ZBAR_SIZE]
     z = zb[ZBAR.z]
     r = (zb[ZBAR.r1], zb[ZBAR.r2])
-    k = 30
+    k = ZBAR_SIZE
     if options.tau_att:
         w_act = s[k : k + 6]
         k += 6
@@ -240,7 +243,7 @@ def plant_functions(
         parts.append((U_cmd - U_act) / options.tau_thrust)
     s_dot = ca.vertcat(*parts)
     tensions = _tensions(plant, z, u, f_bar)
-    veh = controller.functions["vehicle"]
+    veh = graph(controller, "vehicle")
     held = ca.Function("held", [t, s, U_cmd, w_cmd], [s_dot])
     outputs = ca.Function(
         "plant_outputs", [t, s, U_cmd, w_cmd], [U_app, w_act, u, tensions],
@@ -262,7 +265,7 @@ def plant_functions(
     k3 = held(t + h / 2, s + h / 2 * k2, U_cmd, w_cmd)
     k4 = held(t + h, s + h * k3, U_cmd, w_cmd)
     s_next = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    s_next = ca.vertcat(_project(plant, s_next[0:30]), s_next[30:])
+    s_next = ca.vertcat(_project(plant, s_next[:ZBAR_SIZE]), s_next[ZBAR_SIZE:])
     rk4 = ca.Function("plant_rk4", [t, s, U_cmd, w_cmd, h], [s_next])
     project = ca.Function("measure_project", [zb], [_project(controller.params, zb)])
     return {
@@ -277,7 +280,7 @@ def initial_extended_state(
     """``zbar0`` extended with the lag states, started at the controller's command (no jump)."""
     parts = [zbar0]
     if options.tau_att or options.tau_thrust:
-        U, w = controller.functions["vehicle"](0.0, zbar0)[:2]
+        U, w = graph(controller, "vehicle")(0.0, zbar0)[:2]
         if options.tau_att:
             parts.append(np.asarray(w, dtype=float).ravel())
         if options.tau_thrust:

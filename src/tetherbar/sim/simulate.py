@@ -1,14 +1,17 @@
-"""Closed-loop simulation: the controller flying the model (spec 8).
+"""Closed-loop simulation: one entry point, :func:`simulate`, whatever the plant and solver.
 
-Exact mode: an adaptive, high-order, tolerance-controlled integrator (SciPy's DOP853) with the
-controller evaluated inside the vector field, samples on a uniform grid from the dense output,
-and the domain monitored at every accepted step (an event is located by root finding on the
-dense output). Paper mode: the authors' explicit Euler scheme with projection (spec 8).
+:func:`simulate` checks every argument, picks the plant (:class:`IdealPlant`, the paper's
+model; :class:`RealisticPlant`, with :class:`~tetherbar.sim.plant.PlantOptions`;
+:class:`~tetherbar.sim.hybrid.HybridPlant`, cables that go slack; or
+:class:`~tetherbar.sim.generic.CallablePlant` for a controller that is not a
+:class:`tetherbar.Controller`) and the solver (:mod:`tetherbar.sim.solvers`: adaptive DOP853,
+the authors' Euler scheme in paper mode, or a zero-order hold), and returns the result
+assembled by :func:`tetherbar.sim.result.assemble`.
 
 Either way a run that leaves the model's domain, meets a non-finite value or uses up its budget
 stops with a :class:`Status` saying what, when and why, and keeps the trajectory up to that
-point (:mod:`tetherbar.sim.events`). Every argument is checked before anything runs, whichever
-engine the options select.
+point (:mod:`tetherbar.sim.events`). An option an engine cannot honour is refused before
+anything runs, with a message naming it.
 """
 
 from __future__ import annotations
@@ -23,51 +26,36 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import DOP853, RK45, Radau
 
-from .._backend import FastFunction, compile_function
 from ..control.controller import Controller
 from ..model import check_admissible
 from ..params import SystemParams
-from ..reference import UNIT_TOLERANCE
 from ..state import Z_SIZE, ZBAR_SIZE, check_number
-from .events import (
-    ILL_POSED_TIE,
-    MARGIN_STATUS,
-    MAX_SAMPLES,
-    NEAR_EDGE,
-    REFERENCE_ADVICE,
-    Budget,
-    NonFiniteTime,
-    Probe,
-    Stage,
-    Watch,
-    all_finite,
-    controller_stages,
-    domain_message,
-    failure,
-    failure_message,
-    first_non_finite_time,
-    locate,
-    quiet,
-    vehicle_stages,
-    violation,
-)
-from .loops import Loop, LoopKind, closed_loop
-from .plant import PlantOptions, initial_extended_state, noisy, plant_functions
-from .result import THRUST_LIMIT_ADVICE, THRUST_ZERO_ADVICE, SimulationResult, Status
+from ..symbolic.backend import FastFunction, compile_function
+from .events import MAX_SAMPLES, Budget, Probe, vehicle_stages
+from .generic import CallablePlant
+from .hybrid import HybridPlant
+from .loops import Loop, LoopKind, closed_loop, sample_outputs
+from .plant import PlantOptions, initial_extended_state, plant_functions
+from .protocol import Plant, VehicleController, cache_for, graph, is_symbolic
+from .result import THRUST_LIMIT_ADVICE, THRUST_ZERO_ADVICE, SimulationResult, Status, assemble
+from .solvers import SOLVERS, Adaptive, Euler, ZeroOrderHold
 
-__all__ = ["simulate", "simulate_fully_actuated", "PAPER_DT", "METHODS"]
+__all__ = [
+    "simulate",
+    "simulate_fully_actuated",
+    "PAPER_DT",
+    "METHODS",
+    "IdealPlant",
+    "RealisticPlant",
+    "plant_for",
+]
 
-# re-exported: part of this module's interface before the events had their own module
-__all__ += ["ILL_POSED_TIE", "NEAR_EDGE"]
-
-#: The authors' Euler step, s (spec 8).
+#: The authors' Euler step, s (the paper's Section 8).
 PAPER_DT = 0.01
 
-_SOLVERS = {"DOP853": DOP853, "RK45": RK45, "Radau": Radau}
 #: The values of ``method``.
-METHODS = (*_SOLVERS, "euler")
+METHODS = (*SOLVERS, "euler")
 
 
 @dataclass(frozen=True)
@@ -85,6 +73,9 @@ class _Arguments:
     progress: Callable[[float], None] | None
     max_steps: int | None
     max_wall_time: float | None
+
+    def adaptive(self) -> Adaptive:
+        return Adaptive(self.method, self.rtol, self.atol, self.sample_dt, self.max_step)
 
     @property
     def engine(self) -> str:
@@ -127,9 +118,12 @@ def _arguments(
     one (TypeError for a wrong type, ValueError for a wrong value)."""
     if not isinstance(params, SystemParams):
         raise TypeError(f"params must be a tetherbar.SystemParams, got {type(params).__name__}")
-    if not isinstance(controller, Controller):
+    if not isinstance(controller, VehicleController) or not callable(
+        getattr(controller, "vehicle_command", None)
+    ):
         raise TypeError(
-            f"controller must be a tetherbar.Controller, got {type(controller).__name__}"
+            "controller must be a tetherbar.Controller or an object with a method "
+            f"vehicle_command(t, zbar) -> (U, omega_r), got {type(controller).__name__}"
         )
     if plant is not None and not isinstance(plant, PlantOptions):
         raise TypeError(
@@ -156,13 +150,27 @@ def _arguments(
             f"method must be one of {allowed} or None (the mode's default), got {method!r:.80}"
         )
     engine = args.engine
+    if not is_symbolic(controller):
+        if engine != "loop" or (plant is not None and not plant.ideal):
+            raise ValueError(
+                f"plant = {plant!r:.80} needs a tetherbar.Controller (its CasADi graphs): a "
+                f"controller of type {type(controller).__name__} is flown on the paper's "
+                "plant only; omit plant"
+            )
+        if method == "euler":
+            raise ValueError(
+                "method = 'euler' needs a tetherbar.Controller (the Euler scheme is compiled "
+                f"with its graphs): a controller of type {type(controller).__name__} is flown "
+                "by the adaptive integrators; pass method='DOP853', 'RK45' or 'Radau'"
+            )
     if engine != "loop" and method not in (None, "DOP853"):
         raise ValueError(
             f"method = {method!r} cannot be used with these plant options: the realistic and "
             "hybrid plants are integrated by DOP853 (or by fixed-step RK4 with "
             "PlantOptions.control_rate); omit method"
         )
-    chosen = method or ("euler" if controller.mode == "paper" and engine == "loop" else "DOP853")
+    paper = isinstance(controller, Controller) and controller.mode == "paper"
+    chosen = method or ("euler" if paper and engine == "loop" else "DOP853")
     args = dataclasses.replace(args, method=chosen)
     budget = args.budget()
     if engine == "loop" and chosen == "euler":
@@ -199,7 +207,7 @@ def _arguments(
 
 def simulate(
     params: SystemParams,
-    controller: Controller,
+    controller: Controller | VehicleController,
     zbar0: ArrayLike,
     t_final: float,
     *,
@@ -220,7 +228,11 @@ def simulate(
     ----------
     params : SystemParams
         The plant (may differ from ``controller.params``: parameter mismatch).
-    controller : Controller
+    controller : Controller or VehicleController
+        A :class:`tetherbar.Controller`, or any object with a method
+        ``vehicle_command(t, zbar) -> (U, omega_r)`` (see
+        :class:`tetherbar.sim.protocol.VehicleController`: such a controller is flown on the
+        paper's plant by the adaptive integrators, through its Python method).
     zbar0 : ndarray, shape (30,)
         Initial state, on the manifold of ``params`` (checked, see
         :func:`tetherbar.model.check_admissible`; use :func:`tetherbar.model.project`
@@ -229,8 +241,8 @@ def simulate(
         Duration, s. In paper mode the last sample is at the last multiple of ``dt`` not after
         ``t_final`` (the authors' run: ``t_final = 12.99``, 1300 samples).
     method : {"DOP853", "RK45", "Radau", "euler"}, optional
-        Default: ``"DOP853"`` in exact mode, ``"euler"`` (spec 8) in paper mode. With plant
-        options (other than none) only ``"DOP853"`` (or None).
+        Default: ``"DOP853"`` in exact mode, ``"euler"`` (the paper's Section 8) in paper
+        mode. With plant options (other than none) only ``"DOP853"`` (or None).
     rtol, atol : float
         Tolerances of the adaptive integrators.
     sample_dt : float
@@ -281,14 +293,7 @@ def simulate(
         max_wall_time=max_wall_time,
     )  # fmt: skip
     s0 = check_admissible(params, "zbar0", zbar0, ZBAR_SIZE)
-    if args.engine == "hybrid":
-        from .hybrid import run_hybrid
-
-        return run_hybrid(params, controller, s0, args)
-    if args.engine == "plant":
-        assert args.plant is not None
-        return _run_plant(params, controller, s0, args.plant, args)
-    return _run(params, controller, s0, "vehicle", args)
+    return plant_for(params, controller, args).fly(controller, s0, args)
 
 
 def simulate_fully_actuated(
@@ -317,11 +322,28 @@ def simulate_fully_actuated(
         dt=dt, max_step=max_step, plant=None, progress=progress, max_steps=max_steps,
         max_wall_time=max_wall_time,
     )  # fmt: skip
+    if not isinstance(controller, Controller):
+        raise TypeError(
+            "simulate_fully_actuated needs a tetherbar.Controller (its law ucl), got "
+            f"{type(controller).__name__}"
+        )
     s0 = check_admissible(params, "z0", z0, Z_SIZE)
-    return _run(params, controller, s0, "fully_actuated", args)
+    return IdealPlant(params, "fully_actuated").fly(controller, s0, args)
 
 
-# --- the paper's plant --------------------------------------------------------------------------
+# --- the plants -----------------------------------------------------------------------------
+
+
+def plant_for(params: SystemParams, controller: Any, args: _Arguments) -> Plant:
+    """The plant a run with these (checked) arguments flies."""
+    if not is_symbolic(controller):
+        return CallablePlant(params)
+    if args.engine == "hybrid":
+        return HybridPlant(params)
+    if args.engine == "plant":
+        assert args.plant is not None
+        return RealisticPlant(params, args.plant)
+    return IdealPlant(params, "vehicle")
 
 
 def loop_probe(controller: Controller, loop: Loop, kind: LoopKind) -> Probe:
@@ -336,7 +358,7 @@ def loop_probe(controller: Controller, loop: Loop, kind: LoopKind) -> Probe:
     if kind == "vehicle":
         stages = vehicle_stages(controller, tensions, rhs)
     else:
-        checked = controller.functions["ucl_checked"]
+        checked = graph(controller, "ucl_checked")
         stages = [
             ("the desired cable force magnitudes (|T1cl|, |T2cl|)",
              lambda t, s: checked(t, s)[1]),
@@ -347,408 +369,107 @@ def loop_probe(controller: Controller, loop: Loop, kind: LoopKind) -> Probe:
     return Probe(controller.reference, stages, loop.size)
 
 
-def _run(
-    params: SystemParams,
-    controller: Controller,
-    s0: NDArray[np.float64],
-    kind: LoopKind,
-    args: _Arguments,
-) -> SimulationResult:
-    wall0 = time.perf_counter()
-    loop = closed_loop(controller, params, kind)
-    probe = loop_probe(controller, loop, kind)
-    budget = args.budget()
-    if args.method == "euler":
-        ts, states, status, message, t_event, stats = _run_euler(
-            loop, s0, args.t_final, args.dt, args.progress, budget, probe
-        )
-    else:
-        ts, states, status, message, t_event, stats = _run_adaptive(
-            loop.fast_rhs, loop.fast_monitor, s0, args.t_final, _SOLVERS[args.method],
-            args.rtol, args.atol, args.sample_dt, args.max_step, args.progress, budget, probe,
-        )  # fmt: skip
-        stats.update({"method": args.method, "rtol": args.rtol, "atol": args.atol})
-    outputs = sample_outputs(loop, ts, states)
-    return assemble(
-        controller, kind, ts, states, outputs, None, status, message, t_event, wall0, stats
-    )
+@dataclass(frozen=True)
+class IdealPlant:
+    """The paper's model with parameters ``params``: the controller's graphs composed with it
+    into one closed loop (:func:`tetherbar.sim.loops.closed_loop`) of ``kind``."""
 
+    params: SystemParams
+    kind: LoopKind = "vehicle"
 
-def sample_outputs(
-    loop: Loop, ts: NDArray[np.float64], states: NDArray[np.float64]
-) -> dict[str, Any]:
-    """Evaluate the loop's named outputs at every sample in one mapped call."""
-    n = len(ts)
-    f = loop.sample
-    if n == 0:
-        return {f.name_out(i): np.zeros((0, f.size1_out(i))) for i in range(f.n_out())}
-    mapped = f.map(n)
-    res = mapped(ca.DM(ts).T, ca.DM(states.T))
-    return {f.name_out(i): np.asarray(ca.densify(res[i])).T for i in range(f.n_out())}
-
-
-_sample = sample_outputs  # the name the hybrid model used
-
-
-def _reference_edge(
-    controller: Controller,
-    ts: NDArray[np.float64],
-    outputs: dict[str, Any],
-    t_event: float | None,
-) -> tuple[int, Status, str, float] | None:
-    """The first sample at which the reference is not finite or ``n*`` not unit, if any.
-
-    The controller evaluates ``p*(t)`` and ``n*(t)`` at every sample anyway; construction
-    checks them only at the reference's ``check_times``. Returns the number of samples to
-    keep, the status, the message and the time.
-    """
-    p, n = outputs["ref_p"], outputs["ref_n"]
-    finite = np.isfinite(p).all(axis=1) & np.isfinite(n).all(axis=1)
-    with np.errstate(invalid="ignore"):
-        unit = np.abs(np.linalg.norm(n, axis=1) - 1.0) <= UNIT_TOLERANCE
-    bad = np.flatnonzero(~(finite & unit))
-    if bad.size == 0:
-        return None
-    k = int(bad[0])
-    t = float(ts[k])
-    if t_event is not None and t > t_event:
-        return None
-    keep = max(k, 1)
-    ref = controller.reference
-    kept = f"the trajectory up to t = {ts[keep - 1]:.4f} s is kept"
-    if not finite[k]:
-        what = ref.non_finite_at(t) or f"p*(t) = {p[k]}, n*(t) = {n[k]}"
-        return keep, Status.NON_FINITE, (
-            f"NON_FINITE at t = {t:.4f} s: the first quantity that is not finite is the "
-            f"reference {ref.name!r}: {what}; {kept}. Try: {REFERENCE_ADVICE}."
-        ), t  # fmt: skip
-    return keep, Status.ILL_POSED, (
-        f"ILL_POSED at t = {t:.4f} s: the reference {ref.name!r} left its domain: n*(t) must "
-        f"be a unit vector, got |n*| = {np.linalg.norm(n[k]):.10g} (construction checks it "
-        f"only at its check_times); {kept}. Try: normalise n*(t) in the reference's "
-        "direction function."
-    ), t  # fmt: skip
-
-
-def assemble(
-    controller: Controller,
-    kind: LoopKind,
-    ts: NDArray[np.float64],
-    states: NDArray[np.float64],
-    outputs: dict[str, Any],
-    applied: dict[str, Any] | None,
-    status: Status,
-    message: str,
-    t_event: float | None,
-    wall0: float,
-    stats: dict[str, Any],
-) -> SimulationResult:
-    """The result of a run from its samples, the loop's outputs there and what the plant
-    applied (``U``, ``omega_r``, ``u``, ``tensions``; default: the loop's own)."""
-    edge = _reference_edge(controller, ts, outputs, t_event)
-    if edge is not None:
-        keep, status, message, t_event = edge
-        ts, states = ts[:keep], states[:keep]
-        outputs = {k: v[:keep] for k, v in outputs.items()}
-        applied = None if applied is None else {k: v[:keep] for k, v in applied.items()}
-    vehicle = kind == "vehicle"
-    src = applied if applied is not None else outputs
-    return SimulationResult(
-        t=ts,
-        state=states,
-        U=src["U"] if vehicle else None,
-        omega_r=src["omega_r"].reshape(-1, 2, 3) if vehicle else None,
-        u=src["u"],
-        tensions=src["tensions"],
-        e_p=outputs["e_p"],
-        theta=np.arccos(np.clip(outputs["cos_theta"][:, 0], -1.0, 1.0)),
-        gamma=np.arccos(np.clip(outputs["cos_gamma"], -1.0, 1.0)) if vehicle else None,
-        V=outputs["V"],
-        W=outputs["W"],
-        T_cl_norm=outputs["T_cl_norm"],
-        n_dot_r=outputs["n_dot_r"] if vehicle else None,
-        constraint_drift=outputs["drift"][:, 0],
-        status=status,
-        message=message,
-        t_event=t_event,
-        wall_time_s=time.perf_counter() - wall0,
-        mode=controller.mode,
-        stats=stats,
-    )
-
-
-@quiet
-def _run_euler(
-    loop: Loop,
-    s0: NDArray[np.float64],
-    t_final: float,
-    dt: float,
-    progress: Callable[[float], None] | None,
-    budget: Budget,
-    probe: Probe,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], Status, str, float | None, dict[str, Any]]:
-    """The authors' scheme: ``s_{k+1} = Proj(s_k + dt F(t_k, s_k))``, sampled every step."""
-    n = int(math.floor(t_final / dt + 1e-9)) + 1
-    states = np.empty((n, loop.size))
-    step = loop.fast_euler
-    probe.stages.append(
-        ("the Euler step and projection", lambda t, s: loop.fast_euler(t, s, dt)[0])
-    )
-    s = s0.copy()
-    status, message, t_event = Status.SUCCESS, "reached t_final", None
-    count = n
-    for k in range(n):
-        t = k * dt
-        s_next, margins = step.call_into(t, s, dt)[:2]
-        states[k] = s
-        j = violation(margins)
-        if j is not None:
-            t_event = t
-            if all_finite(margins):
-                status, count = MARGIN_STATUS[j], k + 1
-                message = domain_message(j, t, float(margins[j]))
-            else:  # the samples kept have finite outputs (the initial one is always kept)
-                status, count = Status.NON_FINITE, max(k, 1)
-                message = probe.message(t, s.copy(), (count - 1) * dt)
-            break
-        if not all_finite(s_next):
-            status, t_event, count = Status.NON_FINITE, t, k + 1
-            message = probe.message(t, s.copy(), t)
-            break
-        s = s_next.copy()
-        if progress is not None:
-            progress(t)
-        if budget.max_wall_time is not None:
-            over = budget.wall_exceeded(k + 1, t)
-            if over is not None:
-                status, message, t_event, count = Status.BUDGET_EXCEEDED, over, t, k + 1
-                break
-    ts = np.arange(count, dtype=float) * dt
-    stats: dict[str, Any] = {"method": "euler", "dt": dt, "steps": count}
-    return ts, states[:count], status, message, t_event, stats
-
-
-@quiet
-def _run_adaptive(
-    rhs: FastFunction,
-    monitor: FastFunction,
-    s0: NDArray[np.float64],
-    t_final: float,
-    solver_cls: Any,
-    rtol: float,
-    atol: float,
-    sample_dt: float,
-    max_step: float,
-    progress: Callable[[float], None] | None,
-    budget: Budget,
-    probe: Probe,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], Status, str, float | None, dict[str, Any]]:
-    n_grid = int(math.floor(t_final / sample_dt + 1e-9)) + 1
-    grid = np.arange(n_grid) * sample_dt
-    if grid[-1] < t_final - 1e-12:
-        grid = np.append(grid, t_final)
-    counter = {"nfev": 0}
-    watch = Watch()
-
-    def fun(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
-        counter["nfev"] += 1
-        out = rhs(t, y)[0]
-        if not all_finite(out):
-            watch.seen(t, y)
-        return out
-
-    ts: list[float] = [0.0]
-    states: list[NDArray[np.float64]] = [s0.copy()]
-    m0 = monitor(0.0, s0)[0]
-    j = violation(m0)
-    stats: dict[str, Any] = {"steps": 0}
-    if j is not None:
-        if not all_finite(m0):
-            message = probe.message(0.0, s0, 0.0)
-            return np.array(ts), np.array(states), Status.NON_FINITE, message, 0.0, stats
-        return (np.array(ts), np.array(states), MARGIN_STATUS[j],
-                domain_message(j, 0.0, float(m0[j])), 0.0, stats)  # fmt: skip
-    try:
-        solver = solver_cls(fun, 0.0, s0, t_final, rtol=rtol, atol=atol, max_step=max_step)
-    except NonFiniteTime:
-        solver = None
-    if solver is None or not all_finite(np.asarray(solver.f, dtype=float)):
-        # the vector field is not finite at the initial state: no step can succeed
-        stats["nfev"] = counter["nfev"]
-        message = probe.message(0.0, s0, 0.0)
-        return np.array(ts), np.array(states), Status.NON_FINITE, message, 0.0, stats
-    next_sample = 1
-    status, message, t_event = Status.SUCCESS, "reached t_final", None
-    while solver.status == "running":
-        t_old, y_old = solver.t, solver.y.copy()
-        watch.reset()
-        try:
-            msg = solver.step()
-            broken = False
-        except NonFiniteTime as exc:
-            msg, broken = str(exc), True
-        stats["steps"] += 1
-        if broken or solver.status == "failed" or not np.all(np.isfinite(solver.y)):
-            # the last accepted state is kept; a failure next to a domain edge is that edge
-            status, message, t_event = _failure(monitor, m0, t_old, y_old, msg, watch, probe)
-            if ts[-1] < t_old:
-                ts.append(t_old)
-                states.append(y_old)
-            break
-        t_new = solver.t
-        if progress is not None:
-            progress(t_new)
-        margins = monitor(t_new, solver.y)[0]
-        j = violation(margins)
-        dense = None
-        t_stop = t_new
-        stop = None
-        if j is not None:
-            dense = solver.dense_output()
-            if all_finite(margins):
-                t_stop, j = locate(monitor, dense, t_old, t_new, j)
-                y_stop = dense(t_stop)
-                value = float(monitor(t_stop, y_stop)[0][j])
-                stop = (MARGIN_STATUS[j], domain_message(j, t_stop, value), t_stop)
-            else:
-                t_stop, y_stop, stop = _non_finite_in_step(monitor, dense, t_old, t_new, probe)
+    def fly(self, controller: Controller, s0: NDArray[np.float64], args: Any) -> SimulationResult:
+        wall0 = time.perf_counter()
+        loop = closed_loop(controller, self.params, self.kind)
+        probe = loop_probe(controller, loop, self.kind)
+        budget = args.budget()
+        if args.method == "euler":
+            run = Euler(args.dt).integrate(loop, s0, args.t_final, args.progress, budget, probe)
         else:
-            over = budget.exceeded(stats["steps"], t_new, t_new - t_old)
-            if over is not None:
-                y_stop = solver.y.copy()
-                stop = (Status.BUDGET_EXCEEDED, over, t_new)
-        while next_sample < len(grid) and grid[next_sample] <= t_stop + 1e-12:
-            if grid[next_sample] == t_new:
-                y_s = solver.y.copy()
-            else:
-                dense = dense or solver.dense_output()
-                y_s = dense(grid[next_sample])
-            ts.append(float(grid[next_sample]))
-            states.append(y_s)
-            next_sample += 1
-        if stop is not None:
-            status, message, t_event = stop
-            if ts[-1] < t_stop:
-                ts.append(t_stop)
-                states.append(y_stop)
-            break
-    stats["nfev"] = counter["nfev"]
-    return np.array(ts), np.array(states), status, message, t_event, stats
-
-
-def _failure(
-    monitor: FastFunction,
-    m0: NDArray[np.float64],
-    t: float,
-    y: NDArray[np.float64],
-    msg: str | None,
-    watch: Watch,
-    probe: Probe,
-) -> tuple[Status, str, float]:
-    """Status, message and time of an integrator failure after the accepted step ``(t, y)``:
-    a domain edge next to it, else the first non-finite evaluation, else the failure."""
-    edge = failure(monitor, m0, t, y, msg)
-    if edge is not None:
-        return edge[0], edge[1], t
-    if watch.t is not None and watch.y is not None:
-        return Status.NON_FINITE, probe.message(watch.t, watch.y, t), watch.t
-    return Status.INTEGRATOR_FAILURE, failure_message(t, msg, monitor, y), t
-
-
-def _non_finite_in_step(
-    monitor: FastFunction, dense: Any, t_old: float, t_new: float, probe: Probe
-) -> tuple[float, NDArray[np.float64], tuple[Status, str, float]]:
-    """An accepted step whose end has non-finite margins: a domain edge crossed before the
-    values turn non-finite, else ``NON_FINITE`` where they do."""
-
-    def finite_at(t: float) -> bool:
-        return all_finite(monitor(t, dense(t))[0])
-
-    t_ok, t_bad = first_non_finite_time(finite_at, t_old, t_new)
-    m_ok = monitor(t_ok, dense(t_ok))[0]
-    j = violation(m_ok)
-    if j is not None:
-        t_stop, j = locate(monitor, dense, t_old, t_ok, j)
-        y_stop = dense(t_stop)
-        value = float(monitor(t_stop, y_stop)[0][j])
-        return t_stop, y_stop, (MARGIN_STATUS[j], domain_message(j, t_stop, value), t_stop)
-    y_ok = dense(t_ok)
-    return t_ok, y_ok, (Status.NON_FINITE, probe.message(t_bad, dense(t_bad), t_ok), t_bad)
-
-
-# --- the realistic plant ------------------------------------------------------------------------
+            run = args.adaptive().integrate(
+                loop.fast_rhs, loop.fast_monitor, s0, args.t_final, args.progress, budget, probe
+            )
+        outputs = sample_outputs(loop, run.t, run.states)
+        return assemble(
+            run, outputs, vehicle=self.kind == "vehicle", mode=controller.mode, wall0=wall0,
+            reference=controller.reference, d_i=(self.params.d1, self.params.d2),
+        )  # fmt: skip
 
 
 def _plant_functions(
     controller: Controller, params: SystemParams, options: PlantOptions
-) -> dict[str, Any]:
-    cache = controller.__dict__.setdefault("_plants", {})
+) -> tuple[dict[str, Any], ca.Function]:
+    cache = cache_for(controller, "plants")
     key = (params, options)
     if key not in cache:
         fns = plant_functions(controller, params, options)
         build = compile_function if controller.compiled else (lambda fn: fn)
         built = {name: build(fn) for name, fn in fns.items()}
-        cache[key] = {name: FastFunction(fn) for name, fn in built.items()}
-        cache[key]["_cont_outputs_fn"] = built["cont_outputs"]  # mapped over the samples
-    result: dict[str, Any] = cache[key]
+        fast: dict[str, Any] = {name: FastFunction(fn) for name, fn in built.items()}
+        cache[key] = (fast, built["cont_outputs"])  # the latter mapped over the samples
+    result: tuple[dict[str, Any], ca.Function] = cache[key]
     return result
 
 
-def _run_plant(
-    params: SystemParams,
-    controller: Controller,
-    zbar0: NDArray[np.float64],
-    options: PlantOptions,
-    args: _Arguments,
-) -> SimulationResult:
-    """The realistic plant: continuous (adaptive) or sampled-data (ZOH, RK4 substeps)."""
-    wall0 = time.perf_counter()
-    fns = _plant_functions(controller, params, options)
-    s0 = initial_extended_state(controller, zbar0, options)
-    budget = args.budget()
-    if options.control_rate is None:
-        probe = Probe(
-            controller.reference,
-            vehicle_stages(controller, lambda t, s: fns["monitor"](t, s)[0][:2],
-                           lambda t, s: fns["rhs"](t, s)[0]),
-            ZBAR_SIZE,
-        )  # fmt: skip
-        ts, states, status, message, t_event, stats = _run_adaptive(
-            fns["rhs"], fns["monitor"], s0, args.t_final, DOP853, args.rtol, args.atol,
-            args.sample_dt, args.max_step, args.progress, budget, probe,
-        )  # fmt: skip
-        stats.update({"method": "DOP853", "rtol": args.rtol, "atol": args.atol})
-        f = fns["_cont_outputs_fn"]
-        if len(ts):
-            res = f.map(len(ts))(ca.DM(ts).T, ca.DM(states.T))
-            applied = {f.name_out(i): np.asarray(res[i]).T for i in range(f.n_out())}
-        else:
-            applied = {f.name_out(i): np.zeros((0, f.size1_out(i))) for i in range(f.n_out())}
-    else:
-        ts, states, applied, status, message, t_event, stats = _run_sampled(
-            controller, fns, s0, args.t_final, options, args.progress, budget
-        )
-    loop = closed_loop(controller, params, "vehicle")
-    outputs = sample_outputs(loop, ts, states[:, :30])
-    if options.thrust_max is not None and len(ts):
-        U = applied["U"]
-        sat = (U >= options.thrust_max - 1e-12) | (U <= 0.0)
-        stats["thrust_saturated_fraction"] = float(sat.any(axis=1).mean())
-        if status is Status.CABLE_SLACK:
-            message = _thrust_limit_advice(message, U[-1], options.thrust_max)
-        if sat.any():
-            message += (
-                f" Thrust saturated (0 or thrust_max = {options.thrust_max:g} N) in "
-                f"{stats['thrust_saturated_fraction']:.1%} of the samples."
+@dataclass(frozen=True)
+class RealisticPlant:
+    """The model with thrust limits, actuator lags, wind (continuous: the adaptive solver) or
+    sampled-data control and noise (:class:`~tetherbar.sim.solvers.ZeroOrderHold`)."""
+
+    params: SystemParams
+    options: PlantOptions
+
+    def fly(
+        self, controller: Controller, zbar0: NDArray[np.float64], args: Any
+    ) -> SimulationResult:
+        wall0 = time.perf_counter()
+        params, options = self.params, self.options
+        fns, cont_outputs = _plant_functions(controller, params, options)
+        s0 = initial_extended_state(controller, zbar0, options)
+        budget = args.budget()
+        if options.control_rate is None:
+            probe = Probe(
+                controller.reference,
+                vehicle_stages(controller, lambda t, s: fns["monitor"](t, s)[0][:2],
+                               lambda t, s: fns["rhs"](t, s)[0]),
+                ZBAR_SIZE,
+            )  # fmt: skip
+            run = args.adaptive().integrate(
+                fns["rhs"], fns["monitor"], s0, args.t_final, args.progress, budget, probe
             )
-    stats["plant"] = repr(options)
-    return assemble(
-        controller, "vehicle", ts, states, outputs, applied, status, message, t_event, wall0,
-        stats,
-    )  # fmt: skip
+            f = cont_outputs
+            if len(run.t):
+                res = f.map(len(run.t))(ca.DM(run.t).T, ca.DM(run.states.T))
+                applied = {f.name_out(i): np.asarray(res[i]).T for i in range(f.n_out())}
+            else:
+                applied = {f.name_out(i): np.zeros((0, f.size1_out(i))) for i in range(f.n_out())}
+            run.applied = applied
+        else:
+            hold = ZeroOrderHold(options.control_rate, options.max_substep, options.noise)
+            run = hold.integrate(controller, fns, s0, args.t_final, args.progress, budget)
+            assert run.applied is not None
+            applied = run.applied
+        loop = closed_loop(controller, params, "vehicle")
+        outputs = sample_outputs(loop, run.t, run.states[:, :ZBAR_SIZE])
+        stats = run.stats
+        if options.thrust_max is not None and len(run.t):
+            U = applied["U"]
+            sat = (U >= options.thrust_max - 1e-12) | (U <= 0.0)
+            stats["thrust_saturated_fraction"] = float(sat.any(axis=1).mean())
+            if run.status is Status.CABLE_SLACK:
+                run.message = thrust_limit_advice(run.message, U[-1], options.thrust_max)
+            if sat.any():
+                run.message += (
+                    f" Thrust saturated (0 or thrust_max = {options.thrust_max:g} N) in "
+                    f"{stats['thrust_saturated_fraction']:.1%} of the samples."
+                )
+        stats["plant"] = repr(options)
+        return assemble(
+            run, outputs, vehicle=True, mode=controller.mode, wall0=wall0,
+            reference=controller.reference, d_i=(params.d1, params.d2),
+        )  # fmt: skip
 
 
-def _thrust_limit_advice(message: str, U: NDArray[np.float64], thrust_max: float) -> str:
+def thrust_limit_advice(message: str, U: NDArray[np.float64], thrust_max: float) -> str:
     """A slack cable while a vehicle's thrust was clipped: the limit, not the law, is why."""
     at_max = [i + 1 for i in range(2) if U[i] >= thrust_max - 1e-12]
     at_zero = [i + 1 for i in range(2) if U[i] <= 0.0]
@@ -770,97 +491,3 @@ def _thrust_limit_advice(message: str, U: NDArray[np.float64], thrust_max: float
             f"have had to push downwards): {THRUST_ZERO_ADVICE}"
         )
     return f"{head} Try: {'; '.join(parts)}."
-
-
-def _at_state(
-    fn: Callable[[float, NDArray[np.float64]], Any], z: NDArray[np.float64]
-) -> Callable[[float, NDArray[np.float64]], Any]:
-    """``fn`` evaluated at the state ``z`` whatever state it is given."""
-    return lambda t, s: fn(t, z)
-
-
-@quiet
-def _run_sampled(
-    controller: Controller,
-    fns: dict[str, Any],
-    s0: NDArray[np.float64],
-    t_final: float,
-    options: PlantOptions,
-    progress: Callable[[float], None] | None,
-    budget: Budget,
-) -> tuple[Any, ...]:
-    """Zero-order hold at ``control_rate``; the plant integrated by RK4 substeps."""
-    assert options.control_rate is not None
-    period = 1.0 / options.control_rate
-    n_steps = int(math.floor(t_final / period + 1e-9))
-    n_sub = max(1, math.ceil(period / options.max_substep - 1e-9))
-    h = period / n_sub
-    rng = np.random.default_rng(options.noise.seed) if options.noise else None
-    command, outputs, rk4, project = fns["command"], fns["outputs"], fns["rk4"], fns["project"]
-    ts: list[float] = []
-    states: list[NDArray[np.float64]] = []
-    rec: dict[str, list[NDArray[np.float64]]] = {"U": [], "omega_r": [], "u": [], "tensions": []}
-    status, message, t_event = Status.SUCCESS, "reached t_final", None
-    s = s0.copy()
-    held: dict[str, Any] = {}
-
-    def probe(zmeas: NDArray[np.float64]) -> Probe:
-        """The controller's quantities are those of the measured state; the plant's are
-        those of the true state under the held command."""
-        stages: list[Stage] = [("the measured state", lambda t, s: zmeas)]
-        stages += [(label, _at_state(fn, zmeas)) for label, fn in controller_stages(controller)]
-        stages += [
-            ("the cable tensions (T1, T2)", lambda t, s: outputs(t, s, held["U"], held["w"])[3]),
-            ("the RK4 substep", lambda t, s: rk4(t, s, held["U"], held["w"], h)[0]),
-        ]
-        return Probe(controller.reference, stages, ZBAR_SIZE)
-
-    for k in range(n_steps + 1):
-        t = k * period
-        zmeas = s[:30]
-        if rng is not None and options.noise is not None:
-            zmeas = project(noisy(zmeas, options.noise, rng))[0]
-        U, w, margins = command(t, zmeas)
-        U_app, w_app, u, tensions = outputs(t, s, U, w)
-        held.update(U=U, w=w)
-        ts.append(t)
-        states.append(s.copy())
-        for name, value in zip(rec, (U_app, w_app, u, tensions), strict=True):
-            rec[name].append(value)
-        both = np.concatenate([tensions, margins])
-        j = violation(both)
-        finite = all_finite(both) and all_finite(U) and all_finite(w)
-        if not finite:
-            status, t_event = Status.NON_FINITE, t
-            message = probe(zmeas).message(t, s, ts[max(k - 1, 0)])
-            if k > 0:  # the samples kept have finite outputs (the initial one is always kept)
-                ts.pop()
-                states.pop()
-                for values in rec.values():
-                    values.pop()
-            break
-        if j is not None:
-            status, t_event = MARGIN_STATUS[j], t
-            message = domain_message(j, t, float(both[j]))
-            break
-        if k == n_steps:
-            break
-        over = budget.wall_exceeded(k + 1, t)
-        if over is not None:
-            status, message, t_event = Status.BUDGET_EXCEEDED, over, t
-            break
-        for i in range(n_sub):
-            s_new = rk4(t + i * h, s, U, w, h)[0]
-            if not all_finite(s_new):
-                status, t_event = Status.NON_FINITE, t + i * h
-                message = probe(zmeas).message(t + i * h, s, t)
-                break
-            s = s_new
-        if status is not Status.SUCCESS:
-            break
-        if progress is not None:
-            progress(t + period)
-    applied = {name: np.array(values) for name, values in rec.items()}
-    stats = {"method": "zoh-rk4", "control_rate_hz": options.control_rate, "substeps": n_sub,
-             "steps": len(ts)}  # fmt: skip
-    return np.array(ts), np.array(states), applied, status, message, t_event, stats

@@ -1,0 +1,94 @@
+"""What the simulator asks of a controller, and where it keeps what it builds for one.
+
+:class:`VehicleController` is the protocol :func:`tetherbar.simulate` flies: any object with a
+``vehicle_command(t, zbar) -> (U, omega_r)`` method. A :class:`tetherbar.Controller` is one;
+for it the engines compose its CasADi graphs with the plant into one compiled closed loop
+(:func:`graph` is the one place that reads those graphs). Any other object is flown through
+its Python method (:mod:`tetherbar.sim.generic`).
+
+The closed loops built for a controller are kept in :func:`cache_for`, a module-level cache
+keyed weakly by the controller: they live as long as it does and nothing is written into it.
+"""
+
+from __future__ import annotations
+
+import weakref
+from typing import Any, Protocol, runtime_checkable
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control.controller import Controller
+
+__all__ = ["VehicleController", "Plant", "graph", "cache_for", "is_symbolic"]
+
+
+@runtime_checkable
+class VehicleController(Protocol):
+    """A controller :func:`tetherbar.simulate` can fly.
+
+    Required
+    --------
+    vehicle_command(t, zbar) -> (U, omega_r)
+        ``t`` : float, s; ``zbar`` : ndarray, shape (30,), the state (``z`` and the thrust
+        directions ``r1, r2``). Returns the thrusts ``U`` (2,), N, along ``r_i``, and the
+        angular velocities ``omega_r`` (2, 3), rad/s, of ``r1, r2`` (the plant integrates
+        ``r_i' = omega_ri x r_i``). It may raise: the run then ends with ``NON_FINITE`` or the
+        status of the error (a :class:`tetherbar.control.errors.DomainError` names the edge).
+
+    Optional
+    --------
+    reference : tetherbar.reference.PoseReference
+        When present, the result's ``e_p`` and ``theta`` are errors against it; otherwise
+        against the initial pose.
+    mode : str
+        Recorded in the result (default ``"custom"``).
+
+    The result of a run with a controller other than :class:`tetherbar.Controller` has no
+    Lyapunov functions (``V``, ``W`` of shape (N, 0)), no desired cable forces (``T_cl_norm``
+    NaN) and ``gamma`` against the initial thrust directions; only the plant's margins (the
+    tensions) and ``n_i . r_i`` are monitored.
+    """
+
+    def vehicle_command(
+        self, t: float, zbar: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+
+
+class Plant(Protocol):
+    """What :func:`tetherbar.simulate` flies a controller on.
+
+    ``fly(controller, s0, args) -> SimulationResult``: ``s0`` the checked initial state
+    (``zbar``, or ``z`` for the fully actuated loop), ``args`` the checked arguments of the run
+    (``t_final``, ``method``, tolerances, ``sample_dt``, ``dt``, ``max_step``, ``progress``
+    and the budget). The plants: :class:`tetherbar.sim.simulate.IdealPlant` (the paper's
+    model), :class:`tetherbar.sim.simulate.RealisticPlant` (with
+    :class:`~tetherbar.sim.plant.PlantOptions`), :class:`tetherbar.sim.hybrid.HybridPlant`
+    (slack cables) and :class:`tetherbar.sim.generic.CallablePlant` (any
+    :class:`VehicleController`, on the paper's model).
+    """
+
+    def fly(self, controller: Any, s0: NDArray[np.float64], args: Any) -> Any: ...
+
+
+def is_symbolic(controller: Any) -> bool:
+    """True when the engines can compose ``controller``'s CasADi graphs with the plant."""
+    return isinstance(controller, Controller)
+
+
+def graph(controller: Controller, name: str) -> ca.Function:
+    """The controller's CasADi graph ``name`` (``"vehicle"``, ``"diagnostics"``,
+    ``"lyapunov"``, ``"step1"``, ``"ucl"``, ``"ucl_checked"``)."""
+    fn: ca.Function = getattr(controller.graphs, name)
+    return fn
+
+
+_CACHE: weakref.WeakKeyDictionary[Any, dict[Any, Any]] = weakref.WeakKeyDictionary()
+
+
+def cache_for(controller: Any, kind: str) -> dict[Any, Any]:
+    """The cache of ``kind`` (``"loops"``, ``"plants"``, ``"hybrid"``) kept for ``controller``."""
+    per = _CACHE.setdefault(controller, {})
+    out: dict[Any, Any] = per.setdefault(kind, {})
+    return out
