@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import tetherbar as tb
-from tetherbar.crosscheck import mujoco_plant as mp
+from tetherbar import crosscheck as mp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run_all import machine  # noqa: E402

@@ -32,7 +32,7 @@ pytest.importorskip(
     "mujoco", reason="the mujoco wheel is not installed (pip install 'tetherbar[mujoco]')"
 )
 
-from tetherbar.crosscheck import mujoco_plant as mp  # noqa: E402
+from tetherbar import crosscheck as mp  # noqa: E402
 
 PAPER = tb.SystemParams.paper()
 
@@ -107,7 +107,11 @@ def test_open_loop_agreement_at_the_issue_tolerances():
     assert res.t[-1] == pytest.approx(2.0)
     assert res.tension_range[0] > 0.5  # taut throughout: the spec's domain
     # the run moves: the comparison is not of two resting states
-    travel = np.abs(res.state_tetherbar[-1, :12] - res.state_tetherbar[0, :12]).max()
+    start, end = res.state_tetherbar[0], res.state_tetherbar[-1]
+    travel = max(
+        np.abs(tb.state.bar_position(end) - tb.state.bar_position(start)).max(),
+        np.abs(tb.state.vehicle_positions(end) - tb.state.vehicle_positions(start)).max(),
+    )
     assert travel > 0.1
     assert res.max_position_difference < 1e-7
     assert res.max_direction_difference < 1e-7
@@ -232,11 +236,100 @@ def test_a_pushing_rigid_cable_is_reported():
     assert np.abs(slack.tensions[1:, 0]).max() < 1e-6
 
 
-def test_fly_mujoco_checks_its_arguments(paper_exact):
+def _off_manifold(zbar: np.ndarray) -> np.ndarray:
+    """The state with vehicle 1 raised 1 cm: its cable is longer than l1."""
+    out = zbar.copy()
+    out[tb.state.ZBAR.p1] = tb.state.vehicle_positions(zbar)[0] + [0.0, 0.0, 0.01]
+    return out
+
+
+def _nearer(zbar: np.ndarray) -> np.ndarray:
+    """Vehicle 1 moved 5 cm toward its attachment point (a slack cable, not a longer one)."""
+    out = zbar.copy()
+    a1 = tb.state.vehicle_positions(zbar)[0] - tb.state.bar_position(zbar)
+    a1 = a1 - PAPER.d1 * tb.state.bar_direction(zbar)
+    out[tb.state.ZBAR.p1] = tb.state.vehicle_positions(zbar)[0] - 0.1 * a1
+    return out
+
+
+#: Bad arguments of the MuJoCo entry points: (id, function, keyword changes or a state
+#: transformation, the exception, what its message must contain).
+BAD_ARGUMENTS = [
+    ("control_dt not a multiple", "fly", {"control_dt": 1.5e-4}, ValueError,
+     "control_dt must be a positive multiple of dt"),
+    ("control_dt a string", "fly", {"control_dt": "1e-3"}, TypeError, "control_dt"),
+    ("zbar0 of a z", "fly", {"zbar0": tb.state.z_of}, ValueError,
+     r"zbar0 must have shape \(30,\)"),
+    ("controller not a Controller", "fly", {"controller": object()}, TypeError,
+     "controller must be a tetherbar.Controller"),
+    ("params not SystemParams", "fly", {"params": {"m": 1.0}}, TypeError, "params"),
+    ("variant unknown", "fly", {"variant": "elastic"}, ValueError, "variant must be"),
+    ("t_final negative", "fly", {"t_final": -1.0}, ValueError, "t_final"),
+    ("t_final not a number", "fly", {"t_final": "1"}, TypeError, "t_final"),
+    ("dt zero", "fly", {"dt": 0.0}, ValueError, "dt"),
+    ("more steps than MAX_SAMPLES", "fly", {"t_final": 1e3}, ValueError, "MuJoCo steps"),
+    ("sample_dt not a multiple", "fly", {"sample_dt": 1.5e-4}, ValueError, "sample_dt"),
+    ("slack_tolerance negative", "fly", {"slack_tolerance": -1e-6}, ValueError,
+     "slack_tolerance"),
+    ("rigid start off the manifold", "fly", {"zbar0": _off_manifold, "variant": "rigid"},
+     ValueError, "zbar0 is not an admissible state"),
+    ("slack start with a cable too long", "fly", {"zbar0": _off_manifold}, ValueError,
+     "zbar0 cannot start the slack variant"),
+    ("open loop off the manifold", "open", {"z0": _off_manifold}, ValueError,
+     "z0 is not an admissible state"),
+    ("open loop t_final NaN", "open", {"t_final": float("nan")}, ValueError, "t_final"),
+    ("agreement rtol zero", "agree", {"rtol": 0.0}, ValueError, "rtol"),
+    ("force history of the wrong shape", "open", {"force_history": lambda t: np.zeros(5)},
+     ValueError, r"force_history\(0.0\) must return"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("entry", "changes", "exc", "match"),
+    [case[1:] for case in BAD_ARGUMENTS],
+    ids=[case[0] for case in BAD_ARGUMENTS],
+)
+def test_bad_arguments_are_refused_by_name(paper_exact, capsys, entry, changes, exc, match):
     s, ctrl = paper_exact
-    with pytest.raises(ValueError, match="control_dt must be a positive multiple of dt"):
-        mp.fly_mujoco(s.params, ctrl, s.zbar0, 0.1, control_dt=1.5e-4)
-    with pytest.raises(ValueError, match=r"zbar0 must have shape \(30,\)"):
-        mp.fly_mujoco(s.params, ctrl, s.zbar0[:24], 0.1)
-    with pytest.raises(TypeError, match="controller must be a tetherbar.Controller"):
-        mp.fly_mujoco(s.params, object(), s.zbar0, 0.1)  # type: ignore[arg-type]
+    if entry == "fly":
+        kwargs = {"params": s.params, "controller": ctrl, "zbar0": s.zbar0, "t_final": 0.1}
+        run = mp.fly_mujoco
+        state_key = "zbar0"
+    else:
+        hover = tb.transforms.hover_state(PAPER)
+        kwargs = {"params": PAPER, "z0": hover, "force_history": mp.perturbed_hover_forces(PAPER),
+                  "t_final": 0.1}  # fmt: skip
+        run = mp.run_open_loop if entry == "open" else mp.open_loop_agreement
+        state_key = "z0"
+    for key, value in changes.items():
+        if key == state_key and callable(value):
+            value = value(kwargs[state_key])  # a transformation of the valid state
+        kwargs[key] = value
+    with pytest.raises(exc, match=match):
+        run(**kwargs)
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_slack_variant_starts_with_a_vehicle_nearer_than_its_cable(paper_exact):
+    """The slack variant takes a vehicle nearer than l_i (the rigid one refuses it)."""
+    s, ctrl = paper_exact
+    zbar0 = _nearer(s.zbar0)
+    res = mp.fly_mujoco(s.params, ctrl, zbar0, 0.02, variant="slack")
+    assert res.status is tb.Status.CABLE_SLACK and res.t_event == 0.0
+    with pytest.raises(ValueError, match="cable 1 must have its length l1"):
+        mp.fly_mujoco(s.params, ctrl, zbar0, 0.02, variant="rigid")
+
+
+def test_a_control_law_leaving_its_domain_ends_with_the_margin_message(paper_exact):
+    """Thrust direction 1 just below the plane normal to its cable: n1 . r1 < 0,
+    THROTTLE_UNDEFINED with the margins table's message (as tetherbar's own plant gives)."""
+    s, ctrl = paper_exact
+    zbar0 = s.zbar0.copy()
+    r1 = np.array([1.0, 0.0, -0.01])  # the cables are vertical at the start
+    zbar0[tb.state.ZBAR.r1] = r1 / np.linalg.norm(r1)
+    own = tb.simulate(s.params, ctrl, zbar0, 0.05)
+    res = mp.fly_mujoco(s.params, ctrl, zbar0, 0.05, variant="rigid")
+    assert res.status is own.status is tb.Status.THROTTLE_UNDEFINED
+    text = "n1 . r1 reached 0: the throttle law of vehicle 1 is undefined"
+    assert text in res.message and text in own.message
+    assert res.t_event == 0.0 and res.t[-1] == 0.0

@@ -1,21 +1,31 @@
-"""Independent physics cross-checks of tetherbar's model and closed loop.
+"""Independent physics cross-checks of tetherbar's model and closed loop: the system as a
+MuJoCo model (optional extra ``tetherbar[mujoco]``; MuJoCo is imported only when a model is
+built).
 
-:mod:`tetherbar.crosscheck.mujoco_plant`: the system as a MuJoCo model (optional extra
-``tetherbar[mujoco]``; MuJoCo is imported only when a model is built).
+One concept per module:
+
+- :mod:`~tetherbar.crosscheck.mjcf`: the MuJoCo model (MJCF) built from ``SystemParams``, in
+  its rigid and slack variants, and the inertias tetherbar's model does not have;
+- :mod:`~tetherbar.crosscheck.convert`: tetherbar's ``z`` and MuJoCo's ``qpos, qvel``;
+- :mod:`~tetherbar.crosscheck.plant`: :class:`MujocoPlant`, the model and its data with
+  tetherbar's state conventions (state, forces, tensions, steps);
+- :mod:`~tetherbar.crosscheck.slack`: when a cable was slack;
+- :mod:`~tetherbar.crosscheck.open_loop`: a prescribed force history on MuJoCo, and its
+  agreement with tetherbar's model;
+- :mod:`~tetherbar.crosscheck.closed_loop`: tetherbar's controller flying MuJoCo.
 """
 
-from .mujoco_plant import (
-    DEFAULT_DT,
-    MujocoPlant,
+from .closed_loop import fly_mujoco
+from .mjcf import DEFAULT_DT, model_xml
+from .open_loop import (
     OpenLoopAgreement,
     OpenLoopRun,
-    SlackInterval,
-    fly_mujoco,
-    model_xml,
     open_loop_agreement,
     perturbed_hover_forces,
     run_open_loop,
 )
+from .plant import MujocoPlant
+from .slack import SlackInterval
 
 __all__ = [
     "DEFAULT_DT",

@@ -2,4 +2,7 @@
 
 import importlib.util
 
-collect_ignore = [] if importlib.util.find_spec("mujoco") else ["mujoco_plant.py"]
+#: The modules whose doctests build a MuJoCo model.
+_NEEDS_MUJOCO = ["plant.py", "open_loop.py", "closed_loop.py"]
+
+collect_ignore = [] if importlib.util.find_spec("mujoco") else _NEEDS_MUJOCO

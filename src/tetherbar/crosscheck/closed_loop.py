@@ -1,0 +1,355 @@
+"""Closed loop: tetherbar's controller flying the MuJoCo model of the system.
+
+That the controller flies MuJoCo as it flies tetherbar's own plant checks that the closed loop
+does not depend on tetherbar's model. The run ends as tetherbar's own runs do: the domain's
+edges and their messages are those of :mod:`tetherbar.sim.margins` and
+:mod:`tetherbar.sim.events`; a slack cable (simulated by the slack variant, or a rigid cable
+that pushed) is ``CABLE_SLACK``, a non-finite command ``NON_FINITE``, MuJoCo's own failure
+``INTEGRATOR_FAILURE``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..control.controller import Controller
+from ..control.errors import ControlDomainError, IllPosedError, NonFiniteError
+from ..model import constraint_residual
+from ..params import SystemParams
+from ..sim.events import Probe, controller_stages, domain_message, violation
+from ..sim.margins import CONTROLLER_MARGINS, MARGIN_STATUS, MARGINS
+from ..sim.protocol import graph
+from ..sim.result import SimulationResult, Status
+from ..state import (
+    ZBAR_SIZE,
+    check_number,
+    thrust_direction,
+    thrust_directions,
+    with_thrust_directions,
+)
+from .convert import check_initial_state
+from .mjcf import DEFAULT_DT, Variant, check_params, check_variant
+from .plant import MujocoPlant, step_grid, steps_per
+from .slack import SLACK_TOLERANCE, SlackInterval, SlackMonitor, slack_time
+
+__all__ = ["fly_mujoco"]
+
+
+def rotate(r: NDArray[np.float64], omega: NDArray[np.float64], h: float) -> NDArray[np.float64]:
+    """``r`` after turning for ``h`` seconds at constant angular velocity ``omega`` (exact).
+
+    Rodrigues' formula, written out on floats: this runs twice per vehicle and step.
+    """
+    wx, wy, wz = float(omega[0]), float(omega[1]), float(omega[2])
+    rate = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if rate * h < 1e-300:
+        return r
+    kx, ky, kz = wx / rate, wy / rate, wz / rate
+    rx, ry, rz = float(r[0]), float(r[1]), float(r[2])
+    c, s = math.cos(rate * h), math.sin(rate * h)
+    kr = (kx * rx + ky * ry + kz * rz) * (1.0 - c)
+    ox = rx * c + (ky * rz - kz * ry) * s + kx * kr
+    oy = ry * c + (kz * rx - kx * rz) * s + ky * kr
+    oz = rz * c + (kx * ry - ky * rx) * s + kz * kr
+    norm = math.sqrt(ox * ox + oy * oy + oz * oz)
+    return np.array([ox / norm, oy / norm, oz / norm])
+
+
+#: What the loop records at each sample.
+SAMPLED = ("t", "state", "U", "omega_r", "tensions")
+
+
+class _Flight:
+    """The loop's own state (the thrust directions, the held command) and its samples."""
+
+    def __init__(self, plant: MujocoPlant, zbar0: NDArray[np.float64]) -> None:
+        self.plant = plant
+        r = [thrust_direction(zbar0, i) for i in range(2)]
+        self.r = [r_i / np.linalg.norm(r_i) for r_i in r]
+        self.U = np.zeros(2)
+        self.omega_r = np.zeros((2, 3))
+        self.samples: dict[str, list[Any]] = {k: [] for k in SAMPLED}
+
+    def zbar(self) -> NDArray[np.float64]:
+        """``zbar``: MuJoCo's ``z`` with the loop's thrust directions."""
+        return with_thrust_directions(self.plant.state(), self.r)
+
+    def forces(self, r: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+        """``u = (U1 r1, U2 r2)`` under the held thrusts."""
+        return np.concatenate([self.U[0] * r[0], self.U[1] * r[1]])
+
+    def record(self, t: float, zbar: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Keep the sample at ``t``; returns MuJoCo's tensions there."""
+        T = self.plant.tensions(self.forces(self.r))
+        values = (t, zbar.copy(), self.U.copy(), self.omega_r.copy(), T)
+        for key, value in zip(self.samples, values, strict=True):
+            self.samples[key].append(value)
+        return T
+
+    def advance(self, t: float, dt: float) -> None:
+        """One MuJoCo step: the forces at the step's midpoint directions; ``r_i`` turned."""
+        r_mid = [rotate(self.r[i], self.omega_r[i], 0.5 * dt) for i in range(2)]
+        self.plant.apply_forces(self.forces(r_mid))
+        self.plant.step(t)
+        self.r = [rotate(self.r[i], self.omega_r[i], dt) for i in range(2)]
+
+
+def _control_error(
+    controller: Controller, exc: ControlDomainError, t: float, zbar: NDArray[np.float64]
+) -> tuple[Status, str]:
+    """The status and message of a control law that left its domain at ``(t, zbar)``."""
+    if isinstance(exc, NonFiniteError):
+        probe = Probe(controller.reference, controller_stages(controller), ZBAR_SIZE)
+        return Status.NON_FINITE, probe.message(t, zbar, t)
+    margins = np.asarray(graph(controller, "vehicle")(t, zbar)[2], dtype=float).ravel()
+    full = np.concatenate([np.full(len(MARGINS) - len(CONTROLLER_MARGINS), np.inf), margins])
+    j = violation(full)
+    if j is not None:
+        return MARGIN_STATUS[j], domain_message(j, t, float(full[j]))
+    status = Status.ILL_POSED if isinstance(exc, IllPosedError) else Status.THROTTLE_UNDEFINED
+    return status, (
+        f"{status.name} at t = {t:.4f} s: the control law left its domain ({exc.detail}); the "
+        f"trajectory up to that time is kept. Try: {status.advice}."
+    )
+
+
+def _slack_message(intervals: list[SlackInterval], t_last: float, tol: float, stopped: bool) -> str:
+    """The message of a run of the slack variant in which a cable went slack."""
+    first = intervals[0]
+    total = slack_time(intervals, t_last)
+    how = "the run stopped there" if stopped else "MuJoCo simulated the slack cable"
+    return (
+        f"CABLE_SLACK at t = {first.t_start:.4f} s: cable {first.cable} went slack (shorter "
+        f"than l{first.cable} by more than {tol:g} m; shortest {first.min_length:.6g} m); "
+        f"{len(intervals)} slack interval(s), slack for {total[0]:.4g} s (cable 1) and "
+        f"{total[1]:.4g} s (cable 2); {how}, up to t = {t_last:.4f} s. "
+        f"Try: {Status.CABLE_SLACK.advice}."
+    )
+
+
+def _push_message(t: float, j: int, value: float, t_last: float) -> str:
+    """The message of a run of the rigid variant in which a cable pushed (``T_i <= 0``)."""
+    margin = MARGINS[j]
+    return (
+        f"{margin.status.name} at t = {t:.4f} s: {margin.message}: {margin.name} = "
+        f"{value:.3g} N at that sample (tensions are checked at the samples), the rigid cable "
+        f"{j + 1} pushed where a real cable would have gone slack; the rigid variant flew on, "
+        f"up to t = {t_last:.4f} s: fly variant='slack' to simulate it. Try: {margin.advice}."
+    )
+
+
+def fly_mujoco(
+    params: SystemParams,
+    controller: Controller,
+    zbar0: ArrayLike,
+    t_final: float,
+    *,
+    control_dt: float | None = None,
+    variant: Variant = "slack",
+    dt: float = DEFAULT_DT,
+    sample_dt: float = 0.01,
+    slack_tolerance: float = SLACK_TOLERANCE,
+    stop_on_slack: bool = False,
+) -> SimulationResult:
+    """tetherbar's controller flying the MuJoCo model of the system.
+
+    At every control update the controller reads MuJoCo's state as ``zbar`` (``z`` from
+    :meth:`MujocoPlant.state`, the thrust directions ``r_i`` from the loop's own state) and
+    returns ``U_i, omega_ri`` (:meth:`Controller.vehicle_command`), held until the next update.
+    Each vehicle applies ``U_i r_i`` (at the step's midpoint direction) and its ``r_i`` turns
+    at ``omega_ri``, integrated exactly over each step.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The plant (may differ from ``controller.params``).
+    controller : Controller
+    zbar0 : ndarray, shape (30,)
+        Initial state: admissible (:func:`tetherbar.model.check_admissible`) for the rigid
+        variant; the slack variant also takes a vehicle nearer than ``l_i`` to its
+        attachment point or moving along its cable.
+    t_final : float
+        Duration, s (rounded to whole steps; at most ``MAX_SAMPLES`` steps).
+    control_dt : float, optional
+        Interval between control updates (zero-order hold), a multiple of ``dt``, s. Default:
+        every step.
+    variant : {"slack", "rigid"}
+        ``"slack"`` (default): cables that go slack when a vehicle moves toward the bar, the
+        slack simulated. ``"rigid"``: tetherbar's rigid cables.
+    dt : float
+        MuJoCo's step, s.
+    sample_dt : float
+        Sampling interval of the result, a multiple of ``dt``, s.
+    slack_tolerance : float
+        A cable shorter than ``l_i`` by more than this (m) counts as slack (checked at every
+        step, slack variant).
+    stop_on_slack : bool
+        Stop when a cable goes slack (default: fly on and report it).
+
+    Returns
+    -------
+    SimulationResult
+        ``state`` is the ``zbar`` the controller read; ``tensions`` are MuJoCo's
+        (:meth:`MujocoPlant.tensions`); ``U``, ``omega_r``, ``u`` are what was applied; ``e_p``,
+        ``theta``, ``gamma``, ``V``, ``W``, ``T_cl_norm``, ``n_dot_r`` the controller's
+        diagnostics at the samples. ``status`` is ``CABLE_SLACK`` when a cable went slack
+        (slack variant; ``t_event`` the first time, ``stats["slack_intervals"]`` lists
+        ``(cable, t_start, t_end, shortest length)`` for all) or a rigid cable pushed
+        (rigid variant, ``T_i <= 0`` at a sample); a domain status (or ``NON_FINITE``) when
+        the control law left its domain (the run stops there); ``INTEGRATOR_FAILURE`` when
+        MuJoCo met a non-finite acceleration; else ``SUCCESS``. ``stats`` also has the
+        largest cable stretch (slack variant), the steps and MuJoCo's version.
+
+    Examples
+    --------
+    >>> import tetherbar as tb
+    >>> s = tb.paper.setup("exact")
+    >>> ctrl = tb.Controller(s.params, s.gains, s.reference)
+    >>> res = fly_mujoco(s.params, ctrl, s.zbar0, 0.1, dt=1e-3)
+    >>> res.status.name, res.state.shape, res.stats["slack_intervals"]
+    ('SUCCESS', (11, 30), [])
+    """
+    params = check_params(params)
+    if not isinstance(controller, Controller):
+        raise TypeError(
+            f"controller must be a tetherbar.Controller, got {type(controller).__name__}"
+        )
+    variant = check_variant(variant)
+    s0 = check_initial_state(params, "zbar0", zbar0, variant, ZBAR_SIZE)
+    dt, n_steps, every_sample = step_grid(t_final, dt, sample_dt)
+    control = check_number("control_dt", control_dt, optional=True)
+    every_control = 1 if control is None else steps_per("control_dt", control, dt)
+    tol = check_number("slack_tolerance", slack_tolerance)
+
+    wall0 = time.perf_counter()
+    plant = MujocoPlant(params, variant, dt)
+    plant.set_state(s0)
+    flight = _Flight(plant, s0)
+    monitor = SlackMonitor(plant.lengths, tol)
+    zbar = s0
+    status, message, t_event = Status.SUCCESS, "reached t_final", None
+    pushed: tuple[float, int, float] | None = None  # rigid variant: first sample with T_i <= 0
+    steps_done = 0
+    for k in range(n_steps + 1):
+        t = k * dt
+        control_now, sample_now = k % every_control == 0, k % every_sample == 0 or k == n_steps
+        if variant == "slack" or control_now or sample_now:
+            zbar = flight.zbar()
+        if variant == "slack" and monitor.update(t, plant.cable_lengths()) and stop_on_slack:
+            status, t_event = Status.CABLE_SLACK, t
+        if control_now and status is Status.SUCCESS:
+            try:
+                flight.U, flight.omega_r = controller.vehicle_command(t, zbar)
+            except ControlDomainError as exc:
+                (status, message), t_event = _control_error(controller, exc, t, zbar), t
+        stopping = status is not Status.SUCCESS or k == n_steps
+        if sample_now or stopping:
+            T = flight.record(t, zbar)
+            j = violation(T) if variant == "rigid" and pushed is None else None
+            if j is not None:
+                pushed = (t, j, float(T[j]))
+        if stopping:
+            break
+        flight.advance(t, dt)
+        steps_done += 1
+        if plant.unstable():
+            status, t_event = Status.INTEGRATOR_FAILURE, t
+            message = (
+                f"INTEGRATOR_FAILURE at t = {t:.4f} s: MuJoCo met a non-finite acceleration "
+                "(mjWARN_BADQACC) and reset; the trajectory up to that time is kept. Try a "
+                "smaller dt."
+            )
+            break
+    intervals = monitor.finish()
+    t_last = float(flight.samples["t"][-1])
+    if intervals and status in (Status.SUCCESS, Status.CABLE_SLACK):
+        status, t_event = Status.CABLE_SLACK, intervals[0].t_start
+        message = _slack_message(intervals, t_last, tol, stop_on_slack)
+    if pushed is not None and status is Status.SUCCESS:
+        status, t_event = MARGIN_STATUS[pushed[1]], pushed[0]
+        message = _push_message(*pushed, t_last)
+    stats: dict[str, Any] = {
+        "plant": f"mujoco-{variant}",
+        "mujoco_version": plant.version,
+        "dt": dt,
+        "control_dt": dt * every_control,
+        "steps": steps_done,
+        "slack_intervals": [(s.cable, s.t_start, s.t_end, s.min_length) for s in intervals],
+    }
+    if variant == "slack":
+        stats["max_cable_stretch_m"] = max(monitor.max_stretch)
+        stats["min_cable_length_m"] = list(monitor.min_length)
+    samples = {key: np.array(values) for key, values in flight.samples.items()}
+    outputs = controller_outputs(controller, params, samples["t"], samples["state"])
+    applied = {
+        "U": samples["U"],
+        "omega_r": samples["omega_r"],
+        "u": (samples["U"][:, :, None] * thrust_directions(samples["state"])).reshape(-1, 6),
+        "tensions": samples["tensions"],
+    }
+    run = (samples["t"], samples["state"], status, message, t_event, stats)
+    return assemble_result(controller, *run, outputs, applied, wall0)
+
+
+def controller_outputs(
+    controller: Controller,
+    params: SystemParams,
+    ts: NDArray[np.float64],
+    states: NDArray[np.float64],
+) -> dict[str, NDArray[np.float64]]:
+    """The controller's diagnostics at every sample (one mapped call), named as the loops'
+    sample outputs (``e_p``, ``cos_theta``, ``cos_gamma``, ``V``, ``W``, ``T_cl_norm``,
+    ``n_dot_r``), and the manifold residual of the plant ``params`` (``drift``, (N, 1))."""
+    diag = graph(controller, "diagnostics")
+    res = diag.map(len(ts))(ca.DM(ts).T, ca.DM(states.T))
+    out = {diag.name_out(i): np.asarray(ca.densify(res[i])).T for i in range(diag.n_out())}
+    out["drift"] = np.array([[np.abs(constraint_residual(params, s)).max()] for s in states])
+    return out
+
+
+def assemble_result(
+    controller: Controller,
+    ts: NDArray[np.float64],
+    states: NDArray[np.float64],
+    status: Status,
+    message: str,
+    t_event: float | None,
+    stats: dict[str, Any],
+    outputs: dict[str, NDArray[np.float64]],
+    applied: dict[str, NDArray[np.float64]],
+    wall0: float,
+) -> SimulationResult:
+    """The result of a MuJoCo run from its samples, the controller's outputs there and what
+    MuJoCo applied and produced (``applied``: ``U``, ``omega_r``, ``u``, ``tensions``).
+
+    The one place this package builds a :class:`SimulationResult`, by the rules of
+    :func:`tetherbar.sim.result.assemble` (a vehicle loop whose plant reports what it applied).
+    """
+    return SimulationResult(
+        t=ts,
+        state=states,
+        U=applied["U"],
+        omega_r=applied["omega_r"].reshape(-1, 2, 3),
+        u=applied["u"],
+        tensions=applied["tensions"],
+        e_p=outputs["e_p"],
+        theta=np.arccos(np.clip(outputs["cos_theta"][:, 0], -1.0, 1.0)),
+        gamma=np.arccos(np.clip(outputs["cos_gamma"], -1.0, 1.0)),
+        V=outputs["V"],
+        W=outputs["W"],
+        T_cl_norm=outputs["T_cl_norm"],
+        n_dot_r=outputs["n_dot_r"],
+        constraint_drift=outputs["drift"][:, 0],
+        status=status,
+        message=message,
+        t_event=t_event,
+        wall_time_s=time.perf_counter() - wall0,
+        mode=controller.mode,
+        stats=stats,
+    )
