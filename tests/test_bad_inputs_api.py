@@ -24,6 +24,7 @@ import pytest
 import tetherbar as tb
 from tetherbar.sim import Noise, PlantOptions, Wind, mismatched
 from tetherbar.sim.events import DEFAULT_STEPS, MAX_SAMPLES, STEPS_PER_SECOND, Budget
+from tetherbar.state import ZBAR
 
 P = tb.SystemParams.paper()
 G = tb.Gains.paper(P)
@@ -59,7 +60,7 @@ def controller_of(ref: tb.reference.PoseReference, mode: str = "exact") -> tb.Co
 def zbar(**entries: Any) -> np.ndarray:
     """The paper's initial state with some entries replaced (``r1=[0, 0, 3]``, ``i8=0.6``)."""
     z = tb.paper.initial_state(P)
-    slots = {"n": slice(3, 6), "omega": slice(15, 18), "v1": slice(18, 21), "r1": slice(24, 27)}
+    slots = {"n": ZBAR.n, "omega": ZBAR.omega, "v1": ZBAR.v1, "r1": ZBAR.r1}
     for key, value in entries.items():
         z[slots[key] if key in slots else int(key[1:])] = value
     return z
@@ -103,6 +104,20 @@ def blow_up_at(t0: float) -> Any:
 def sim(z: Any = None, t_final: float = 1.0, ctrl: Any = None, **kw: Any) -> tb.SimulationResult:
     ctrl = hover() if ctrl is None else ctrl
     return tb.simulate(P, ctrl, tb.paper.initial_state(P) if z is None else z, t_final, **kw)
+
+
+class Thrusting:
+    """A controller of one's own (the protocol): constant thrusts, thrust directions held."""
+
+    def vehicle_command(self, t: float, zbar: Any) -> tuple[Any, Any]:
+        return np.array([15.0, 17.0]), np.zeros((2, 3))
+
+
+class NoCommand:
+    """Not a controller: its method has another name."""
+
+    def command(self, t: float, zbar: Any) -> Any:
+        return None
 
 
 def slack_at_thrust_limit() -> tb.SimulationResult:
@@ -306,6 +321,20 @@ CASES: list[Case] = [
          S.BUDGET_EXCEEDED, ("max_wall_time",)),
     Case("a vehicle 1e200 m away (the residual overflows)", lambda: sim(zbar(i8=1e200)),
          ValueError, ("zbar0", "overflows", "cable 1")),
+    # --- a controller of one's own (tetherbar.sim.protocol.VehicleController) --------------------
+    Case("controller without vehicle_command", lambda: sim(ctrl=NoCommand()), TypeError,
+         ("controller", "vehicle_command(t, zbar)", "NoCommand")),
+    Case("own controller with plant options",
+         lambda: sim(ctrl=Thrusting(), plant=PlantOptions(thrust_max=20.0)), ValueError,
+         ("plant", "tetherbar.Controller", "Thrusting", "omit plant")),
+    Case("own controller, hybrid plant", lambda: sim(ctrl=Thrusting(), plant=HYBRID),
+         ValueError, ("plant", "Thrusting")),
+    Case("own controller, Euler", lambda: sim(ctrl=Thrusting(), method="euler"), ValueError,
+         ("method = 'euler'", "Thrusting", "DOP853")),
+    Case("own controller, fully actuated",
+         lambda: tb.simulate_fully_actuated(P, Thrusting(), tb.paper.initial_state(P)[ZBAR.z],
+                                            1.0),
+         TypeError, ("simulate_fully_actuated", "tetherbar.Controller", "Thrusting")),
     # --- messages (issue 9) --------------------------------------------------------------------
     Case("hybrid: the n . r edge", hybrid_throttle_edge, S.THROTTLE_UNDEFINED,
          ("THROTTLE_UNDEFINED at t = 0.09", "n1 . r1 reached 0", "vehicle 1", "cable 1 slack")),

@@ -147,8 +147,10 @@ def _outputs(
         _, margins[k], u[k], drift[k] = plant(s, U[k], w[k])
     p, nb = bar_position(run.states), bar_direction(run.states)
     if reference is not None:
-        ref_p = np.array([np.asarray(reference.position(t), float).ravel() for t in run.t])
-        ref_n = np.array([np.asarray(reference.direction(t), float).ravel() for t in run.t])
+        t = ca.SX.sym("t")
+        pose = ca.Function("reference", [t], [reference.position(t), reference.direction(t)])
+        both = pose.map(max(n, 1))(ca.DM(run.t).T if n else ca.DM.zeros(1, 1))
+        ref_p, ref_n = (np.asarray(x, dtype=float).T[:n] for x in both)
     else:
         ref_p = np.broadcast_to(p[:1], p.shape).copy()
         ref_n = np.broadcast_to(nb[:1], nb.shape).copy()
