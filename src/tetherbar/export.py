@@ -23,6 +23,7 @@ import inspect
 import re
 import tempfile
 import textwrap
+from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
 
@@ -31,6 +32,7 @@ import casadi as ca
 from . import __version__
 from .control.controller import DOMAIN_TOLERANCE, Controller
 from .reference import PoseReference
+from .sim.margins import CONTROLLER_MARGINS, Margin
 from .state import Z_SIZE, ZBAR, ZBAR_SIZE
 
 __all__ = ["export_c", "C_FLAGS"]
@@ -153,8 +155,8 @@ def export_c(
     out.mkdir(parents=True, exist_ok=True)
 
     cs = f"{name}_casadi"
-    vehicle = _dense_renamed(controller.functions["vehicle"], f"{cs}_vehicle")
-    ucl = _dense_renamed(controller.functions["ucl_checked"], f"{cs}_ucl")
+    vehicle = _dense_renamed(controller.graphs.vehicle, f"{cs}_vehicle")
+    ucl = _dense_renamed(controller.graphs.ucl_checked, f"{cs}_ucl")
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{cs}.c", {"with_header": True})
         gen.add(vehicle)
@@ -341,6 +343,25 @@ def _layout_comment() -> str:
     return "\n".join(rows)
 
 
+def _margin_flags(N: str) -> str:
+    """The return-code flags of the controller's margins (:mod:`tetherbar.sim.margins`)."""
+    return "\n".join(
+        f"#define {N}_{f'{m.c_flag} {1 << k}':<20}/* {m.c_text} */"
+        for k, m in enumerate(CONTROLLER_MARGINS)
+    )
+
+
+def _margin_checks(N: str, rows: Sequence[Margin]) -> str:
+    """The C tests of ``rows`` on the margins ``m`` (in the order of ``rows``)."""
+
+    def bound(m: Margin) -> str:
+        return "0.0" if m.threshold == 0.0 else f"{N}_DOMAIN_TOLERANCE"
+
+    return "\n".join(
+        f"  if (!(m[{k}] > {bound(m)})) status |= {N}_{m.c_flag};" for k, m in enumerate(rows)
+    )
+
+
 def _comment(text: str) -> str:
     return "/*\n" + "\n".join((" * " + ln).rstrip() for ln in text.splitlines()) + "\n */"
 
@@ -426,12 +447,7 @@ extern "C" {{
 
 /* Return codes (bit flags; 0 = inside the domain). */
 #define {N}_OK 0
-#define {N}_THROTTLE_1 1        /* n1 . r1 <= 0 */
-#define {N}_THROTTLE_2 2        /* n2 . r2 <= 0 */
-#define {N}_CABLE_FORCE_1 4     /* |T1cl| vanished */
-#define {N}_CABLE_FORCE_2 8     /* |T2cl| vanished */
-#define {N}_VEHICLE_FORCE_1 16  /* |ucl1| vanished */
-#define {N}_VEHICLE_FORCE_2 32  /* |ucl2| vanished */
+{_margin_flags(N)}
 #define {N}_NONFINITE_INPUT 64  /* t or the state has a NaN or an infinity */
 #define {N}_NONFINITE_OUTPUT 128 /* an output is NaN or infinite */
 #define {N}_EVAL_FAILED (-1)    /* CasADi's evaluation reported an error */
@@ -507,12 +523,7 @@ int {n}_vehicle_command(double t, const double zbar[{ZBAR_SIZE}], double U[2],
     for (i = 0; i < 6; ++i) margins[i] = m[i];
   }}
   /* The same tests as Controller.vehicle_command (NaN margins fail them too). */
-  if (!(m[0] > 0.0)) status |= {N}_THROTTLE_1;
-  if (!(m[1] > 0.0)) status |= {N}_THROTTLE_2;
-  if (!(m[2] > {N}_DOMAIN_TOLERANCE)) status |= {N}_CABLE_FORCE_1;
-  if (!(m[3] > {N}_DOMAIN_TOLERANCE)) status |= {N}_CABLE_FORCE_2;
-  if (!(m[4] > {N}_DOMAIN_TOLERANCE)) status |= {N}_VEHICLE_FORCE_1;
-  if (!(m[5] > {N}_DOMAIN_TOLERANCE)) status |= {N}_VEHICLE_FORCE_2;
+{_margin_checks(N, CONTROLLER_MARGINS)}
   if (!{n}_all_finite(U, 2) || !{n}_all_finite(omega_r, 6)) status |= {N}_NONFINITE_OUTPUT;
   return status;
 }}
@@ -538,8 +549,7 @@ int {n}_fully_actuated(double t, const double z[{Z_SIZE}], double ucl[6], double
     margins[0] = m[0];
     margins[1] = m[1];
   }}
-  if (!(m[0] > {N}_DOMAIN_TOLERANCE)) status |= {N}_CABLE_FORCE_1;
-  if (!(m[1] > {N}_DOMAIN_TOLERANCE)) status |= {N}_CABLE_FORCE_2;
+{_margin_checks(N, [m for m in CONTROLLER_MARGINS if m.name.endswith("cl_norm")])}
   if (!{n}_all_finite(ucl, 6)) status |= {N}_NONFINITE_OUTPUT;
   return status;
 }}

@@ -44,7 +44,10 @@ class Margin:
     unit : str
         Unit of the margin (``"N"`` or ``"-"``).
     c_flag : str or None
-        The C wrapper's return-code flag for this edge (``None``: not checked there).
+        The C wrapper's return-code flag for this edge (``None``: not checked there); its
+        bit is ``1 << k`` for the ``k``-th row of :data:`CONTROLLER_MARGINS`.
+    c_text : str
+        The flag's comment in the C header.
     """
 
     name: str
@@ -53,6 +56,7 @@ class Margin:
     message: str
     unit: str
     c_flag: str | None = None
+    c_text: str = ""
 
     @property
     def advice(self) -> str:
@@ -65,17 +69,19 @@ MARGINS: tuple[Margin, ...] = (
     Margin("T1", 0.0, Status.CABLE_SLACK, "cable 1 went slack (tension T1 reached 0 N)", "N"),
     Margin("T2", 0.0, Status.CABLE_SLACK, "cable 2 went slack (tension T2 reached 0 N)", "N"),
     Margin("n1_dot_r1", 0.0, Status.THROTTLE_UNDEFINED,
-           "n1 . r1 reached 0: the throttle law of vehicle 1 is undefined", "-", "THROTTLE_1"),
+           "n1 . r1 reached 0: the throttle law of vehicle 1 is undefined", "-", "THROTTLE_1",
+           "n1 . r1 <= 0"),
     Margin("n2_dot_r2", 0.0, Status.THROTTLE_UNDEFINED,
-           "n2 . r2 reached 0: the throttle law of vehicle 2 is undefined", "-", "THROTTLE_2"),
+           "n2 . r2 reached 0: the throttle law of vehicle 2 is undefined", "-", "THROTTLE_2",
+           "n2 . r2 <= 0"),
     Margin("T1cl_norm", DOMAIN_TOLERANCE, Status.ILL_POSED,
-           "the desired force of cable 1 vanished", "N", "CABLE_FORCE_1"),
+           "the desired force of cable 1 vanished", "N", "CABLE_FORCE_1", "|T1cl| vanished"),
     Margin("T2cl_norm", DOMAIN_TOLERANCE, Status.ILL_POSED,
-           "the desired force of cable 2 vanished", "N", "CABLE_FORCE_2"),
+           "the desired force of cable 2 vanished", "N", "CABLE_FORCE_2", "|T2cl| vanished"),
     Margin("ucl1_norm", DOMAIN_TOLERANCE, Status.ILL_POSED,
-           "the desired force of vehicle 1 vanished", "N", "VEHICLE_FORCE_1"),
+           "the desired force of vehicle 1 vanished", "N", "VEHICLE_FORCE_1", "|ucl1| vanished"),
     Margin("ucl2_norm", DOMAIN_TOLERANCE, Status.ILL_POSED,
-           "the desired force of vehicle 2 vanished", "N", "VEHICLE_FORCE_2"),
+           "the desired force of vehicle 2 vanished", "N", "VEHICLE_FORCE_2", "|ucl2| vanished"),
 )  # fmt: skip
 
 #: The margins' names, in the table's order.
