@@ -9,9 +9,7 @@ input, 3 an unexpected error (a bug; the traceback goes to a log file).
 
 The malformed result files are checked twice: through :func:`tetherbar.results.load_result`
 (a :class:`~tetherbar.results.ResultFileError` whose ``key`` is the field) and through
-``tetherbar report DIR``. The scenario values are validated by :mod:`tetherbar.scenario`;
-the cases it does not refuse yet are marked ``xfail(strict=True)``, each with a timeout (a
-few of them hang today).
+``tetherbar report DIR``. The scenario values are validated by :mod:`tetherbar.scenario`.
 """
 
 from __future__ import annotations
@@ -34,7 +32,6 @@ from tetherbar.commands import simulate as simulate_command
 
 HUGE = "9" * 40_000_000  # a 40-MB value
 LONG = "x" * 5000
-WAITS = "waits for scenario validation"
 
 
 @dataclass(frozen=True)
@@ -48,7 +45,6 @@ class Case:
     names: tuple[str, ...]
     #: The usage printed above the message (argparse errors): that of this command.
     usage: str | None = None
-    xfail: str | None = None
     files: dict[str, bytes] = field(default_factory=dict)
 
 
@@ -71,7 +67,7 @@ CASES = [
         "--duration", usage="tetherbar robustness")
       for v in ("nan", "inf", "-inf", "-1", "0", "abc", HUGE + ".5")],  # fmt: skip
     C("robustness-duration-1e9", "robustness hover-step --duration 1e9 --quick --no-baselines",
-      2, "duration", xfail=WAITS),
+      2, "duration"),
     *[C(f"robustness-seed-{v[:8]}", ("robustness", "hover-step", "--seed", v), 2, "--seed",
         usage="tetherbar robustness") for v in ("-1", "1.5", "nan", HUGE)],  # fmt: skip
     *[C(f"animate-fps-{v}", ("animate", "{run}", "--fps", v), 2, "--fps",
@@ -127,24 +123,22 @@ CASES = [
     C("scenario-not-utf8", "simulate {tmp}/latin.toml --figures none", 2, "latin.toml", "utf-8",
       files={"latin.toml": 'name = "caf\xe9"\n'.encode("latin-1")}),
     C("scenario-utf8-bom", "simulate {tmp}/bom.toml --figures none --out {tmp}/o", 0,
-      files={"bom.toml": b'\xef\xbb\xbfname = "bom"\nduration = 0.1\n'},
-      xfail=WAITS + " (a UTF-8 BOM is valid UTF-8: read with utf-8-sig)"),
+      files={"bom.toml": b'\xef\xbb\xbfname = "bom"\nduration = 0.1\n'}),
     C("sweep-not-utf8", "sweep {tmp}/s.toml", 2, "s.toml", "UTF-8",
       files={"s.toml": b'[sweep]\nname = "caf\xe9"\n'}),
     # --- scenario values (tetherbar.scenario validates them) ----------------------------------
     *[C(f"set-{key}", ("simulate", "hover-step", "--figures", "none", "--out", "{tmp}/o",
-                       "--set", f"{key}={value}"), 2, key, xfail=None if done else WAITS)
-      for key, value, done in [("params.m", "1e308", True), ("duration", "1e9", False),
-                               ("integrator.sample_dt", "1e-300", False),
-                               ("plant.control_rate", "1e9", False),
-                               ("params.l1", "1e300", True), ("params.m1", "1e-9", True)]],
+                       "--set", f"{key}={value}"), 2, key)
+      for key, value in [("params.m", "1e308"), ("duration", "1e9"),
+                         ("integrator.sample_dt", "1e-300"), ("plant.control_rate", "1e9"),
+                         ("params.l1", "1e300"), ("params.m1", "1e-9")]],
     C("set-newline", ("simulate", "hover-step", "--figures", "none", "--out", "{tmp}/o",
-                      "--set", "gains.kp=1.0\nparams.m=2"), 2, "gains.kp", xfail=WAITS),
+                      "--set", "gains.kp=1.0\nparams.m=2"), 2, "gains.kp"),
     C("set-long-integer", ("simulate", "hover-step", "--figures", "none", "--set",
-                           "gains.kp=" + "9" * 5000), 2, "gains.kp", xfail=WAITS),
+                           "gains.kp=" + "9" * 5000), 2, "gains.kp"),
     C("set-nested-array", ("simulate", "hover-step", "--figures", "none", "--set",
-                           "reference.end=" + "[" * 5000 + "]" * 5000), 2, "reference.end",
-      xfail=WAITS),  # fmt: skip
+                           "reference.end=" + "[" * 5000 + "]" * 5000),
+      2, "reference.end"),  # fmt: skip
     C("set-huge-value", ("simulate", "hover-step", "--figures", "none", "--set",
                          "gains.kp=" + "x" * 4_000_000), 2, "gains.kp"),
     C("set-negative-gain", "simulate hover-step --set gains.kp=-1", 2, "gains.kp"),
@@ -153,13 +147,7 @@ CASES = [
 
 
 def _params(cases: list[Case]) -> list[Any]:
-    out = []
-    for case in cases:
-        marks = []
-        if case.xfail:
-            marks = [pytest.mark.xfail(strict=True, reason=case.xfail), pytest.mark.timeout(8)]
-        out.append(pytest.param(case, id=case.id, marks=marks))
-    return out
+    return [pytest.param(case, id=case.id) for case in cases]
 
 
 @pytest.fixture(scope="module")
