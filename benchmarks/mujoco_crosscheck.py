@@ -76,7 +76,7 @@ def slack_demo() -> None:
           f"shortest {first.min_length:.3f} m (l1 = {p.l1} m), T1 at 0.1 s = "
           f"{slack.tensions[10, 0]:.2g} N")  # fmt: skip
     print(
-        f"   rigid variant (the spec's model): T1 at 0.1 s = {rigid.tensions[10, 0]:.3f} N "
+        f"   rigid variant (tetherbar's model): T1 at 0.1 s = {rigid.tensions[10, 0]:.3f} N "
         f"(tetherbar: {tb.model.tensions(p, rigid.state[10], rigid.u[10])[0]:.3f} N)"
     )
 

@@ -20,7 +20,9 @@ Tolerances, and where they come from (measured with ``benchmarks/mujoco_crossche
 from __future__ import annotations
 
 import sys
+import warnings
 
+import casadi as ca
 import numpy as np
 import pytest
 from conftest import scale_of, systems
@@ -105,7 +107,7 @@ def test_open_loop_agreement_at_the_issue_tolerances():
         PAPER, moving_state(PAPER), mp.perturbed_hover_forces(PAPER), t_final=2.0, dt=1e-4
     )
     assert res.t[-1] == pytest.approx(2.0)
-    assert res.tension_range[0] > 0.5  # taut throughout: the spec's domain
+    assert res.tension_range[0] > 0.5  # taut throughout: the model's domain
     # the run moves: the comparison is not of two resting states
     start, end = res.state_tetherbar[0], res.state_tetherbar[-1]
     travel = max(
@@ -185,6 +187,7 @@ def test_closed_loop_on_mujoco_tracks_like_tetherbar(paper_exact):
     assert own.status is tb.Status.SUCCESS
     assert mj.status is tb.Status.SUCCESS, mj.message
     assert mj.stats["slack_intervals"] == []
+    assert mj.d_i == own.d_i == (s.params.d1, s.params.d2)  # the result's n_i need them
     assert mj.stats["max_cable_stretch_m"] < 1e-6
     np.testing.assert_allclose(mj.t, own.t, atol=1e-12)
     # the scenario starts far from its reference (|e_p| = 2 m, theta = 180 deg) and closes in
@@ -333,3 +336,26 @@ def test_a_control_law_leaving_its_domain_ends_with_the_margin_message(paper_exa
     text = "n1 . r1 reached 0: the throttle law of vehicle 1 is undefined"
     assert text in res.message and text in own.message
     assert res.t_event == 0.0 and res.t[-1] == 0.0
+
+
+def test_a_non_finite_reference_ends_with_non_finite_naming_it(paper_exact):
+    """The reference's height is NaN from 0.01 s on: the controller's NonFiniteError is
+    ``NON_FINITE`` (not an integrator failure), and the message names the reference, as
+    tetherbar's own plants do."""
+    s, _ = paper_exact
+    nan_height = tb.reference.PoseReference(
+        position=lambda t: [2.0 + 0.0 * t, 0.0 * t, ca.if_else(t < 0.01, 0.5, np.nan)],
+        direction=lambda t: [1.0 + 0.0 * t, 0.0 * t, 0.0 * t],
+        check_times=[0.0],
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", tb.control.WellPosednessWarning)
+        ctrl = tb.Controller(s.params, s.gains, nan_height)
+    res = mp.fly_mujoco(s.params, ctrl, s.zbar0, 0.05, variant="rigid")
+    assert res.status is tb.Status.NON_FINITE
+    assert res.t_event == pytest.approx(0.01)
+    assert "NON_FINITE at t = 0.0100 s" in res.message and "the reference" in res.message
+    # the samples kept are those with finite outputs: up to 0 s, as tetherbar's own plant
+    own = tb.simulate(s.params, ctrl, s.zbar0, 0.05)
+    assert own.status is res.status and res.t[-1] == own.t[-1] == 0.0
+    assert np.isfinite(res.e_p).all() and np.isfinite(res.state).all()

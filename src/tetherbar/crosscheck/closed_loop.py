@@ -25,7 +25,7 @@ from ..params import SystemParams
 from ..sim.events import Probe, controller_stages, domain_message, violation
 from ..sim.margins import CONTROLLER_MARGINS, MARGIN_STATUS, MARGINS
 from ..sim.protocol import graph
-from ..sim.result import SimulationResult, Status
+from ..sim.result import Integration, SimulationResult, Status, assemble
 from ..state import (
     ZBAR_SIZE,
     check_number,
@@ -101,13 +101,22 @@ class _Flight:
 
 
 def _control_error(
-    controller: Controller, exc: ControlDomainError, t: float, zbar: NDArray[np.float64]
+    controller: Controller,
+    exc: ControlDomainError,
+    t: float,
+    zbar: NDArray[np.float64],
+    t_kept: float,
 ) -> tuple[Status, str]:
-    """The status and message of a control law that left its domain at ``(t, zbar)``."""
-    if isinstance(exc, NonFiniteError):
-        probe = Probe(controller.reference, controller_stages(controller), ZBAR_SIZE)
-        return Status.NON_FINITE, probe.message(t, zbar, t)
+    """The status and message of a control law that left its domain at ``(t, zbar)``.
+
+    As in tetherbar's own engines, a non-finite value comes first (a NaN margin is not an
+    edge of the domain): ``NON_FINITE``, naming the first quantity that is not finite; the
+    samples kept then end at ``t_kept``.
+    """
     margins = np.asarray(graph(controller, "vehicle")(t, zbar)[2], dtype=float).ravel()
+    if isinstance(exc, NonFiniteError) or not np.isfinite(margins).all():
+        probe = Probe(controller.reference, controller_stages(controller), ZBAR_SIZE)
+        return Status.NON_FINITE, probe.message(t, zbar, t_kept)
     full = np.concatenate([np.full(len(MARGINS) - len(CONTROLLER_MARGINS), np.inf), margins])
     j = violation(full)
     if j is not None:
@@ -171,9 +180,8 @@ def fly_mujoco(
         The plant (may differ from ``controller.params``).
     controller : Controller
     zbar0 : ndarray, shape (30,)
-        Initial state: admissible (:func:`tetherbar.model.check_admissible`) for the rigid
-        variant; the slack variant also takes a vehicle nearer than ``l_i`` to its
-        attachment point or moving along its cable.
+        Initial state, as :func:`~tetherbar.crosscheck.convert.check_initial_state` accepts
+        it for ``variant`` (the slack variant starts with slack cables too).
     t_final : float
         Duration, s (rounded to whole steps; at most ``MAX_SAMPLES`` steps).
     control_dt : float, optional
@@ -247,9 +255,11 @@ def fly_mujoco(
             try:
                 flight.U, flight.omega_r = controller.vehicle_command(t, zbar)
             except ControlDomainError as exc:
-                (status, message), t_event = _control_error(controller, exc, t, zbar), t
+                t_kept = flight.samples["t"][-1] if k > 0 else t
+                (status, message), t_event = _control_error(controller, exc, t, zbar, t_kept), t
         stopping = status is not Status.SUCCESS or k == n_steps
-        if sample_now or stopping:
+        # the samples kept have finite outputs (the initial one is always kept)
+        if (sample_now or stopping) and (status is not Status.NON_FINITE or k == 0):
             T = flight.record(t, zbar)
             j = violation(T) if variant == "rigid" and pushed is None else None
             if j is not None:
@@ -286,15 +296,22 @@ def fly_mujoco(
         stats["max_cable_stretch_m"] = max(monitor.max_stretch)
         stats["min_cable_length_m"] = list(monitor.min_length)
     samples = {key: np.array(values) for key, values in flight.samples.items()}
-    outputs = controller_outputs(controller, params, samples["t"], samples["state"])
+    ts, states = samples["t"], samples["state"]
     applied = {
         "U": samples["U"],
         "omega_r": samples["omega_r"],
-        "u": (samples["U"][:, :, None] * thrust_directions(samples["state"])).reshape(-1, 6),
+        "u": (samples["U"][:, :, None] * thrust_directions(states)).reshape(-1, 6),
         "tensions": samples["tensions"],
     }
-    run = (samples["t"], samples["state"], status, message, t_event, stats)
-    return assemble_result(controller, *run, outputs, applied, wall0)
+    return assemble(
+        Integration(ts, states, status, message, t_event, stats, applied),
+        controller_outputs(controller, params, ts, states),
+        vehicle=True,
+        mode=controller.mode,
+        wall0=wall0,
+        reference=controller.reference,
+        d_i=(params.d1, params.d2),
+    )
 
 
 def controller_outputs(
@@ -303,53 +320,17 @@ def controller_outputs(
     ts: NDArray[np.float64],
     states: NDArray[np.float64],
 ) -> dict[str, NDArray[np.float64]]:
-    """The controller's diagnostics at every sample (one mapped call), named as the loops'
-    sample outputs (``e_p``, ``cos_theta``, ``cos_gamma``, ``V``, ``W``, ``T_cl_norm``,
-    ``n_dot_r``), and the manifold residual of the plant ``params`` (``drift``, (N, 1))."""
+    """What :func:`tetherbar.sim.result.assemble` reads at every sample: the controller's
+    diagnostics (``e_p``, ``cos_theta``, ``cos_gamma``, ``V``, ``W``, ``T_cl_norm``,
+    ``n_dot_r``), the reference ``ref_p``, ``ref_n`` (each in one mapped call, uncompiled:
+    no closed loop is built) and the manifold residual of the plant ``params`` (``drift``)."""
+    n = len(ts)
     diag = graph(controller, "diagnostics")
-    res = diag.map(len(ts))(ca.DM(ts).T, ca.DM(states.T))
+    res = diag.map(n)(ca.DM(ts).T, ca.DM(states.T))
     out = {diag.name_out(i): np.asarray(ca.densify(res[i])).T for i in range(diag.n_out())}
+    t = ca.SX.sym("t")
+    ref = controller.reference
+    pose = ca.Function("reference", [t], [ref.position(t), ref.direction(t)])
+    out["ref_p"], out["ref_n"] = (np.asarray(x, dtype=float).T for x in pose.map(n)(ca.DM(ts).T))
     out["drift"] = np.array([[np.abs(constraint_residual(params, s)).max()] for s in states])
     return out
-
-
-def assemble_result(
-    controller: Controller,
-    ts: NDArray[np.float64],
-    states: NDArray[np.float64],
-    status: Status,
-    message: str,
-    t_event: float | None,
-    stats: dict[str, Any],
-    outputs: dict[str, NDArray[np.float64]],
-    applied: dict[str, NDArray[np.float64]],
-    wall0: float,
-) -> SimulationResult:
-    """The result of a MuJoCo run from its samples, the controller's outputs there and what
-    MuJoCo applied and produced (``applied``: ``U``, ``omega_r``, ``u``, ``tensions``).
-
-    The one place this package builds a :class:`SimulationResult`, by the rules of
-    :func:`tetherbar.sim.result.assemble` (a vehicle loop whose plant reports what it applied).
-    """
-    return SimulationResult(
-        t=ts,
-        state=states,
-        U=applied["U"],
-        omega_r=applied["omega_r"].reshape(-1, 2, 3),
-        u=applied["u"],
-        tensions=applied["tensions"],
-        e_p=outputs["e_p"],
-        theta=np.arccos(np.clip(outputs["cos_theta"][:, 0], -1.0, 1.0)),
-        gamma=np.arccos(np.clip(outputs["cos_gamma"], -1.0, 1.0)),
-        V=outputs["V"],
-        W=outputs["W"],
-        T_cl_norm=outputs["T_cl_norm"],
-        n_dot_r=outputs["n_dot_r"],
-        constraint_drift=outputs["drift"][:, 0],
-        status=status,
-        message=message,
-        t_event=t_event,
-        wall_time_s=time.perf_counter() - wall0,
-        mode=controller.mode,
-        stats=stats,
-    )

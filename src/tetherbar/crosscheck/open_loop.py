@@ -119,9 +119,8 @@ def run_open_loop(
     ----------
     params : SystemParams
     z0 : ndarray, shape (24,)
-        Initial state: admissible (:func:`tetherbar.model.check_admissible`) for the rigid
-        variant; the slack variant also takes a vehicle nearer than ``l_i`` to its
-        attachment point or moving along its cable.
+        Initial state (a ``zbar`` is taken, its ``r_i`` unused); what each variant accepts:
+        :func:`~tetherbar.crosscheck.convert.check_initial_state`.
     force_history : callable
         ``t -> u`` (6,), N, world frame.
     t_final : float
