@@ -1,4 +1,4 @@
-"""Faults of the compiled-mode cache (tetherbar._backend.compile_function): a temporary
+"""Faults of the compiled-mode cache (tetherbar.symbolic.backend.compile_function): a temporary
 directory on another filesystem, a read-only cache, a truncated or corrupted library, two
 processes compiling the same graph at once, and ``$CC`` with arguments.
 
@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from tetherbar import _backend
+from tetherbar.symbolic import backend as _backend
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
@@ -34,7 +34,7 @@ POINT = [0.1, 0.2, 0.3]
 CHILD = r"""
 import json, sys, time, warnings
 import casadi as ca
-from tetherbar._backend import compile_function
+from tetherbar.symbolic.backend import compile_function
 
 warnings.simplefilter("always")
 start = float(sys.argv[1]) if len(sys.argv) > 1 else 0.0

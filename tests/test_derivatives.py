@@ -12,8 +12,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import tetherbar as tb
-from tetherbar._backend import FastFunction
 from tetherbar.sim.loops import closed_loop
+from tetherbar.symbolic.backend import FastFunction
 
 P = tb.SystemParams.paper()
 G = tb.Gains.paper(P)
@@ -37,7 +37,7 @@ def _solution(rhs, s0):
 @pytest.fixture(scope="module")
 def fully_actuated_path(ctrl):
     z0 = tb.paper.initial_state(P)[:24]
-    return _solution(FastFunction(ctrl.functions["fully_actuated_loop"]), z0)
+    return _solution(FastFunction(ctrl.graphs.fully_actuated_loop), z0)
 
 
 @pytest.fixture(scope="module")
@@ -64,8 +64,8 @@ def _assert_converges(exact, fds, what):
 
 
 def _cascade(ctrl, name):
-    cascade = FastFunction(ctrl.functions["cascade"])
-    index = ctrl.functions["cascade"].name_out().index(name)
+    cascade = FastFunction(ctrl.graphs.cascade)
+    index = ctrl.graphs.cascade.name_out().index(name)
 
     def f(t, z):
         return cascade(t, tb.transforms.to_cascade(P, z))[index]
@@ -74,7 +74,7 @@ def _cascade(ctrl, name):
 
 
 def test_u_dot_and_u_ddot(ctrl, fully_actuated_path):
-    step1 = FastFunction(ctrl.functions["step1"])
+    step1 = FastFunction(ctrl.graphs.step1)
 
     def u(t, z):
         x = tb.transforms.to_cascade(P, z)
@@ -96,8 +96,8 @@ def test_cable_law_rates(ctrl, fully_actuated_path, quantity, rate):
 
 
 def test_ucl_dot_along_vehicle_loop(ctrl, vehicle_path):
-    ucl = FastFunction(ctrl.functions["ucl"])
-    diag = ctrl.functions["diagnostics"]
+    ucl = FastFunction(ctrl.graphs.ucl)
+    diag = ctrl.graphs.diagnostics
     zbar0 = vehicle_path[round(T0, 12)]
     exact = np.asarray(diag(t=T0, zbar=zbar0)["ucl_dot"]).ravel()
     fds = _differences(vehicle_path, lambda t, s: ucl(t, s[:24])[0], 1)

@@ -156,8 +156,8 @@ def test_c_matches_python_inside_the_domain(
     for t, zbar in cases:
         lines += [("V", t, zbar), ("v", t, zbar), ("U", t, zbar[:24])]
     results = run_driver(driver, tmp_path, lines)
-    vehicle = controller.functions["vehicle"]
-    checked = controller.functions["ucl_checked"]
+    vehicle = controller.graphs.vehicle
+    checked = controller.graphs.ucl_checked
     for k, (t, zbar) in enumerate(cases):
         (rc_v, out_v), (rc_null, out_null), (rc_u, out_u) = results[3 * k : 3 * k + 3]
         what = f"state {k} (t = {t:g})"
@@ -196,7 +196,7 @@ def test_outside_the_domain_returns_the_flags(
     with pytest.raises(tb.ThrottleUndefinedError):
         controller.vehicle_command(0.0, one_flipped)
     for out, state in ((out1, one_flipped), (out2, both_flipped)):
-        margins = np.asarray(controller.functions["vehicle"](0.0, state)[2]).ravel()
+        margins = np.asarray(controller.graphs.vehicle(0.0, state)[2]).ravel()
         assert_rel(out[8:14], margins, "margins outside the domain")
     np.testing.assert_allclose(out2[8:10], [-1.0, -0.8], rtol=1e-15)
     assert rc_nan == 64 and np.isnan(out_nan).all()  # NONFINITE_INPUT, outputs NaN

@@ -76,11 +76,11 @@ def stage_residuals(ctrl):
 
 def build_stage_residuals(ctrl):
     """A function (t, x) -> relative residuals of stages 1 (twice), 2 and 3."""
-    F = ctrl.functions
+    F = ctrl.graphs
     t, x = ca.SX.sym("t"), ca.SX.sym("x", 24)
     tx = ca.vertcat(t, x)
-    s1 = F["step1"](t=t, x1=x[0:12])
-    c = F["cascade"](t=t, x=x)
+    s1 = F.step1(t=t, x1=x[0:12])
+    c = F.cascade(t=t, x=x)
     n1, n2, w1, w2 = x[12:15], x[15:18], x[18:21], x[21:24]
     u1, u2 = s1["u1"], s1["u2"]
     T1, T2 = ca.dot(n1, u1), ca.dot(n2, u2)
@@ -127,15 +127,15 @@ def end_to_end(ctrl):
 
 def build_end_to_end(ctrl):
     """(t, zbar) -> (dV4/dt, W4, dV3/dt of the fully actuated loop, W3)."""
-    F = ctrl.functions
+    F = ctrl.graphs
     t, zb = ca.SX.sym("t"), ca.SX.sym("zbar", 30)
-    veh = F["vehicle"](t=t, zbar=zb)
-    lyap = F["lyapunov"](t=t, zbar=zb)
+    veh = F.vehicle(t=t, zbar=zb)
+    lyap = F.lyapunov(t=t, zbar=zb)
     zbar_dot = tb.model.vector_field_underactuated(P, zb, veh["U"], veh["omega_r"])
     dV4 = ca.jtimes(lyap["V"][3], ca.vertcat(t, zb), ca.vertcat(1, zbar_dot))
     z = ca.SX.sym("z", 24)
-    lz = F["lyapunov"](t=t, zbar=ca.vertcat(z, E3, E3))
-    z_dot = tb.model.vector_field(P, z, F["ucl"](t, z))
+    lz = F.lyapunov(t=t, zbar=ca.vertcat(z, E3, E3))
+    z_dot = tb.model.vector_field(P, z, F.ucl(t, z))
     dV3 = ca.jtimes(lz["V"][2], ca.vertcat(t, z), ca.vertcat(1, z_dot))
     f4 = ca.Function("e4", [t, zb], [dV4, lyap["W"][3]])
     f3 = ca.Function("e3", [t, z], [dV3, lz["W"][2]])

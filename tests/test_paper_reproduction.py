@@ -83,7 +83,7 @@ def test_equilibrium_at_t01(paper_controller, checks):
     assert rel_err(w[3:], e["cable2_angular_velocity"]) < 1e-9
     assert rel_err(zbar[24:27], e["r1_star"]) < 1e-9
     assert rel_err(zbar[27:30], e["r2_star"]) < 1e-9
-    ucl_star = np.asarray(ctrl.functions["equilibrium"](0.1)[1]).ravel()
+    ucl_star = np.asarray(ctrl.graphs.equilibrium(0.1)[1]).ravel()
     assert rel_err(ucl_star, e["ucl_at_equilibrium"]) < 1e-9
 
 

@@ -16,7 +16,9 @@ from scipy.spatial.transform import Rotation
 
 import tetherbar as tb
 from tetherbar import rigid
-from tetherbar.rigid import XR, VehicleParams, vector_field_rigid
+from tetherbar.model import vector_field_rigid
+from tetherbar.rigid import VehicleParams
+from tetherbar.state import XR
 
 P = tb.SystemParams.paper()
 VEH = VehicleParams()
@@ -93,7 +95,7 @@ def test_euler_equations_with_torque():
 
 
 def _integrate_free(veh, x0, t_final):
-    f = rigid._rigid_field_function(P, veh)
+    f = tb.model._rigid_field_function(P, veh)
     zero_tau = np.zeros(6)
     return solve_ivp(
         lambda t, x: np.asarray(f(x, [0.0, 0.0], zero_tau)).ravel(), (0.0, t_final), x0,

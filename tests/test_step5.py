@@ -20,7 +20,8 @@ from scipy.integrate import solve_ivp
 import tetherbar as tb
 from tetherbar import rigid
 from tetherbar.control.torque import RateGains, TorqueController
-from tetherbar.rigid import XR, VehicleParams
+from tetherbar.rigid import VehicleParams
+from tetherbar.state import XR
 
 TOL = 1e-9
 SETUP = tb.paper.setup("exact")
@@ -41,8 +42,8 @@ def tc():
 def identity_function(ctrl):
     """(t, x) -> (dV5/dt along the closed loop, W5, dV4/dt, W4), by jtimes."""
     t, x = ca.SX.sym("t"), ca.SX.sym("x", 48)
-    x_dot = ctrl.functions["closed_loop"](t, x)
-    V, W = ctrl.functions["lyapunov"](t, x)
+    x_dot = ctrl.graphs.closed_loop(t, x)
+    V, W = ctrl.graphs.lyapunov(t, x)
     dV = ca.jtimes(V, ca.vertcat(t, x), ca.vertcat(1, x_dot))
     return ca.Function("identity", [t, x], [dV[4], W[4], dV[3], W[3]])
 
@@ -89,7 +90,7 @@ def relative_errors(fn, states):
 def matched_initial_state(ctrl, zbar, psi):
     """``zbar`` with the headings ``psi`` and the body rates that make ``Delta_i = 0``."""
     x = rigid.rigid_state(zbar, psi)
-    w_d = np.asarray(ctrl.functions["desired_rate"](0.0, x)).ravel()
+    w_d = np.asarray(ctrl.graphs.desired_rate(0.0, x)).ravel()
     R = rigid.rotations(x)
     x[42:48] = np.concatenate([R[i].T @ w_d[3 * i : 3 * i + 3] for i in range(2)])
     return x
@@ -146,11 +147,11 @@ def test_the_law_equals_the_generic_construction(tc):
     """Theory §9.6: with g_i = R_i grad_{Omega_i} d(V4 + V_yaw)/dt, the angular acceleration is
     omega_di' - k_w Delta_i - g_i/k_Vw; and a_i = kappa_i h_i in closed form (theory §9.2)."""
     t, x = ca.SX.sym("t"), ca.SX.sym("x", 48)
-    V, _ = tc.functions["lyapunov"](t, x)
-    d = tc.functions["diagnostics"](t=t, x=x)
+    V, _ = tc.graphs.lyapunov(t, x)
+    d = tc.graphs.diagnostics(t=t, x=x)
     Delta = d["Delta"]
     V4_yaw = V[4] - 0.5 * tc.rate_gains.k_Vw * ca.dot(Delta, Delta)
-    x_dot = tc.functions["closed_loop"](t, x)
+    x_dot = tc.graphs.closed_loop(t, x)
     x_dot_no_torque = ca.vertcat(x_dot[:42], ca.DM.zeros(6))  # V4 + V_yaw do not see Omega'
     dV = ca.jtimes(V4_yaw, ca.vertcat(t, x), ca.vertcat(1, x_dot_no_torque))
     grads = [ca.gradient(dV, x[XR.Omega[i]]) for i in range(2)]
@@ -193,8 +194,8 @@ def test_equilibrium(tc):
     """On the equilibrium V5 = 0, phi = 0, Delta = 0, R on SO(3), and x*(t) is a solution of the
     closed loop: d/dt x*(t) (exact, by CasADi) equals the closed-loop field at x*(t)."""
     t = ca.SX.sym("t")
-    xs = tc.functions["equilibrium"](t)
-    residual = ca.Function("r", [t], [ca.jacobian(xs, t) - tc.functions["closed_loop"](t, xs)])
+    xs = tc.graphs.equilibrium(t)
+    residual = ca.Function("r", [t], [ca.jacobian(xs, t) - tc.graphs.closed_loop(t, xs)])
     for tt in (0.0, 2.7, 11.0):
         x = tc.equilibrium(tt)
         d = tc.diagnostics(tt, x)
@@ -237,7 +238,7 @@ BAD_ARGUMENTS = [
     ({"heading": lambda t: (1.0 if t > 0 else 0.0, 0.0)}, ValueError, "CasADi symbol"),
     ({"heading": lambda t: (np.log(t - 1.0), 0.0)}, ValueError, "not finite at t = 0 s"),
     ({"heading": 0.5}, TypeError, "heading must be a callable"),
-    ({"vehicles": "x"}, TypeError, "vehicles must be a tetherbar.rigid.VehicleParams"),
+    ({"vehicles": "x"}, TypeError, "vehicles must be a tetherbar.VehicleParams"),
     ({"gains": None}, TypeError, "gains must be a Gains"),
     ({"k_w": -1.0}, ValueError, "RateGains.k_w"),
     ({"k_Vw": 0.0}, ValueError, "RateGains.k_Vw"),

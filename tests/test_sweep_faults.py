@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from tetherbar import _backend
 from tetherbar.analysis import sweep as sw
+from tetherbar.symbolic import backend as _backend
 
 LONG = """
 [sweep]
@@ -245,7 +245,7 @@ def test_cache_lock_excludes_another_process(
 ) -> None:
     monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path))
     probe = (
-        "import sys, time; from tetherbar import _backend\n"
+        "import sys, time; from tetherbar.symbolic import backend as _backend\n"
         "t0 = time.monotonic()\n"
         "with _backend.cache_lock('shared'): print(time.monotonic() - t0)\n"
     )

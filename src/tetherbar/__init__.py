@@ -12,8 +12,10 @@ from .control import (
     IllPosedError,
     NonFiniteError,
     ThrottleUndefinedError,
+    TorqueController,
 )
 from .params import Gains, SystemParams
+from .rigid import VehicleParams
 from .sim import PlantOptions, SimulationResult, Status, simulate, simulate_fully_actuated
 
 __all__ = [
@@ -27,6 +29,8 @@ __all__ = [
     "Status",
     "SystemParams",
     "ThrottleUndefinedError",
+    "TorqueController",
+    "VehicleParams",
     "model",
     "paper",
     "reference",

@@ -1,4 +1,4 @@
-"""Desired bar poses ``(p*(t), n*(t))`` with exact derivatives (spec 3).
+"""Desired bar poses ``(p*(t), n*(t))`` with exact derivatives (theory §4.1, §4.5).
 
 A reference is a pair of functions of time written with operations that work on floats and on
 CasADi symbols: arithmetic, ``**``, and NumPy's ``np.sin``, ``np.cos``, ``np.exp``,
@@ -44,7 +44,7 @@ __all__ = [
     "UNIT_TOLERANCE",
 ]
 
-#: Derivative order of ``p*`` and ``n*`` that the vehicle controller needs (spec 3).
+#: Derivative order of ``p*`` and ``n*`` that the vehicle controller needs (theory §4.1).
 REQUIRED_ORDER = 5
 #: Largest ``| |n*(t)| - 1 |`` accepted: ``n*`` must be a unit vector to rounding.
 UNIT_TOLERANCE = 1e-9

@@ -1,11 +1,11 @@
 """Vehicles as rigid bodies (theory §9.1): parameters, the 48-entry state and its vector field.
 
 The state of the system with rigid vehicles is ``x = (z, R_1, R_2, Omega_1, Omega_2)``, 48
-entries in a fixed layout (:data:`XR`):
+entries in the layout :data:`tetherbar.state.XR`:
 
-- ``[0:24]``: ``z``, the 24-state of the bar, cables and vehicle positions (theory §2.2);
-- ``[24:33]``, ``[33:42]``: ``R_1``, ``R_2``, rotations from body to world, row-major;
-- ``[42:45]``, ``[45:48]``: ``Omega_1``, ``Omega_2``, body-frame angular velocities, rad/s.
+- ``z``, the 24-state of the bar, cables and vehicle positions (theory §2.2);
+- ``R_1``, ``R_2``, rotations from body to world, row-major (9 entries each);
+- ``Omega_1``, ``Omega_2``, body-frame angular velocities, rad/s.
 
 ``r_i = R_i e3`` is the thrust direction, ``b_i = R_i e1`` the heading axis and
 ``varpi_i = R_i Omega_i`` the angular velocity in the world frame. The dynamics (theory §9.1)::
@@ -13,8 +13,9 @@ entries in a fixed layout (:data:`XR`):
     z' = Z(z, (U_1 r_1, U_2 r_2)),   R_i' = R_i S(Omega_i),
     J_i Omega_i' = tau_i - Omega_i x J_i Omega_i
 
-As in :mod:`tetherbar.model`, every formula is written once on CasADi column vectors; the
-NumPy entry points evaluate a cached CasADi function built from the same code.
+The formulas are in :mod:`tetherbar.symbolic.dynamics` and the vector field's NumPy entry
+point is :func:`tetherbar.model.vector_field_rigid`; this module holds the vehicles'
+parameters and the NumPy helpers on the 48-state.
 """
 
 from __future__ import annotations
@@ -30,18 +31,23 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._backend import is_symbolic
-from .geometry import cross, nrm, proj
-from .model import vector_field
 from .params import SystemParams
-from .state import Z_SIZE, ZBAR_SIZE, check_vector, shorten
+from .state import (
+    X_RIGID_SIZE,
+    XR,
+    ZBAR_SIZE,
+    check_vector,
+    shorten,
+    thrust_direction,
+    z_of,
+)
+from .symbolic import dynamics as sym
+from .symbolic.backend import stack_pairs
+from .symbolic.geometry import row_major
 
 __all__ = [
-    "X_RIGID_SIZE",
-    "XR",
     "VehicleParams",
     "INERTIA_PER_KG",
-    "vector_field_rigid",
     "rotations",
     "body_rates",
     "thrust_directions",
@@ -53,33 +59,6 @@ __all__ = [
     "project_rotations",
     "orthogonality_drift",
 ]
-
-Sym = Any
-
-#: Length of the rigid-vehicle state ``x``.
-X_RIGID_SIZE = 48
-
-
-class _RigidLayout:
-    """Named slices of the 48-entry rigid-vehicle state (theory §9.1)."""
-
-    size = X_RIGID_SIZE
-    z = slice(0, 24)
-    R1 = slice(24, 33)
-    R2 = slice(33, 42)
-    Omega1 = slice(42, 45)
-    Omega2 = slice(45, 48)
-    #: ``(R_1, R_2)`` and ``(Omega_1, Omega_2)`` by vehicle index.
-    R = (R1, R2)
-    Omega = (Omega1, Omega2)
-    names = ("z", "R1", "R2", "Omega1", "Omega2")
-
-    def __repr__(self) -> str:
-        return f"XR(size={self.size}, names={self.names})"
-
-
-#: The slices of the rigid-vehicle state ``x`` (48,).
-XR = _RigidLayout()
 
 # --- vehicle parameters -------------------------------------------------------------------
 
@@ -221,155 +200,7 @@ class VehicleParams:
         return np.array(self.inertia[i], dtype=float)
 
 
-# --- the formulas, on CasADi symbols ----------------------------------------------------------
-
-
-def _rotation(x: Sym, i: int) -> Sym:
-    """``R_i`` as a 3x3 CasADi matrix from its row-major block of ``x``."""
-    return ca.reshape(x[XR.R[i]], 3, 3).T
-
-
-def _row_major(M: Sym) -> Sym:
-    """The row-major (9,) column of a 3x3 CasADi matrix."""
-    return ca.reshape(M.T, 9, 1)
-
-
-def _skew(a: Sym) -> Sym:
-    """``S(a)``, theory §1.2."""
-    return ca.vertcat(
-        ca.horzcat(0, -a[2], a[1]), ca.horzcat(a[2], 0, -a[0]), ca.horzcat(-a[1], a[0], 0)
-    )
-
-
-def _thrust_direction(x: Sym, i: int) -> Sym:
-    """``r_i = R_i e3``: the third column of ``R_i``."""
-    return _rotation(x, i)[:, 2]
-
-
-def _heading_axis(x: Sym, i: int) -> Sym:
-    """``b_i = R_i e1``: the first column of ``R_i``."""
-    return _rotation(x, i)[:, 0]
-
-
-def _world_rate(x: Sym, i: int) -> Sym:
-    """``varpi_i = R_i Omega_i``, rad/s."""
-    return ca.mtimes(_rotation(x, i), x[XR.Omega[i]])
-
-
-def _zbar_of(x: Sym) -> Sym:
-    """``zbar = (z, r_1, r_2)`` (30,), the step-4 state seen by the rigid vehicles."""
-    return ca.vertcat(x[XR.z], _thrust_direction(x, 0), _thrust_direction(x, 1))
-
-
-def _rotation_from_thrust(r: Sym, c: Sym) -> Sym:
-    """``R = [h, r x h, r]`` with ``h = nrm(Pi(r) c)``: thrust along ``r``, heading toward ``c``.
-
-    Theory §9.2: ``h`` is the desired heading axis for the horizontal direction ``c``.
-    """
-    h = nrm(proj(r, c))
-    return ca.horzcat(h, cross(r, h), r)
-
-
-def _euler_rate(J: NDArray[np.float64], Omega: Sym, tau: Sym) -> Sym:
-    """``Omega' = J^-1 (tau - Omega x J Omega)``, Euler's equations in the body frame."""
-    Jd = ca.DM(J)
-    return ca.mtimes(ca.DM(np.linalg.inv(J)), tau - cross(Omega, ca.mtimes(Jd, Omega)))
-
-
-def _vector_field_rigid(
-    params: SystemParams, vehicles: VehicleParams, x: Sym, U: Sym, tau: Sym
-) -> Sym:
-    """``x'`` of the rigid vehicles, theory §9.1; ``tau`` stacked (6,), body frame, N m."""
-    z = x[XR.z]
-    r1, r2 = _thrust_direction(x, 0), _thrust_direction(x, 1)
-    z_dot = vector_field(params, z, ca.vertcat(U[0] * r1, U[1] * r2))
-    R_dots, Omega_dots = [], []
-    for i in range(2):
-        Om = x[XR.Omega[i]]
-        R_dots.append(_row_major(ca.mtimes(_rotation(x, i), _skew(Om))))
-        Omega_dots.append(_euler_rate(vehicles.J_array(i), Om, tau[3 * i : 3 * i + 3]))
-    return ca.vertcat(z_dot, *R_dots, *Omega_dots)
-
-
-# --- NumPy entry points --------------------------------------------------------------------
-
-
-@functools.lru_cache(maxsize=64)
-def _rigid_field_function(params: SystemParams, vehicles: VehicleParams) -> ca.Function:
-    x, U, tau = ca.SX.sym("x", X_RIGID_SIZE), ca.SX.sym("U", 2), ca.SX.sym("tau", 6)
-    return ca.Function(
-        "vector_field_rigid", [x, U, tau], [_vector_field_rigid(params, vehicles, x, U, tau)]
-    )
-
-
-def _stack_pairs(name: str, value: Any) -> Any:
-    """A per-vehicle pair of 3-vectors, (2, 3) or (6,), as one stacked (6,) vector."""
-    if is_symbolic(value):
-        return ca.vec(value.T) if value.shape == (2, 3) else value
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(
-            f"{name} must be a numeric array of shape (2, 3), got {shorten(value)}"
-        ) from exc
-    if arr.shape not in ((2, 3), (6,)):
-        raise ValueError(f"{name} must have shape (2, 3) or (6,), got shape {arr.shape}")
-    return check_vector(name, arr.reshape(6), 6)
-
-
-def _check_types(params: Any, vehicles: Any) -> None:
-    if not isinstance(params, SystemParams):
-        raise TypeError(f"params must be a SystemParams, got {type(params).__name__}")
-    if not isinstance(vehicles, VehicleParams):
-        raise TypeError(
-            f"vehicles must be a tetherbar.rigid.VehicleParams, got {type(vehicles).__name__}"
-        )
-
-
-def vector_field_rigid(
-    params: SystemParams, vehicles: VehicleParams, x: ArrayLike, U: ArrayLike, tau: ArrayLike
-) -> Any:
-    """``x' = f(x, U, tau)`` of the system with rigid vehicles, theory §9.1.
-
-    Parameters
-    ----------
-    params : SystemParams
-    vehicles : VehicleParams
-    x : ndarray, shape (48,)
-        The rigid-vehicle state (layout :data:`XR`).
-    U : ndarray, shape (2,)
-        Thrusts along ``r_i = R_i e3``, N.
-    tau : ndarray, shape (2, 3) or (6,)
-        Body-frame torques of the vehicles, N m.
-
-    Returns
-    -------
-    ndarray, shape (48,)
-        ``x'`` in the layout of ``x`` (a CasADi expression for symbolic arguments).
-
-    Notes
-    -----
-    ``z' = Z(z, (U_1 r_1, U_2 r_2))`` (theory §2.5), ``R_i' = R_i S(Omega_i)`` and
-    ``J_i Omega_i' = tau_i - Omega_i x J_i Omega_i``.
-
-    Examples
-    --------
-    >>> import numpy as np, tetherbar as tb
-    >>> from tetherbar.rigid import VehicleParams, rigid_state, vector_field_rigid
-    >>> p = tb.SystemParams.paper()
-    >>> x = rigid_state(np.concatenate([tb.transforms.hover_state(p), [0, 0, 1, 0, 0, 1]]))
-    >>> U = [np.linalg.norm(tb.transforms.hover_forces(p)[i:i + 3]) for i in (0, 3)]
-    >>> bool(np.abs(vector_field_rigid(p, VehicleParams(), x, U, np.zeros((2, 3)))).max() < 1e-12)
-    True
-    """
-    _check_types(params, vehicles)
-    tau_flat = _stack_pairs("tau", tau)
-    if is_symbolic(x, U, tau_flat):
-        return _vector_field_rigid(params, vehicles, x, U, tau_flat)
-    xa = check_vector("x", x, X_RIGID_SIZE)
-    Ua = check_vector("U", U, 2)
-    out = _rigid_field_function(params, vehicles)(xa, Ua, tau_flat)
-    return np.asarray(out, dtype=float).ravel()
+# --- NumPy helpers on the 48-state -------------------------------------------------------
 
 
 def _leading(x: ArrayLike, name: str = "x") -> NDArray[np.float64]:
@@ -416,7 +247,7 @@ def zbar_of(x: ArrayLike) -> NDArray[np.float64]:
 @functools.lru_cache(maxsize=1)
 def _rotation_function() -> ca.Function:
     r, c = ca.SX.sym("r", 3), ca.SX.sym("c", 3)
-    return ca.Function("rotation_from_thrust", [r, c], [_row_major(_rotation_from_thrust(r, c))])
+    return ca.Function("rotation_from_thrust", [r, c], [row_major(sym.rotation_from_thrust(r, c))])
 
 
 def rotation_from_thrust(r: ArrayLike, psi: float = 0.0) -> NDArray[np.float64]:
@@ -469,9 +300,9 @@ def rigid_state(
     """
     zb = check_vector("zbar", zbar, ZBAR_SIZE)
     psi = check_vector("headings", headings, 2)
-    Om = np.zeros(6) if Omega is None else _stack_pairs("Omega", Omega)
-    Rs = [rotation_from_thrust(zb[Z_SIZE + 3 * i : Z_SIZE + 3 * i + 3], psi[i]) for i in (0, 1)]
-    return np.concatenate([zb[:Z_SIZE], Rs[0].ravel(), Rs[1].ravel(), Om])
+    Om = np.zeros(6) if Omega is None else stack_pairs("Omega", Omega, check=True)
+    Rs = [rotation_from_thrust(thrust_direction(zb, i), psi[i]) for i in (0, 1)]
+    return np.concatenate([z_of(zb), Rs[0].ravel(), Rs[1].ravel(), Om])
 
 
 def _nearest_rotation(M: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -1,12 +1,22 @@
-"""State layouts (spec 1.1): the one place that knows the slices of ``z``, ``zbar`` and ``x``.
+"""State layouts (theory §2.2, §9.1): the one place that knows the slices of the state vectors.
 
 ``z  (24) = (p, n, p1, p2, v, omega, v1, v2)``: bar position and direction, vehicle positions,
-bar linear and angular velocity, vehicle velocities.
+bar linear and angular velocity, vehicle velocities (layout :data:`Z`).
 
-``zbar (30) = (z, r1, r2)``: with the vehicles' thrust directions.
+``zbar (30) = (z, r1, r2)``: with the vehicles' thrust directions (layout :data:`ZBAR`).
 
-``x  (24) = (p, v, n, omega, n1, n2, omega1, omega2)``: cascade coordinates; ``x1 = x[0:12]`` is
-the bar's state and ``y = x[0:18] = (x1, n1, n2)``.
+``x  (24) = (p, v, n, omega, n1, n2, omega1, omega2)``: cascade coordinates (layout :data:`X`);
+``x1`` (its first 12 entries) is the bar's state and ``y = (x1, n1, n2)`` (18).
+
+``x  (48) = (z, R1, R2, Omega1, Omega2)``: the state with rigid vehicles (layout :data:`XR`),
+``R_i`` row-major, ``Omega_i`` in the body frame.
+
+Per-vehicle pairs of 3-vectors (forces ``u``, rates ``omega_r``, ``tau``) are stacked as (6,)
+vectors with the slices :data:`PAIR`; the cascade input ``nu = (T1, T2, tau1, tau2)`` (8) has
+the layout :data:`NU`.
+
+The accessors below take NumPy arrays, also time-major ones (``(..., size)``); symbolic code
+indexes with the layouts' named slices (``z[Z.p]``).
 """
 
 from __future__ import annotations
@@ -22,9 +32,15 @@ __all__ = [
     "Z_SIZE",
     "ZBAR_SIZE",
     "X_SIZE",
+    "X_RIGID_SIZE",
+    "NU_SIZE",
     "Z",
     "ZBAR",
     "X",
+    "XR",
+    "NU",
+    "PAIR",
+    "pair",
     "check_vector",
     "check_number",
     "shorten",
@@ -35,11 +51,20 @@ __all__ = [
     "bar_angular_velocity",
     "vehicle_velocities",
     "thrust_directions",
+    "z_of",
+    "z_from_blocks",
+    "with_thrust_directions",
+    "thrust_direction",
+    "bar_state",
+    "cable_directions",
+    "cable_rates",
 ]
 
 Z_SIZE = 24
 ZBAR_SIZE = 30
 X_SIZE = 24
+X_RIGID_SIZE = 48
+NU_SIZE = 8
 
 
 class _Layout:
@@ -55,7 +80,7 @@ class _Layout:
         return f"_Layout(size={self.size}, names={self.names})"
 
 
-#: Slices of ``z`` (spec 1.1).
+#: Slices of ``z`` (theory §2.2).
 Z: Any = _Layout(
     Z_SIZE,
     p=slice(0, 3),
@@ -89,6 +114,33 @@ X: Any = _Layout(
     x1=slice(0, 12),
     y=slice(0, 18),
 )
+
+
+class _RigidLayout(_Layout):
+    """Named slices of the 48-entry rigid-vehicle state, with ``R`` and ``Omega`` by vehicle."""
+
+    def __init__(self) -> None:
+        R1, R2, Omega1, Omega2 = slice(24, 33), slice(33, 42), slice(42, 45), slice(45, 48)
+        super().__init__(X_RIGID_SIZE, z=slice(0, 24), R1=R1, R2=R2, Omega1=Omega1, Omega2=Omega2)
+        #: ``(R_1, R_2)`` and ``(Omega_1, Omega_2)`` by vehicle index.
+        self.R = (R1, R2)
+        self.Omega = (Omega1, Omega2)
+        #: ``(z, R_1, R_2)``: everything but the body rates.
+        self.pose = slice(0, 42)
+
+    def __repr__(self) -> str:
+        return f"XR(size={self.size}, names={self.names})"
+
+
+#: Slices of the rigid-vehicle state ``x`` (48,): ``z``, ``R1``, ``R2`` (row-major),
+#: ``Omega1``, ``Omega2`` (body frame); ``R`` and ``Omega`` index them by vehicle.
+XR: Any = _RigidLayout()
+
+#: The slices of the two vehicles' 3-vectors in a stacked (6,) pair (``u``, ``tau``, ...).
+PAIR = (slice(0, 3), slice(3, 6))
+
+#: Slices of the cascade input ``nu = (T1, T2, tau1, tau2)`` (8,).
+NU: Any = _Layout(NU_SIZE, T=slice(0, 2), tau1=slice(2, 5), tau2=slice(5, 8))
 
 
 #: The longest representation of a received value an error message echoes, characters.
@@ -224,6 +276,16 @@ def check_number(
     return v
 
 
+def pair(v: Any) -> tuple[Any, Any]:
+    """The two 3-vectors of a stacked (6,) pair, ``(v[PAIR[0]], v[PAIR[1]])``.
+
+    Works on NumPy arrays (along the last axis) and on CasADi column vectors.
+    """
+    if isinstance(v, np.ndarray):
+        return v[..., PAIR[0]], v[..., PAIR[1]]
+    return v[PAIR[0]], v[PAIR[1]]
+
+
 def bar_position(z: NDArray[np.float64]) -> NDArray[np.float64]:
     """``p``, the bar's centre of mass, m (works on ``z`` or ``zbar``, also time-major)."""
     return z[..., Z.p]
@@ -257,3 +319,46 @@ def vehicle_velocities(z: NDArray[np.float64]) -> NDArray[np.float64]:
 def thrust_directions(zbar: NDArray[np.float64]) -> NDArray[np.float64]:
     """``(r1, r2)`` stacked, shape ``(..., 2, 3)`` (``zbar`` only)."""
     return np.stack([zbar[..., ZBAR.r1], zbar[..., ZBAR.r2]], axis=-2)
+
+
+def z_of(zbar: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``z`` (24,), the first entries of ``zbar`` (30,) or of a rigid-vehicle state (48,)."""
+    return zbar[..., ZBAR.z]
+
+
+def z_from_blocks(
+    p: ArrayLike, n: ArrayLike, p_i: ArrayLike, v: ArrayLike, omega: ArrayLike, v_i: ArrayLike
+) -> NDArray[np.float64]:
+    """``z`` (24,) from its blocks, the inverse of the accessors above: ``p``, ``n``, ``v``,
+    ``omega`` (3,) and the vehicles' ``p_i``, ``v_i`` stacked (2, 3)."""
+    z = np.empty(Z_SIZE)
+    z[Z.p], z[Z.n], z[Z.v], z[Z.omega] = p, n, v, omega
+    (z[Z.p1], z[Z.p2]), (z[Z.v1], z[Z.v2]) = np.reshape(p_i, (2, 3)), np.reshape(v_i, (2, 3))
+    return z
+
+
+def thrust_direction(zbar: NDArray[np.float64], i: int) -> NDArray[np.float64]:
+    """``r_i`` of vehicle ``i`` (0 or 1) from ``zbar`` (30,)."""
+    return zbar[..., (ZBAR.r1, ZBAR.r2)[i]]
+
+
+def with_thrust_directions(z: ArrayLike, r: ArrayLike) -> NDArray[np.float64]:
+    """``zbar = (z, r1, r2)`` (30,) from ``z`` (24,) and ``r`` (2, 3) or (6,)."""
+    za = np.asarray(z, dtype=float)
+    ra = np.asarray(r, dtype=float).reshape(*za.shape[:-1], 6)
+    return np.concatenate([za[..., ZBAR.z], ra], axis=-1)
+
+
+def bar_state(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``x1 = (p, v, n, omega)`` (12,) of the cascade coordinates ``x`` (24,)."""
+    return x[..., X.x1]
+
+
+def cable_directions(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(n1, n2)`` of the cascade coordinates ``x`` (24,), stacked, shape ``(..., 2, 3)``."""
+    return np.stack([x[..., X.n1], x[..., X.n2]], axis=-2)
+
+
+def cable_rates(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(omega1, omega2)`` of the cascade coordinates ``x`` (24,), stacked, ``(..., 2, 3)``."""
+    return np.stack([x[..., X.omega1], x[..., X.omega2]], axis=-2)

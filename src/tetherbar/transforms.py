@@ -1,30 +1,23 @@
-"""Coordinate and input transformations (spec 2, companion section IV).
+"""Coordinate and input transformations (theory §3, companion section IV).
 
-``g3`` maps ``z`` to the cascade coordinates ``x = (p, v, n, omega, n1, n2, omega1, omega2)``;
-the input map ``ubar`` turns desired tensions ``T_i`` and cable angular accelerations ``tau_i``
-into vehicle forces ``u``. With both, the system becomes the cascade ``X3`` (companion 25-27).
+Thin NumPy front ends over :mod:`tetherbar.symbolic.cascade` (they accept CasADi symbols as
+well). ``g3`` maps ``z`` to the cascade coordinates
+``x = (p, v, n, omega, n1, n2, omega1, omega2)``; the input map ``ubar`` turns desired
+tensions ``T_i`` and cable angular accelerations ``tau_i`` into vehicle forces ``u``. With
+both, the system becomes the cascade ``X3`` (companion 25-27).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .geometry import E3, cross, proj, sqnorm
-from .model import (
-    _cable_angular_velocities,
-    _cable_directions,
-    _dispatch,
-    _solve2,
-    _stack_pairs,
-    _tension_matrix,
-    _tension_rhs,
-)
 from .params import SystemParams
-from .state import X_SIZE, Z_SIZE, X, Z, check_vector
+from .state import NU_SIZE, X_SIZE, Z_SIZE, check_vector, with_thrust_directions
+from .symbolic import cascade as sym
+from .symbolic.backend import dispatch, stack_pairs
 
 __all__ = [
     "to_cascade",
@@ -36,89 +29,9 @@ __all__ = [
     "hover_forces",
 ]
 
-Sym = Any
-
-
-def _to_cascade(params: SystemParams, z: Sym) -> Sym:
-    """``g3(z) = (p, v, n, omega, n1(z), n2(z), omega1(z), omega2(z))``."""
-    n1, n2 = _cable_directions(params, z)
-    w1, w2 = _cable_angular_velocities(params, z)
-    return ca.vertcat(z[Z.p], z[Z.v], z[Z.n], z[Z.omega], n1, n2, w1, w2)
-
-
-def _from_cascade(params: SystemParams, x: Sym) -> Sym:
-    """``g3^{-1}(x)``: vehicle positions and velocities from the cable directions and rates."""
-    p, v, n, omega = x[X.p], x[X.v], x[X.n], x[X.omega]
-    n1, n2, w1, w2 = x[X.n1], x[X.n2], x[X.omega1], x[X.omega2]
-    w_x_n = cross(omega, n)
-    return ca.vertcat(
-        p,
-        n,
-        p + params.d1 * n + params.l1 * n1,
-        p + params.d2 * n + params.l2 * n2,
-        v,
-        omega,
-        v + params.d1 * w_x_n + params.l1 * cross(w1, n1),
-        v + params.d2 * w_x_n + params.l2 * cross(w2, n2),
-    )
-
-
-def _input_map(params: SystemParams, z: Sym, T: Sym, tau: Sym) -> Sym:
-    """``ubar(z; T1, T2, tau1, tau2)``, spec 2; ``tau`` stacked (6,)."""
-    m, J = params.m, params.J
-    n, omega = z[Z.n], z[Z.omega]
-    n1, n2 = _cable_directions(params, z)
-    T1, T2 = T[0], T[1]
-    # tensions under u = 0, then the n_i . u_i that produce the requested ones
-    T01, T02 = _solve2(_tension_matrix(params, z), *_tension_rhs(params, z, 0.0, 0.0))
-    M = _tension_matrix(params, z)
-    e1, e2 = T1 - T01, T2 - T02
-    s1 = (params.m1 / m) * (M[0, 0] * e1 + M[0, 1] * e2)
-    s2 = (params.m2 / m) * (M[1, 0] * e1 + M[1, 1] * e2)
-    Sigma_perp = proj(n, params.d1 * T1 * n1 + params.d2 * T2 * n2)
-    w2 = sqnorm(omega)
-    inner1 = (
-        params.l1 * cross(n1, tau[0:3])
-        - T2 * n2 / m
-        + params.d1 * w2 * n
-        - (params.d1 / J) * Sigma_perp
-    )
-    inner2 = (
-        params.l2 * cross(n2, tau[3:6])
-        - T1 * n1 / m
-        + params.d2 * w2 * n
-        - (params.d2 / J) * Sigma_perp
-    )
-    u1 = s1 * n1 - params.m1 * proj(n1, inner1)
-    u2 = s2 * n2 - params.m2 * proj(n2, inner2)
-    return ca.vertcat(u1, u2)
-
-
-def _bar_field(params: SystemParams, x1: Sym, n1: Sym, n2: Sym, T1: Sym, T2: Sym) -> Sym:
-    """``x1' = (v, (T1 n1 + T2 n2)/m - g e3, omega x n, n x (d1 T1 n1 + d2 T2 n2)/J)``."""
-    v, n, omega = x1[X.v], x1[X.n], x1[X.omega]
-    return ca.vertcat(
-        v,
-        (T1 * n1 + T2 * n2) / params.m - params.g * E3,
-        cross(omega, n),
-        cross(n, params.d1 * T1 * n1 + params.d2 * T2 * n2) / params.J,
-    )
-
-
-def _cascade_vector_field(params: SystemParams, x: Sym, nu: Sym) -> Sym:
-    """``X3(x, nu)``, companion eqs. (25)-(27); ``nu = (T1, T2, tau1, tau2)`` (8,)."""
-    n1, n2, w1, w2 = x[X.n1], x[X.n2], x[X.omega1], x[X.omega2]
-    return ca.vertcat(
-        _bar_field(params, x[X.x1], n1, n2, nu[0], nu[1]),
-        cross(w1, n1),
-        cross(w2, n2),
-        proj(n1, nu[2:5]),
-        proj(n2, nu[5:8]),
-    )
-
 
 def to_cascade(params: SystemParams, z: ArrayLike) -> Any:
-    """``g3(z)``: cascade coordinates of a state (spec 2).
+    """``g3(z)``: cascade coordinates of a state (theory §3.1).
 
     Parameters
     ----------
@@ -130,7 +43,7 @@ def to_cascade(params: SystemParams, z: ArrayLike) -> Any:
     ndarray, shape (24,)
         ``x = (p, v, n, omega, n1, n2, omega1, omega2)``.
     """
-    return _dispatch(_to_cascade, params, [("z", z, Z_SIZE)])
+    return dispatch(sym.to_cascade, params, [("z", z, Z_SIZE)])
 
 
 def from_cascade(params: SystemParams, x: ArrayLike) -> Any:
@@ -148,7 +61,7 @@ def from_cascade(params: SystemParams, x: ArrayLike) -> Any:
     -------
     ndarray, shape (24,)
     """
-    return _dispatch(_from_cascade, params, [("x", x, X_SIZE)])
+    return dispatch(sym.from_cascade, params, [("x", x, X_SIZE)])
 
 
 def input_map(params: SystemParams, z: ArrayLike, T: ArrayLike, tau: ArrayLike) -> Any:
@@ -174,16 +87,16 @@ def input_map(params: SystemParams, z: ArrayLike, T: ArrayLike, tau: ArrayLike) 
     ``u_i = s_i n_i - m_i Pi(n_i)[l_i n_i x tau_i - T_j n_j/m + d_i|omega|^2 n - (d_i/J) Pi(n)
     Sigma]``, ``j != i``.
     """
-    return _dispatch(
-        _input_map,
+    return dispatch(
+        sym.input_map,
         params,
-        [("z", z, Z_SIZE), ("T", T, 2), ("tau", _stack_pairs("tau", tau), 6)],
+        [("z", z, Z_SIZE), ("T", T, 2), ("tau", stack_pairs("tau", tau), 6)],
     )
 
 
 def cascade_vector_field(params: SystemParams, x: ArrayLike, nu: ArrayLike) -> Any:
     """``X3(x, nu)``: the cascade (companion 25-27), ``nu = (T1, T2, tau1, tau2)``, shape (8,)."""
-    return _dispatch(_cascade_vector_field, params, [("x", x, X_SIZE), ("nu", nu, 8)])
+    return dispatch(sym.cascade_vector_field, params, [("x", x, X_SIZE), ("nu", nu, NU_SIZE)])
 
 
 def _unit(name: str, value: ArrayLike) -> NDArray[np.float64]:
@@ -260,7 +173,7 @@ def admissible_state(
     norms = np.linalg.norm(r_, axis=1)
     if np.any(norms == 0.0):
         raise ValueError(f"r must have non-zero rows (thrust directions), got {r_.tolist()}")
-    return np.concatenate([z, (r_ / norms[:, None]).ravel()])
+    return with_thrust_directions(z, r_ / norms[:, None])
 
 
 def hover_state(params: SystemParams, position: ArrayLike = (0.0, 0.0, 0.0)) -> NDArray[np.float64]:

@@ -102,12 +102,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._backend import cache_lock, cache_problem
 from ..control.controller import Controller
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
 from ..sim.loops import closed_loop
 from ..sim.simulate import simulate
+from ..symbolic.backend import cache_lock, cache_problem
 from ..transforms import admissible_state, to_cascade
 
 __all__ = [
@@ -984,7 +984,7 @@ def _build_lock(key: str | None) -> Iterator[None]:
     Two workers that start on the same structure would otherwise both compile it (about 15 s
     of CPU each); with the lock the second one waits and loads the first one's shared
     libraries from the disk cache. The lock file is in the user's cache directory
-    (:func:`tetherbar._backend.cache_lock`), not in a shared temporary directory.
+    (:func:`tetherbar.symbolic.backend.cache_lock`), not in a shared temporary directory.
     """
     if key is None:
         yield

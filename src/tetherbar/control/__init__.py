@@ -1,15 +1,21 @@
-"""The four-step backstepping controller (spec 4-8)."""
+"""The four-step backstepping controller (theory §4-§8) and step 5 for rigid vehicles (§9)."""
 
 from .controller import Controller, WellPosednessWarning
 from .errors import ControlDomainError, IllPosedError, NonFiniteError, ThrottleUndefinedError
+from .graphs import ControllerGraphs
+from .torque import RateGains, TorqueController, TorqueGraphs
 from .wellposedness import WellPosedness, well_posedness
 
 __all__ = [
     "Controller",
+    "ControllerGraphs",
     "ControlDomainError",
     "IllPosedError",
     "NonFiniteError",
+    "RateGains",
     "ThrottleUndefinedError",
+    "TorqueController",
+    "TorqueGraphs",
     "WellPosedness",
     "WellPosednessWarning",
     "well_posedness",

@@ -1,4 +1,4 @@
-"""Step 1: bounded laws for the bar and the desired cable forces (spec 4, companion V-A).
+"""Step 1: bounded laws for the bar and the desired cable forces (theory §4.3-§4.4, §5.1).
 
 Functions of CasADi column vectors; ``gains`` is a :class:`tetherbar.Gains`.
 """
@@ -9,8 +9,8 @@ from typing import Any
 
 import casadi as ca
 
-from ..geometry import E3, cross, dot, proj, proj_unnormalised, sat, sat_prime, sqnorm
 from ..params import Gains, SystemParams
+from ..symbolic.geometry import E3, cross, dot, proj, proj_unnormalised, sat, sat_prime, sqnorm
 
 __all__ = [
     "position_law",
@@ -30,7 +30,7 @@ def position_law(gains: Gains, e_p: Sym, e_v: Sym, p_ref_ddot: Sym) -> Sym:
 
 
 def position_lyapunov(gains: Gains, e_p: Sym, e_v: Sym) -> tuple[Sym, Sym, Sym]:
-    """``V_xi``, ``dV_xi/dv`` and ``W_xi`` (its derivative along ``v' = a_cl``), spec 4."""
+    """``V_xi``, ``dV_xi/dv`` and ``W_xi`` (its derivative along ``v' = a_cl``), theory §4.3."""
     kp, kv, sp, sv, beta = gains.kp, gains.kv, gains.sp, gains.sv, gains.beta
     s_p, s_v = sat(e_p, sp), sat(e_v, sv)
     V = ca.sum1(kp * (sp * ca.sqrt(e_p**2 + sp**2) - sp**2) + beta * s_p * s_v + e_v**2 / 2)
@@ -52,7 +52,7 @@ def attitude_reference(n_ref: Sym, n_ref_dot: Sym, n_ref_ddot: Sym) -> tuple[Sym
 
 
 def attitude_law(gains: Gains, n: Sym, omega: Sym, n_d: Sym, omega_d: Sym, tau_d: Sym) -> Sym:
-    """Unit-vector double-integrator law ``tau_cl`` (spec 4).
+    """Unit-vector double-integrator law ``tau_cl`` (theory §4.4).
 
     ``tau_cl = Pi(n) tau_d + (n . omega_d)(n x omega) - kp_n n_d x n - kd_n y/sqrt(sd^2 + |y|^2)``
     with ``y = Pi(n)(omega - omega_d)``.
@@ -65,10 +65,10 @@ def attitude_law(gains: Gains, n: Sym, omega: Sym, n_d: Sym, omega_d: Sym, tau_d
 def attitude_lyapunov(
     gains: Gains, n: Sym, omega: Sym, n_d: Sym, omega_d: Sym
 ) -> tuple[Sym, Sym, Sym]:
-    """``V_theta``, ``dV_theta/domega`` and ``W_theta``, spec 4.
+    """``V_theta``, ``dV_theta/domega`` and ``W_theta``, theory §4.4.
 
     ``dV_theta/domega`` is written ``(n . n) w - n (n . w)`` (``= Pi(n) w`` on the manifold),
-    the form the authors evaluated off the manifold (spec 8).
+    the form the authors evaluated off the manifold (theory §8.3).
     """
     w = omega - omega_d
     e_w = cross(n, w)

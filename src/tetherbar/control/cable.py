@@ -1,4 +1,4 @@
-"""Steps 2 and 3: cable angular velocity and acceleration laws (spec 5, companion V-B, V-C).
+"""Steps 2 and 3: cable angular velocity and acceleration laws (theory §5.2-§5.3).
 
 Functions of CasADi column vectors for one cable ``i``; the derivatives ``u_i'``, ``u_i''`` and
 ``q_i'`` are arguments, so that exact mode (automatic differentiation) and paper mode (the
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..geometry import cross, dot, norm, proj
 from ..params import Gains, SystemParams
+from ..symbolic.geometry import cross, dot, norm, proj
 
 __all__ = [
     "desired_direction_rates",
@@ -26,7 +26,7 @@ Sym = Any
 def desired_direction_rates(u: Sym, u_dot: Sym, u_ddot: Sym) -> tuple[Sym, Sym, Sym]:
     """``nc = u/|u|``, its angular velocity ``w_nc = nc x u'/|u|`` and its derivative ``tau_nc``.
 
-    ``tau_nc = nc x (u''/|u| - 2 (u' . u)/|u|^2 u'/|u|)`` (spec 5).
+    ``tau_nc = nc x (u''/|u| - 2 (u' . u)/|u|^2 u'/|u|)`` (theory §1.3, §5.2).
     """
     un = norm(u)
     nc = u / un
@@ -40,7 +40,7 @@ def backstepping_vector(
 ) -> Sym:
     """``q_i = -(k_xi/m) n_i x dV_xi/dv + (k_theta d_i/J) n_i x (n x dV_theta/domega)``.
 
-    Companion eq. (39) with the factor ``S(n)`` the publication lost (spec 9.1); the paper's
+    Companion eq. (39) with the factor ``S(n)`` the publication lost (theory §8.4.1); the paper's
     ``delta_i = -|u_i| q_i``.
     """
     return -(gains.k_xi / params.m) * cross(n_i, dVxi_dv) + (
@@ -65,7 +65,7 @@ def cable_velocity_law_rate(
     q: Sym,
     q_dot: Sym,
 ) -> Sym:
-    """``omega_icl'``, the time derivative of eq. (41) along the loop (spec 5, expanded).
+    """``omega_icl'``, the time derivative of eq. (41) along the loop (theory §5.3, expanded).
 
     ``tau_nc - k_gamma (w_nc x nc) x n_i - k_gamma nc x (omega_i x n_i)
     + ((u . u')/|u| q + |u| q')/k_Vgamma``.
@@ -82,7 +82,7 @@ def cable_velocity_law_rate(
 def cable_acceleration_law(
     gains: Gains, n_i: Sym, nc: Sym, omega_i: Sym, omega_icl: Sym, omega_icl_dot: Sym
 ) -> Sym:
-    """``tau_icl``, companion eq. (43) with the coupling sign corrected (spec 9.2).
+    """``tau_icl``, companion eq. (43) with the coupling sign corrected (theory §8.4.2).
 
     ``Pi(n_i)[omega_icl' + (omega_icl . n_i)(n_i x omega_icl) - k_omega (omega_i - omega_icl)
     + (k_Vgamma/k_Vomega) n_i x nc_i]``.

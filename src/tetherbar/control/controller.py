@@ -1,9 +1,10 @@
-"""The assembled four-step controller, in exact mode and in paper mode (spec 5, 6, 8).
+"""The assembled four-step controller, in exact mode and in paper mode (theory §5, §6, §8).
 
-The control law is built once as a CasADi graph. In exact mode every time derivative along the
-closed loop is a directional derivative (``jtimes``) of the graph itself; in paper mode the
-derivatives the authors took by finite differences are taken the same way here (spec 8), and
-everything else is shared.
+The control law is built once as CasADi graphs (:mod:`tetherbar.control.graphs`, one builder
+per step, gathered in a :class:`~tetherbar.control.graphs.ControllerGraphs`). In exact mode
+every time derivative along the closed loop is a directional derivative (``jtimes``) of the
+graph itself; in paper mode the derivatives the authors took by finite differences are taken
+the same way (theory §8.1-§8.2), and everything else is shared.
 """
 
 from __future__ import annotations
@@ -12,24 +13,20 @@ import warnings
 from collections.abc import Mapping
 from typing import Any, Literal
 
-import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._backend import FastFunction, compile_function
-from ..geometry import cross, dot, norm, nrm, proj, sqnorm
-from ..model import _cable_directions, _tensions, _vector_field
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
-from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, X, check_number, check_vector
-from ..transforms import _bar_field, _from_cascade, _input_map, _to_cascade
-from . import bounded, cable, vehicle
+from ..state import Z_SIZE, ZBAR_SIZE, check_number, check_vector, pair
+from ..symbolic.backend import FastFunction, compile_function
 from .errors import IllPosedError, NonFiniteError, ThrottleUndefinedError
+from .graphs import ControllerGraphs, build_graphs
 from .wellposedness import WellPosedness, well_posedness
 
 __all__ = ["Controller", "PAPER_FD_STEP", "DOMAIN_TOLERANCE", "WellPosednessWarning"]
 
-#: Step ``h`` of the authors' finite differences (spec 8), s.
+#: Step ``h`` of the authors' finite differences (theory §8.2), s.
 PAPER_FD_STEP = 1e-3
 #: A desired force below this norm (N) counts as vanished.
 DOMAIN_TOLERANCE = 1e-9
@@ -38,15 +35,16 @@ Mode = Literal["exact", "paper"]
 
 
 class WellPosednessWarning(UserWarning):
-    """The gains and reference do not satisfy the well-posedness condition of spec 4."""
+    """The gains and reference do not satisfy the well-posedness condition of theory §7."""
 
 
-Sym = Any
-
-_DIAGNOSTIC_NAMES = (
-    "V", "W", "T_cl", "T_cl_norm", "nc", "rc", "T_cmd", "tensions", "n_dot_r", "e_p",
-    "cos_theta", "cos_gamma", "U", "omega_r", "ucl", "omega_cl", "a_cl", "tau_cl", "ucl_dot",
-)  # fmt: skip
+#: Entries of the ``margins`` output of :attr:`ControllerGraphs.vehicle` (6,): the throttle's
+#: ``n_i . r_i``, then ``|T_icl|`` and ``|ucl_i|``, which must stay above
+#: :data:`DOMAIN_TOLERANCE`.
+MARGIN_N_DOT_R = slice(0, 2)
+MARGIN_T_CL = slice(2, 4)
+MARGIN_UCL = slice(4, 6)
+MARGIN_FORCES = slice(2, 6)
 
 
 class Controller:
@@ -62,7 +60,7 @@ class Controller:
     mode : {"exact", "paper"}
         ``"exact"``: every derivative exact, the full step-4 law, yaw removed (the default).
         ``"paper"``: the authors' finite differences and step 4 without its backstepping term,
-        to reproduce their run (spec 8).
+        to reproduce their run (theory §8).
     throttle : {"cascade", "naive"}
         ``"cascade"``: ``U_i = (n_i . ucl_i)/(n_i . r_i)`` (eq. 45). ``"naive"``:
         ``U_i = r_i . ucl_i``, which does not preserve the cascade (a baseline).
@@ -73,8 +71,8 @@ class Controller:
         compiled once with the system's C compiler and cached on disk): about 20 times faster
         per call, at a one-time cost of a few seconds per graph. Default: CasADi's interpreter.
     backstepping_q, backstepping_zeta : bool
-        Keep the backstepping vector ``q_i`` of step 2 (spec 5) and the step-4 term with
-        ``zeta_i`` (spec 6, exact mode). Turning either off is a baseline: the Lyapunov
+        Keep the backstepping vector ``q_i`` of step 2 (theory §5.1) and the step-4 term with
+        ``zeta_i`` (theory §5.5, exact mode). Turning either off is a baseline: the Lyapunov
         identities then no longer hold.
 
     Examples
@@ -126,225 +124,29 @@ class Controller:
         self.well_posedness: WellPosedness = well_posedness(params, gains, reference, samples=601)
         if not self.well_posedness.ok:
             warnings.warn(
-                f"the well-posedness condition (spec 4, eq. 32) fails for these gains and this "
+                f"the well-posedness condition (theory §7, eq. 32) fails for these gains and this "
                 f"reference: rigorous slack {self.well_posedness.rigorous_slack:.3g} m/s^2 "
                 f"(authors' bookkeeping {self.well_posedness.authors_slack:.3g}); the desired "
                 "cable forces may vanish. Lower kp, kv, kp_n, kd_n or |k|.",
                 WellPosednessWarning,
                 stacklevel=2,
             )
-        self.functions: dict[str, ca.Function] = {}
-        self._build()
+        #: The CasADi graphs of the law, by step (:class:`ControllerGraphs`).
+        self.graphs: ControllerGraphs = build_graphs(
+            params,
+            gains,
+            reference,
+            exact=mode == "exact",
+            fd_step=self.fd_step,
+            throttle=throttle,
+            backstepping_q=self.backstepping_q,
+            backstepping_zeta=self.backstepping_zeta,
+        )
         self.compiled = bool(compiled)
-        self._fast = {name: FastFunction(f) for name, f in self.functions.items()}
+        self._fast = {name: FastFunction(f) for name, f in self.graphs.items()}
         if self.compiled:
             for name in ("vehicle", "ucl_checked"):
-                self._fast[name] = FastFunction(compile_function(self.functions[name]))
-
-    # ------------------------------------------------------------------------------------
-    # graph construction
-
-    def _build(self) -> None:
-        P, G, h = self.params, self.gains, self.fd_step
-        exact = self.mode == "exact"
-
-        # Step 1 on (t, x1) -----------------------------------------------------------------
-        t = ca.SX.sym("t")
-        x1 = ca.SX.sym("x1", 12)
-        p, v, n, omega = x1[X.p], x1[X.v], x1[X.n], x1[X.omega]
-        ref = self.reference.signals(t)
-        e_p, e_v = p - ref["p"], v - ref["p_dot"]
-        a_cl = bounded.position_law(G, e_p, e_v, ref["p_ddot"])
-        V_xi, dVxi_dv, W_xi = bounded.position_lyapunov(G, e_p, e_v)
-        omega_d, tau_d = bounded.attitude_reference(ref["n"], ref["n_dot"], ref["n_ddot"])
-        tau_cl = bounded.attitude_law(G, n, omega, ref["n"], omega_d, tau_d)
-        V_th, dVth_dw, W_th = bounded.attitude_lyapunov(G, n, omega, ref["n"], omega_d)
-        u1, u2 = bounded.desired_cable_forces(P, G, n, a_cl, tau_cl)
-        step1 = ca.Function(
-            "step1",
-            [t, x1],
-            [u1, u2, G.k_xi * V_xi + G.k_theta * V_th, G.k_xi * W_xi + G.k_theta * W_th,
-             dVxi_dv, dVth_dw, a_cl, tau_cl, e_p, dot(n, ref["n"]) / norm(n)],
-            ["t", "x1"],
-            ["u1", "u2", "V1", "W1", "dVxi_dv", "dVth_dw", "a_cl", "tau_cl", "e_p", "cos_theta"],
-        )  # fmt: skip
-        self.functions["step1"] = step1
-
-        # Steps 2 and 3 on (t, x) -------------------------------------------------------------
-        x = ca.SX.sym("x", 24)
-        x1 = x[X.x1]
-        n = x[X.n]
-        ns = (x[X.n1], x[X.n2])
-        ws = (x[X.omega1], x[X.omega2])
-        s1 = step1(t=t, x1=x1)
-        us = (s1["u1"], s1["u2"])
-        T_cmd = [dot(ns[i], us[i]) for i in range(2)]
-        x1_dot = _bar_field(P, x1, ns[0], ns[1], T_cmd[0], T_cmd[1])
-        tx = ca.vertcat(t, x)
-        # d/dt along the loop of anything that depends on (t, x1, n1, n2) (not on tau_i)
-        along_y = ca.vertcat(1.0, x1_dot, cross(ws[0], ns[0]), cross(ws[1], ns[1]), ca.DM.zeros(6))
-
-        if exact:
-            u_dots = [ca.jtimes(u, tx, along_y) for u in us]
-            u_ddots = [ca.jtimes(ud, tx, along_y) for ud in u_dots]
-        else:
-            fwd = step1(t=t + h, x1=x1 + h * x1_dot)
-            bwd = step1(t=t - h, x1=x1 - h * x1_dot)
-            u_dots = [(fwd[k] - us[i]) / h for i, k in enumerate(("u1", "u2"))]
-            u_ddots = [(fwd[k] - 2.0 * us[i] + bwd[k]) / h**2 for i, k in enumerate(("u1", "u2"))]
-
-        omega_cl, tau_cl_cables, ncs, qs, q_dots, omega_cl_dots = ([] for _ in range(6))
-        V2_terms, W2_terms, V3_terms, W3_terms = ([] for _ in range(4))
-        for i, d_i in enumerate((P.d1, P.d2)):
-            n_i, w_i, u, ud, udd = ns[i], ws[i], us[i], u_dots[i], u_ddots[i]
-            nc, w_nc, tau_nc = cable.desired_direction_rates(u, ud, udd)
-            q = cable.backstepping_vector(P, G, d_i, n_i, n, s1["dVxi_dv"], s1["dVth_dw"])
-            if not self.backstepping_q:
-                q = ca.DM.zeros(3)
-            q_dot = ca.jtimes(q, tx, along_y)  # exact in both modes (spec 8)
-            w_cl = cable.cable_velocity_law(G, nc, w_nc, n_i, u, q)
-            w_cl_dot = cable.cable_velocity_law_rate(G, nc, w_nc, tau_nc, n_i, w_i, u, ud, q, q_dot)
-            tau_i = cable.cable_acceleration_law(G, n_i, nc, w_i, w_cl, w_cl_dot)
-            omega_cl.append(w_cl)
-            qs.append(q)
-            q_dots.append(q_dot)
-            omega_cl_dots.append(w_cl_dot)
-            tau_cl_cables.append(tau_i)
-            ncs.append(nc)
-            e_w = cross(n_i, w_i - w_cl)
-            V2_terms.append(G.k_Vgamma * (1.0 - dot(n_i, nc)))
-            W2_terms.append(-G.k_Vgamma * G.k_gamma * sqnorm(cross(n_i, nc)))
-            V3_terms.append(0.5 * G.k_Vomega * sqnorm(e_w))
-            W3_terms.append(-G.k_Vomega * G.k_omega * sqnorm(e_w))
-        V2 = s1["V1"] + V2_terms[0] + V2_terms[1]
-        W2 = s1["W1"] + W2_terms[0] + W2_terms[1]
-        V3 = V2 + V3_terms[0] + V3_terms[1]
-        W3 = W2 + W3_terms[0] + W3_terms[1]
-        cascade_fn = ca.Function(
-            "cascade",
-            [t, x],
-            [ca.vertcat(*T_cmd), ca.vertcat(*tau_cl_cables), ca.vertcat(*omega_cl),
-             ca.vertcat(*ncs), ca.vertcat(*u_dots), ca.vertcat(*u_ddots),
-             ca.vertcat(s1["V1"], V2, V3), ca.vertcat(s1["W1"], W2, W3),
-             ca.vertcat(*qs), ca.vertcat(*q_dots), ca.vertcat(*omega_cl_dots)],
-            ["t", "x"],
-            ["T", "tau", "omega_cl", "nc", "u_dot", "u_ddot", "V", "W", "q", "q_dot",
-             "omega_cl_dot"],
-        )  # fmt: skip
-        self.functions["cascade"] = cascade_fn
-
-        # The fully actuated law on (t, z) ----------------------------------------------------
-        z = ca.SX.sym("z", Z_SIZE)
-        cz = cascade_fn(t=t, x=_to_cascade(P, z))
-        ucl = _input_map(P, z, cz["T"], cz["tau"])
-        ucl_fn = ca.Function("ucl", [t, z], [ucl], ["t", "z"], ["ucl"])
-        self.functions["ucl"] = ucl_fn
-        s1_of_z = step1(t=t, x1=_to_cascade(P, z)[X.x1])
-        self.functions["ucl_checked"] = ca.Function(
-            "ucl_checked", [t, z], [ucl, ca.vertcat(norm(s1_of_z["u1"]), norm(s1_of_z["u2"]))],
-            ["t", "z"], ["ucl", "T_cl_norm"],
-        )  # fmt: skip
-        self.functions["fully_actuated_loop"] = ca.Function(
-            "fully_actuated_loop", [t, z], [_vector_field(P, z, ucl)], ["t", "z"], ["z_dot"]
-        )
-
-        # Step 4 on (t, zbar) ----------------------------------------------------------------
-        zb = ca.SX.sym("zbar", ZBAR_SIZE)
-        zz = zb[ZBAR.z]
-        rs = (zb[ZBAR.r1], zb[ZBAR.r2])
-        x_z = _to_cascade(P, zz)
-        cz = cascade_fn(t=t, x=x_z)
-        ucl = _input_map(P, zz, cz["T"], cz["tau"])
-        ucls = (ucl[0:3], ucl[3:6])
-        nz = _cable_directions(P, zz)
-        n_dot_r = [dot(nz[i], rs[i]) for i in range(2)]
-        if self.throttle == "cascade":
-            U = [vehicle.throttle(nz[i], rs[i], ucls[i]) for i in range(2)]
-        else:
-            U = [vehicle.naive_throttle(rs[i], ucls[i]) for i in range(2)]
-        u_applied = ca.vertcat(U[0] * rs[0], U[1] * rs[1])
-        z_dot = _vector_field(P, zz, u_applied)
-        if exact:
-            ucl_dot = ca.jtimes(ucl, ca.vertcat(t, zb), ca.vertcat(1.0, z_dot, ca.DM.zeros(6)))
-        else:
-            ucl_dot = (ucl_fn(t + h, zz + h * z_dot) - ucl) / h
-        omega_r, rcs, V4_terms, W4_terms = [], [], [], []
-        masses, lengths = (P.m1, P.m2), (P.l1, P.l2)
-        w_cl_z = (cz["omega_cl"][0:3], cz["omega_cl"][3:6])
-        for i in range(2):
-            extra = None
-            if exact and self.backstepping_zeta:
-                w_i = x_z[X.omega1] if i == 0 else x_z[X.omega2]
-                zeta = G.k_Vomega * proj(nz[i], w_i - w_cl_z[i])
-                extra = -norm(ucls[i]) * zeta / (G.k_Vr * masses[i] * lengths[i] * n_dot_r[i])
-            w_r, rc, _ = vehicle.vehicle_rate_law(
-                rs[i], ucls[i], ucl_dot[3 * i : 3 * i + 3],
-                k_r=G.k_r, backstepping=extra, remove_yaw=exact,
-            )  # fmt: skip
-            omega_r.append(w_r)
-            rcs.append(rc)
-            r_unit = nrm(rs[i])
-            V4_terms.append(G.k_Vr * (1.0 - dot(r_unit, rc)))
-            W4_terms.append(-G.k_Vr * G.k_r * sqnorm(cross(r_unit, rc)))
-        V = ca.vertcat(cz["V"], cz["V"][2] + V4_terms[0] + V4_terms[1])
-        W = ca.vertcat(cz["W"], cz["W"][2] + W4_terms[0] + W4_terms[1])
-        U_vec, omega_r_vec = ca.vertcat(*U), ca.vertcat(*omega_r)
-        s1z = step1(t=t, x1=x_z[X.x1])
-        T_cl = ca.vertcat(s1z["u1"], s1z["u2"])
-        T_cl_norm = ca.vertcat(norm(s1z["u1"]), norm(s1z["u2"]))
-        ucl_norm = ca.vertcat(norm(ucls[0]), norm(ucls[1]))
-        margins = ca.vertcat(*n_dot_r, T_cl_norm, ucl_norm)
-        self.functions["vehicle"] = ca.Function(
-            "vehicle", [t, zb], [U_vec, omega_r_vec, margins],
-            ["t", "zbar"], ["U", "omega_r", "margins"],
-        )  # fmt: skip
-        self.functions["lyapunov"] = ca.Function(
-            "lyapunov", [t, zb], [V, W], ["t", "zbar"], ["V", "W"]
-        )
-
-        # Equilibrium trajectory (spec 8) ----------------------------------------------------
-        ref = self.reference.signals(t)
-        x1_star = ca.vertcat(ref["p"], ref["p_dot"], ref["n"], cross(ref["n"], ref["n_dot"]))
-        s1_star = step1(t=t, x1=x1_star)
-        mus = [nrm(s1_star["u1"]), nrm(s1_star["u2"])]
-        mu_omegas = [cross(mu, ca.jacobian(mu, t)) for mu in mus]
-        z_star = _from_cascade(P, ca.vertcat(x1_star, *mus, *mu_omegas))
-        ucl_star = ucl_fn(t, z_star)
-        r_star = ca.vertcat(nrm(ucl_star[0:3]), nrm(ucl_star[3:6]))
-        self.functions["equilibrium"] = ca.Function(
-            "equilibrium", [t], [ca.vertcat(z_star, r_star), ucl_star], ["t"],
-            ["zbar_star", "ucl_star"],
-        )  # fmt: skip
-
-        # Diagnostics on (t, zbar) -------------------------------------------------------------
-        eq = self.functions["equilibrium"](t=t)
-        r_star_t = eq["zbar_star"][ZBAR.r1.start :]
-        tensions = _tensions(P, zz, u_applied)
-        diag_out = {
-            "V": V,
-            "W": W,
-            "T_cl": T_cl,
-            "T_cl_norm": T_cl_norm,
-            "nc": cz["nc"],
-            "rc": ca.vertcat(*rcs),
-            "T_cmd": cz["T"],
-            "tensions": tensions,
-            "n_dot_r": ca.vertcat(*n_dot_r),
-            "e_p": s1z["e_p"],
-            "cos_theta": s1z["cos_theta"],
-            "cos_gamma": ca.vertcat(dot(nrm(rs[0]), r_star_t[0:3]), dot(nrm(rs[1]), r_star_t[3:6])),
-            "U": U_vec,
-            "omega_r": omega_r_vec,
-            "ucl": ucl,
-            "omega_cl": cz["omega_cl"],
-            "a_cl": s1z["a_cl"],
-            "tau_cl": s1z["tau_cl"],
-            "ucl_dot": ucl_dot,
-        }
-        assert tuple(diag_out) == _DIAGNOSTIC_NAMES
-        self.functions["diagnostics"] = ca.Function(
-            "diagnostics", [t, zb], list(diag_out.values()), ["t", "zbar"], list(diag_out)
-        )
+                self._fast[name] = FastFunction(compile_function(getattr(self.graphs, name)))
 
     # ------------------------------------------------------------------------------------
     # evaluation
@@ -356,7 +158,7 @@ class Controller:
         return tf
 
     def fully_actuated(self, t: float, z: ArrayLike) -> NDArray[np.float64]:
-        """``ucl(t, z)``: vehicle forces of the fully actuated law (spec 5, eq. 12).
+        """``ucl(t, z)``: vehicle forces of the fully actuated law (theory §5.4, eq. 12).
 
         Parameters
         ----------
@@ -388,7 +190,7 @@ class Controller:
     def vehicle_command(
         self, t: float, zbar: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Thrusts and thrust-direction angular velocities of the vehicles (spec 6 or 8).
+        """Thrusts and thrust-direction angular velocities of the vehicles (theory §6.3).
 
         Parameters
         ----------
@@ -415,7 +217,9 @@ class Controller:
         tf = self._check_time(t)
         zz = self._state(tf, "zbar", zbar, ZBAR_SIZE)
         U_, w_flat, margins = self._fast["vehicle"](tf, zz)
-        if not (margins[:2].min() > 0.0 and margins[2:].min() > DOMAIN_TOLERANCE):
+        if not (
+            margins[MARGIN_N_DOT_R].min() > 0.0 and margins[MARGIN_FORCES].min() > DOMAIN_TOLERANCE
+        ):
             self.check_margins(tf, margins)
         w_ = w_flat.reshape(2, 3)
         if not (np.isfinite(U_).all() and np.isfinite(w_).all()):
@@ -435,17 +239,17 @@ class Controller:
         """
         tf = self._check_time(t)
         zz = self._state(tf, "zbar", zbar, ZBAR_SIZE)
-        out = self.functions["diagnostics"](t=tf, zbar=zz)
+        out = self.graphs.diagnostics(t=tf, zbar=zz)
         d: dict[str, Any] = {k: np.asarray(out[k], dtype=float).ravel() for k in out}
         for k in ("nc", "rc", "omega_r", "omega_cl"):
             d[k] = d[k].reshape(2, 3)
-        d["T1cl"], d["T2cl"] = d["T_cl"][:3], d["T_cl"][3:]
+        d["T1cl"], d["T2cl"] = pair(d["T_cl"])
         d["theta"] = float(np.arccos(np.clip(d.pop("cos_theta")[0], -1.0, 1.0)))
         d["gamma"] = np.arccos(np.clip(d.pop("cos_gamma"), -1.0, 1.0))
         return d
 
     def equilibrium(self, t: float) -> NDArray[np.float64]:
-        """The equilibrium trajectory ``zbar*(t)`` (spec 8): the state at which the bar is on
+        """The equilibrium trajectory ``zbar*(t)`` (theory §10.1): the state at which the bar is on
         its reference, the cables along the desired forces and the vehicles along ``ucl``."""
         tf = self._check_time(t)
         return self._fast["equilibrium"](tf)[0]
@@ -485,12 +289,13 @@ class Controller:
                     f"n{i + 1} . r{i + 1} = {margins[i]:.3g} <= 0: vehicle {i + 1} thrusts at "
                     "or below the plane normal to its cable, the throttle law is undefined",
                 )
-        cls._check_forces(t, margins[2:4])
+        cls._check_forces(t, margins[MARGIN_T_CL])
+        ucl_norm = margins[MARGIN_UCL]
         for i in range(2):
-            if not margins[4 + i] > DOMAIN_TOLERANCE:
+            if not ucl_norm[i] > DOMAIN_TOLERANCE:
                 raise IllPosedError(
                     t, f"the desired force of vehicle {i + 1} vanished (|ucl{i + 1}| = "
-                    f"{margins[4 + i]:.3g} N)",
+                    f"{ucl_norm[i]:.3g} N)",
                 )  # fmt: skip
 
     def __repr__(self) -> str:

@@ -11,35 +11,30 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, fields
 from typing import Any
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._backend import FastFunction, compile_function
-from ..geometry import cross, dot, norm, nrm, proj, sqnorm
-from ..model import vector_field
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
-from ..rigid import (
-    X_RIGID_SIZE,
-    XR,
-    VehicleParams,
-    _rotation,
-    _rotation_from_thrust,
-    _row_major,
-    _skew,
-    _zbar_of,
-    vector_field_rigid,
+from ..rigid import VehicleParams
+from ..state import X_RIGID_SIZE, XR, ZBAR, check_number, check_vector, pair, shorten
+from ..symbolic import dynamics as dyn
+from ..symbolic.backend import FastFunction, compile_function
+from ..symbolic.geometry import cross, dot, norm, nrm, proj, row_major, skew, sqnorm
+from .controller import (
+    DOMAIN_TOLERANCE,
+    MARGIN_FORCES,
+    MARGIN_N_DOT_R,
+    Controller,
 )
-from ..state import check_number, check_vector, shorten
-from .controller import DOMAIN_TOLERANCE, Controller
 from .errors import IllPosedError, NonFiniteError
 
-__all__ = ["RateGains", "TorqueController", "HEADING_CHECK_ORDER"]
+__all__ = ["RateGains", "TorqueController", "TorqueGraphs", "HEADING_CHECK_ORDER"]
 
 Sym = Any
 #: Derivative order of ``psi*_i`` checked finite on construction: the law uses ``psi*''``.
@@ -136,6 +131,43 @@ def _heading_column(heading: HeadingFunction | None, t: Sym) -> Sym:
     return col
 
 
+@dataclass(frozen=True)
+class TorqueGraphs:
+    """The CasADi functions of step 5 and the yaw law, one field per graph.
+
+    Attributes
+    ----------
+    heading : casadi.Function
+        ``t -> (psi1*, psi2*)``, the desired headings, rad.
+    torque : casadi.Function
+        ``(t, x) -> (U, tau, margins, heading_margin)``: thrusts, body torques (6,), step 4's
+        margins (6,) and ``|Pi(r_i) c_i|`` (2,).
+    closed_loop : casadi.Function
+        ``(t, x) -> x_dot``: the closed loop of the rigid vehicles.
+    lyapunov : casadi.Function
+        ``(t, x) -> (V, W)``: ``V1..V5`` and ``W1..W5``.
+    desired_rate : casadi.Function
+        ``(t, x) -> omega_d``: the desired world-frame angular velocities (6,), rad/s.
+    diagnostics : casadi.Function
+        ``(t, x) ->`` everything the law computes (see :meth:`TorqueController.diagnostics`).
+    equilibrium : casadi.Function
+        ``t -> x_star``: the 48-state on the reference.
+    """
+
+    heading: ca.Function
+    torque: ca.Function
+    closed_loop: ca.Function
+    lyapunov: ca.Function
+    desired_rate: ca.Function
+    diagnostics: ca.Function
+    equilibrium: ca.Function
+
+    def items(self) -> Iterator[tuple[str, ca.Function]]:
+        """``(name, function)`` for every graph, in field order."""
+        for f in fields(self):
+            yield f.name, getattr(self, f.name)
+
+
 class TorqueController:
     """Step 5 with the yaw law (theory §9): thrusts and body torques for rigid vehicles.
 
@@ -178,10 +210,8 @@ class TorqueController:
     Examples
     --------
     >>> import numpy as np, tetherbar as tb
-    >>> from tetherbar.rigid import VehicleParams
-    >>> from tetherbar.control.torque import TorqueController
     >>> s = tb.paper.setup("exact")
-    >>> tc = TorqueController(s.params, VehicleParams(), s.gains, s.reference)
+    >>> tc = tb.TorqueController(s.params, tb.VehicleParams(), s.gains, s.reference)
     >>> x = tc.equilibrium(0.0)
     >>> U, tau = tc.torque_command(0.0, x)
     >>> U.shape, tau.shape
@@ -210,7 +240,7 @@ class TorqueController:
     ) -> None:
         if not isinstance(vehicles, VehicleParams):
             raise TypeError(
-                f"vehicles must be a tetherbar.rigid.VehicleParams, got {type(vehicles).__name__}"
+                f"vehicles must be a tetherbar.VehicleParams, got {type(vehicles).__name__}"
             )
         if heading is not None and not callable(heading):
             raise TypeError(
@@ -228,14 +258,14 @@ class TorqueController:
             "feedforward": bool(_feedforward),
             "yaw_feedforward": bool(_yaw_feedforward),
         }
-        self.functions: dict[str, ca.Function] = {}
-        self._build()
+        #: The CasADi graphs of the law (:class:`TorqueGraphs`).
+        self.graphs: TorqueGraphs = self._build()
         self._check_heading(np.linspace(0.0, 30.0, 41))
         self.compiled = bool(compiled)
-        self._fast = {name: FastFunction(f) for name, f in self.functions.items()}
+        self._fast = {name: FastFunction(f) for name, f in self.graphs.items()}
         if self.compiled:
             for name in ("torque", "closed_loop"):
-                self._fast[name] = FastFunction(compile_function(self.functions[name]))
+                self._fast[name] = FastFunction(compile_function(getattr(self.graphs, name)))
 
     # ------------------------------------------------------------------------------------
     # graph construction
@@ -263,22 +293,23 @@ class TorqueController:
             )  # fmt: skip
         return out
 
-    def _build(self) -> None:
+    def _build(self) -> TorqueGraphs:
         P, V, G, RG, sw = self.params, self.vehicles, self.gains, self.rate_gains, self._switches
-        F4 = self.step4.functions
+        F4 = self.step4.graphs
+        fns: dict[str, ca.Function] = {}
         t = ca.SX.sym("t")
         psi_fn = ca.Function("heading", [t], [_heading_column(self.heading, t)])
-        self.functions["heading"] = psi_fn
+        fns["heading"] = psi_fn
         heading_fns = self._heading_functions(psi_fn)
 
         x = ca.SX.sym("x", X_RIGID_SIZE)
         tx = ca.vertcat(t, x)
-        zbar = _zbar_of(x)
-        veh = F4["vehicle"](t=t, zbar=zbar)
-        lyap = F4["lyapunov"](t=t, zbar=zbar)
-        rc_all = F4["diagnostics"](t=t, zbar=zbar)["rc"]  # (6,): rc_1, rc_2 stacked
+        zbar = dyn.zbar_of(x)
+        veh = F4.vehicle(t=t, zbar=zbar)
+        lyap = F4.lyapunov(t=t, zbar=zbar)
+        rc_all = F4.diagnostics(t=t, zbar=zbar)["rc"]  # (6,): rc_1, rc_2 stacked
         U = veh["U"]
-        Rs = [_rotation(x, i) for i in range(2)]
+        Rs = [dyn.rotation(x, i) for i in range(2)]
         rs = [R[:, 2] for R in Rs]
         bs = [R[:, 0] for R in Rs]
         Oms = [x[XR.Omega[i]] for i in range(2)]
@@ -286,7 +317,7 @@ class TorqueController:
 
         omega_d, hs, sin_phi, cos_phi, a_s, margins_h, s_rate = ([] for _ in range(7))
         for i in range(2):
-            w_ricl = veh["omega_r"][3 * i : 3 * i + 3]
+            w_ricl = pair(veh["omega_r"])[i]
             hf = heading_fns[i](t=t, r=rs[i], w=w_ricl)
             h, h0_dot = hf["h"], hf["h0_dot"]
             sp = dot(rs[i], cross(bs[i], h))
@@ -307,8 +338,8 @@ class TorqueController:
         u_applied = ca.vertcat(U[0] * rs[0], U[1] * rs[1])
         along = ca.vertcat(
             1.0,
-            vector_field(P, x[XR.z], u_applied),
-            *[_row_major(ca.mtimes(Rs[i], _skew(Oms[i]))) for i in range(2)],
+            dyn.vector_field(P, x[XR.z], u_applied),
+            *[row_major(ca.mtimes(Rs[i], skew(Oms[i]))) for i in range(2)],
             ca.DM.zeros(6),
         )
         omega_d_vec = ca.vertcat(*omega_d)
@@ -318,8 +349,8 @@ class TorqueController:
 
         taus, acc = [], []
         for i in range(2):
-            rc = rc_all[3 * i : 3 * i + 3]
-            a_i = omega_d_dot[3 * i : 3 * i + 3] - RG.k_w * Deltas[i]
+            rc = pair(rc_all)[i]
+            a_i = pair(omega_d_dot)[i] - RG.k_w * Deltas[i]
             if sw["cancel_step4"]:
                 a_i = a_i + (G.k_Vr / RG.k_Vw) * cross(rs[i], rc)
             if sw["cancel_yaw"]:
@@ -342,18 +373,16 @@ class TorqueController:
         V5 = ca.vertcat(lyap["V"], V4 + V_yaw + V_rate)
         W5 = ca.vertcat(lyap["W"], W4 + W_yaw + W_rate)
 
-        x_dot = vector_field_rigid(P, V, x, U, tau_vec)
-        self.functions["torque"] = ca.Function(
+        x_dot = dyn.vector_field_rigid(P, V, x, U, tau_vec)
+        fns["torque"] = ca.Function(
             "torque", [t, x], [U, tau_vec, margins, heading_margin],
             ["t", "x"], ["U", "tau", "margins", "heading_margin"],
         )  # fmt: skip
-        self.functions["closed_loop"] = ca.Function(
+        fns["closed_loop"] = ca.Function(
             "closed_loop_rigid", [t, x], [x_dot], ["t", "x"], ["x_dot"]
         )
-        self.functions["lyapunov"] = ca.Function(
-            "lyapunov_rigid", [t, x], [V5, W5], ["t", "x"], ["V", "W"]
-        )
-        self.functions["desired_rate"] = ca.Function(
+        fns["lyapunov"] = ca.Function("lyapunov_rigid", [t, x], [V5, W5], ["t", "x"], ["V", "W"])
+        fns["desired_rate"] = ca.Function(
             "desired_rate", [t, x], [omega_d_vec], ["t", "x"], ["omega_d"]
         )
         diag = {
@@ -374,33 +403,33 @@ class TorqueController:
             "heading_margin": heading_margin,
             "psi_ref": psi_fn(t),
         }
-        self.functions["diagnostics"] = ca.Function(
+        fns["diagnostics"] = ca.Function(
             "diagnostics_rigid", [t, x], list(diag.values()), ["t", "x"], list(diag)
         )
 
         # The equilibrium trajectory: step 4's, the heading axes on the desired ones (phi = 0),
         # and the body rates that make Delta_i = 0.
-        zbar_star = F4["equilibrium"](t=t)["zbar_star"]
+        zbar_star = F4.equilibrium(t=t)["zbar_star"]
+        r_star = (zbar_star[ZBAR.r1], zbar_star[ZBAR.r2])
         psi = psi_fn(t)
         R_star = [
-            _rotation_from_thrust(
-                zbar_star[24 + 3 * i : 27 + 3 * i], ca.vertcat(ca.cos(psi[i]), ca.sin(psi[i]), 0)
-            )
+            dyn.rotation_from_thrust(r_star[i], ca.vertcat(ca.cos(psi[i]), ca.sin(psi[i]), 0))
             for i in range(2)
         ]
-        x_rest = ca.vertcat(zbar_star[0:24], _row_major(R_star[0]), _row_major(R_star[1]),
+        x_rest = ca.vertcat(zbar_star[ZBAR.z], row_major(R_star[0]), row_major(R_star[1]),
                             ca.DM.zeros(6))  # fmt: skip
-        w_star = self.functions["desired_rate"](t, x_rest)
-        Om_star = [ca.mtimes(R_star[i].T, w_star[3 * i : 3 * i + 3]) for i in range(2)]
-        self.functions["equilibrium"] = ca.Function(
-            "equilibrium_rigid", [t], [ca.vertcat(x_rest[0:42], *Om_star)], ["t"], ["x_star"]
+        w_star = pair(fns["desired_rate"](t, x_rest))
+        Om_star = [ca.mtimes(R_star[i].T, w_star[i]) for i in range(2)]
+        fns["equilibrium"] = ca.Function(
+            "equilibrium_rigid", [t], [ca.vertcat(x_rest[XR.pose], *Om_star)], ["t"], ["x_star"]
         )
+        return TorqueGraphs(**fns)
 
     def _check_heading(self, times: NDArray[np.float64]) -> None:
         if self.heading is None:
             return
         t = ca.SX.sym("t")
-        derivs = [self.functions["heading"](t)]
+        derivs = [self.graphs.heading(t)]
         for _ in range(HEADING_CHECK_ORDER):
             derivs.append(ca.jacobian(derivs[-1], t))
         f = ca.Function("heading_derivatives", [t], [ca.horzcat(*derivs)])
@@ -460,7 +489,7 @@ class TorqueController:
         t : float
             Time, s.
         x : ndarray, shape (48,)
-            The rigid-vehicle state (:data:`tetherbar.rigid.XR`).
+            The rigid-vehicle state (:data:`tetherbar.state.XR`).
 
         Returns
         -------
@@ -482,8 +511,8 @@ class TorqueController:
         xx = self._state(tf, x)
         U, tau, margins, heading_margin = self._fast["torque"](tf, xx)
         if not (
-            margins[:2].min() > 0.0
-            and margins[2:].min() > DOMAIN_TOLERANCE
+            margins[MARGIN_N_DOT_R].min() > 0.0
+            and margins[MARGIN_FORCES].min() > DOMAIN_TOLERANCE
             and heading_margin.min() > DOMAIN_TOLERANCE
         ):
             self.check_margins(tf, margins, heading_margin)
@@ -522,7 +551,7 @@ class TorqueController:
         rad. Computed even outside the domain (values may be non-finite there).
         """
         tf = self._check_time(t)
-        out = self.functions["diagnostics"](t=tf, x=self._state(tf, x))
+        out = self.graphs.diagnostics(t=tf, x=self._state(tf, x))
         d: dict[str, Any] = {k: np.asarray(out[k], dtype=float).ravel() for k in out}
         for k in ("Delta", "omega_d", "omega_d_dot", "h", "a", "rc", "tau",
                   "angular_acceleration"):  # fmt: skip

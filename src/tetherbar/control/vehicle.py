@@ -1,10 +1,10 @@
-"""Step 4: thrust and attitude of the underactuated vehicles (spec 6, companion section VI)."""
+"""Step 4: thrust and attitude of the underactuated vehicles (theory §5.5, §6)."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from ..geometry import cross, dot, norm, proj
+from ..symbolic.geometry import cross, dot, norm, proj
 
 __all__ = ["throttle", "naive_throttle", "vehicle_rate_law"]
 
@@ -33,7 +33,7 @@ def vehicle_rate_law(
     backstepping: Sym | None = None,
     remove_yaw: bool = True,
 ) -> tuple[Sym, Sym, Sym]:
-    """Angular velocity of the thrust direction, spec 6.
+    """Angular velocity of the thrust direction, theory §5.5.
 
     ``omega_ri = w_rc_i + k_r r_i x rc_i + backstepping`` with ``rc_i = ucl_i/|ucl_i|`` and
     ``w_rc_i = rc_i x ucl_i'/|ucl_i|``; exact mode passes the step-4 term

@@ -1,4 +1,4 @@
-"""The well-posedness condition of step 1 (spec 4, companion eq. 32).
+"""The well-posedness condition of step 1 (theory §7, companion eq. 32).
 
 ``abar + J (taubar + |k|)/(m min|d_i|) < g`` keeps the desired cable forces away from zero,
 with ``abar`` bounding ``|a_cl|`` and ``taubar`` bounding ``|tau_cl|``. Two bookkeepings:
@@ -76,7 +76,7 @@ def well_posedness(
     horizon: float = 30.0,
     samples: int = 3001,
 ) -> WellPosedness:
-    """The well-posedness report of spec 4 for any gains and reference.
+    """The well-posedness report of theory §7.2-§7.3 for any gains and reference.
 
     The suprema over the reference are taken on ``samples`` uniform times in ``[0, horizon]``
     (exact for the shipped periodic and constant references once the grid covers a period).

@@ -1,4 +1,5 @@
-"""Small geometric helpers, written once for NumPy-valued CasADi ``DM`` and CasADi symbols.
+"""Geometric helpers (theory §1): cross and dot products, projection, normalisation, skew,
+saturation; written once for CasADi symbols and numeric ``DM``.
 
 Every function takes and returns CasADi column vectors (``SX``, ``MX`` or ``DM``, shape (3, 1));
 the public NumPy entry points of :mod:`tetherbar.model` and :mod:`tetherbar.transforms`
@@ -11,7 +12,22 @@ from typing import Any
 
 import casadi as ca
 
-__all__ = ["E3", "cross", "dot", "sqnorm", "norm", "nrm", "proj", "proj_unnormalised", "sat"]
+__all__ = [
+    "E3",
+    "Sym",
+    "cross",
+    "dot",
+    "sqnorm",
+    "norm",
+    "nrm",
+    "proj",
+    "proj_unnormalised",
+    "sat",
+    "sat_prime",
+    "skew",
+    "row_major",
+    "from_row_major",
+]
 
 Sym = Any  # casadi.SX | casadi.MX | casadi.DM
 
@@ -52,17 +68,34 @@ def proj(x: Sym, b: Sym) -> Sym:
 def proj_unnormalised(x: Sym, b: Sym) -> Sym:
     """``-S(x)^2 b = (x . x) b - x (x . b)``: equals ``Pi(x) b`` for a unit ``x``.
 
-    Used where the authors' notebook wrote the projection through cross products (spec 8: this
-    form is what is evaluated at off-manifold points).
+    Used where the authors' notebook wrote the projection through cross products (this
+    form is what is evaluated at off-manifold points, theory §8.3).
     """
     return ca.dot(x, x) * b - x * ca.dot(x, b)
 
 
 def sat(x: Sym, s: Sym) -> Sym:
-    """Scalar saturation ``sigma(x, s) = s x / sqrt(s^2 + x^2)``, elementwise (spec 4)."""
+    """Scalar saturation ``sigma(x, s) = s x / sqrt(s^2 + x^2)``, elementwise (theory §1.4)."""
     return s * x / ca.sqrt(s**2 + x**2)
 
 
 def sat_prime(x: Sym, s: Sym) -> Sym:
     """``d sigma / dx = s^3 / (s^2 + x^2)^(3/2)``, elementwise."""
     return s**3 / (s**2 + x**2) ** 1.5
+
+
+def skew(a: Sym) -> Sym:
+    """``S(a)``, the 3x3 matrix with ``S(a) b = a x b`` (theory §1.2)."""
+    return ca.vertcat(
+        ca.horzcat(0, -a[2], a[1]), ca.horzcat(a[2], 0, -a[0]), ca.horzcat(-a[1], a[0], 0)
+    )
+
+
+def row_major(M: Sym) -> Sym:
+    """The row-major (9,) column of a 3x3 CasADi matrix."""
+    return ca.reshape(M.T, 9, 1)
+
+
+def from_row_major(v: Sym) -> Sym:
+    """The 3x3 CasADi matrix whose row-major entries are the (9,) column ``v``."""
+    return ca.reshape(v, 3, 3).T

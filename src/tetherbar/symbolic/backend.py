@@ -1,8 +1,10 @@
-"""Evaluate a symbolic formula on NumPy arrays: one compiled CasADi function per formula and size.
+"""The CasADi backend: evaluating formulas on arrays, fast calls, compiled C and its cache.
 
 A formula is a Python function ``f(params, *args)`` of CasADi column vectors. Called on symbols
 it builds an expression (that is how the controller differentiates through the model); called
 through :func:`evaluate` on arrays it runs a CasADi ``Function`` built once from the same code.
+:func:`dispatch` does either, by the type of its arguments: it is what the NumPy front ends
+(:mod:`tetherbar.model`, :mod:`tetherbar.transforms`) call.
 """
 
 from __future__ import annotations
@@ -29,10 +31,15 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from ..state import check_vector, shorten
+
 __all__ = [
     "is_symbolic",
     "evaluate",
+    "dispatch",
+    "stack_pairs",
     "compiled",
+    "densified",
     "FastFunction",
     "compile_function",
     "cache_lock",
@@ -62,6 +69,43 @@ def evaluate(
     res = f.call([ca.DM(a) for a in arrays])
     outs = [np.asarray(r, dtype=float).ravel() for r in res]
     return outs[0] if len(outs) == 1 else tuple(outs)
+
+
+def dispatch(
+    formula: Callable[..., Any], params: Any, named: Sequence[tuple[str, Any, Any]]
+) -> Any:
+    """``formula(params, *values)``: an expression for symbols, flat arrays for numbers.
+
+    ``named`` lists ``(name, value, sizes)`` per argument; numeric values are checked with
+    :func:`tetherbar.state.check_vector` (the message names the argument).
+    """
+    values = [v for _, v, _ in named]
+    if is_symbolic(*values):
+        return formula(params, *values)
+    arrays = [check_vector(name, v, sizes) for name, v, sizes in named]
+    return evaluate(formula, params, arrays)
+
+
+def stack_pairs(name: str, value: Any, *, check: bool = False) -> Any:
+    """A per-vehicle pair of 3-vectors, (2, 3) or (6,), as one stacked (6,) vector.
+
+    Symbols pass through (a (2, 3) matrix is stacked row by row). With ``check``, a numeric
+    value must be finite and the message of a non-numeric one names ``name``.
+    """
+    if is_symbolic(value):
+        return ca.vec(value.T) if value.shape == (2, 3) else value
+    if not check:
+        arr = np.asarray(value, dtype=float)
+    else:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(
+                f"{name} must be a numeric array of shape (2, 3), got {shorten(value)}"
+            ) from exc
+    if arr.shape not in ((2, 3), (6,)):
+        raise ValueError(f"{name} must have shape (2, 3) or (6,), got shape {arr.shape}")
+    return check_vector(name, arr.reshape(6), 6) if check else arr.reshape(6)
 
 
 def densified(function: ca.Function) -> ca.Function:
