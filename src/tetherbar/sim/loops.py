@@ -36,7 +36,7 @@ class Loop:
     ``rhs(t, s) -> s'``; ``monitor(t, s) -> margins`` (:data:`tetherbar.sim.margins.MARGINS`);
     ``sample(t, s) -> outputs`` (named; with ``ref_p``, ``ref_n``, the reference ``p*(t)``,
     ``n*(t)``); ``euler(t, s, dt) -> (s_next, margins)`` (paper
-    mode: one Euler step followed by the projection of spec 1.2).
+    mode: one Euler step followed by the projection onto the manifold, theory §2.3).
     """
 
     kind: LoopKind
