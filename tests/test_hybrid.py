@@ -90,7 +90,9 @@ def test_hybrid_flies_on_where_stop_mode_ends():
     hyb = tb.simulate(P, ctrl, zbar0, 1.0, plant=tb.PlantOptions(slack="hybrid"))
     assert hyb.stats["events"][0]["event"] == "slack" and hyb.t[-1] > 0.05
     assert np.all(hyb.tensions[1:, 0] == 0.0)  # cable 1 carries nothing while slack
-    assert hyb.success or "slack" in hyb.message
+    # the law assumes taut cables: in free flight vehicle 1 turns past its cable (0.097 s)
+    assert hyb.status is tb.Status.THROTTLE_UNDEFINED, hyb.message
+    assert "n1 . r1 reached 0" in hyb.message and "cable 1 slack" in hyb.message
 
 
 def test_hybrid_option_validation():

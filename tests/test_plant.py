@@ -51,7 +51,9 @@ def test_thrust_limit_below_need_saturates_and_is_reported(setup, ideal):
     assert res.stats["thrust_saturated_fraction"] > 0.5
     assert "Thrust saturated" in res.message
     assert np.all(res.U <= 16.0 + 1e-12) and np.all(res.U >= 0.0)
-    assert res.status is not tb.Status.SUCCESS or _final_error(res) > 10 * _final_error(ideal)
+    # held at 16 N, vehicle 2 sags and turns until its thrust is normal to its cable (1.91 s)
+    assert res.status is tb.Status.THROTTLE_UNDEFINED, res.message
+    assert "n2 . r2 reached 0" in res.message and 1.0 < res.t_event < 3.0
 
 
 def test_fast_sampling_is_close_to_continuous_control(setup, ideal):
