@@ -29,6 +29,7 @@ from tetherbar import cli
 from tetherbar.analysis import maps
 from tetherbar.analysis import sweep as sw
 from tetherbar.sim.events import NEAR_EDGE
+from tetherbar.viz import maps as map_plots
 
 SMALL = """
 [sweep]
@@ -378,8 +379,8 @@ def test_outcomes() -> None:
 
 
 def test_outcome_map_draws_one_cell_per_run(reference_rows: list[dict]) -> None:
-    ax = maps.outcome_map(reference_rows, "attitude_error_deg", "cable_rate_rad_s",
-                          where={"k": 0.0})  # fmt: skip
+    ax = map_plots.outcome_map(reference_rows, "attitude_error_deg", "cable_rate_rad_s",
+                               where={"k": 0.0})  # fmt: skip
     (mesh,) = ax.collections
     codes = np.asarray(mesh.get_array()).reshape(2, 3)  # (cable rate, attitude)
     leaving = maps.OUTCOMES.index("THROTTLE_UNDEFINED")

@@ -210,12 +210,14 @@ def test_paper_rerun_removes_its_earlier_files(
     the new results; the user's own files stay."""
     monkeypatch.setattr(cli, "simulate", lambda *args, **kwargs: short_run)
     monkeypatch.setattr(figures, "fig4", lambda *args, **kwargs: [])  # drawing tested above
-    stale = ["flight.mp4", "report.html", "fig4_a_trajectory.png", "summary.md"]
-    for name in [*stale, "notes.txt", "fig4_a_trajectory.pdf"]:
+    # every format --format can write is the command's own, PDF and SVG included
+    stale = ["flight.mp4", "report.html", "fig4_a_trajectory.png", "fig4_a_trajectory.pdf",
+             "fig4_overview.svg", "summary.md"]  # fmt: skip
+    for name in [*stale, "notes.txt", "fig4_notes.txt"]:
         (tmp_path / name).write_text("from an earlier run")
     assert cli.main(["paper", "--out", str(tmp_path), "--quiet", "--no-video"]) == 0
     names = {p.name for p in tmp_path.iterdir()}
-    assert names == {"notes.txt", "fig4_a_trajectory.pdf", "summary.json", "summary.md",
+    assert names == {"notes.txt", "fig4_notes.txt", "summary.json", "summary.md",
                      "result.npz", "scenario.toml"}  # fmt: skip
     assert (tmp_path / "summary.md").read_text() != "from an earlier run"
     assert tb.results.load_result(tmp_path / "result.npz").t[-1] == short_run.t[-1]

@@ -102,8 +102,8 @@ PAPER_LABEL, EXACT_LABEL = "paper mode", "exact mode"
 #: initial state and duration as ``tetherbar.paper.setup("exact")``).
 EXACT_PRESET = "paper-circle"
 #: What ``tetherbar paper`` writes (patterns): removed from an existing ``--out`` before writing.
-PAPER_FILES = ("fig4_*.png", "summary.json", "summary.md", "result.npz", "scenario.toml",
-               "report.html", "flight.mp4")  # fmt: skip
+PAPER_FILES = ("fig4_*.png", "fig4_*.pdf", "fig4_*.svg", "summary.json", "summary.md",
+               "result.npz", "scenario.toml", "report.html", "flight.mp4")  # fmt: skip
 
 #: The most characters of a value that a message repeats (:func:`shorten`).
 VALUE_CHARS = 80
@@ -312,8 +312,10 @@ def _jsonable(x: Any) -> Any:
 
 
 def _run_paper(args: argparse.Namespace) -> int:
+    from .commands._shared import figure_formats
     from .scenario import load_scenario
 
+    formats = figure_formats(args.figures)
     exact_scenario = load_scenario(EXACT_PRESET)
     out = output_dir(args.out)
     say = (lambda msg: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
@@ -346,7 +348,11 @@ def _run_paper(args: argparse.Namespace) -> int:
         # The exact-mode run and its scenario first: what report and animate read.
         save_result(exact, out / "result.npz")
         (out / "scenario.toml").write_text(exact_scenario.to_toml(), encoding="utf-8")
-        files = fig4(results, out, authors=authors, params=params)
+        files = (
+            fig4(results, out, authors=authors, params=params, fmt=formats, dpi=args.dpi)
+            if formats
+            else []
+        )
         deviation = deviation_from_authors(results[PAPER_LABEL], authors)
         rows = _comparison(results, authors)
         summary = {
@@ -435,6 +441,9 @@ def _parser() -> tuple[argparse.ArgumentParser, Any]:
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--no-video", action="store_true",
                    help="skip the exact-mode flight video and HTML report")  # fmt: skip
+    from .commands._shared import add_figure_arguments
+
+    add_figure_arguments(p)
     p.set_defaults(run=_run_paper)
     for module in command_modules():
         importlib.import_module(module).register(sub)

@@ -2,7 +2,7 @@
 
 Computing only: :func:`robustness_grid` and :func:`baselines` return rows (dicts of plain
 numbers); :func:`write_table` writes them as CSV and Markdown. The figure is drawn by
-:func:`tetherbar.analysis.robustness.plot_robustness` (matplotlib imported there only).
+:func:`tetherbar.viz.robustness.plot_robustness`.
 """
 
 from __future__ import annotations
@@ -164,25 +164,3 @@ def write_table(rows: Iterable[dict[str, Any]], stem: Path) -> tuple[Path, Path]
     lines += ["| " + " | ".join(_fmt(r[c]) for c in columns) + " |" for r in rows]
     md_path.write_text("\n".join(lines) + "\n")
     return csv_path, md_path
-
-
-def plot_robustness(rows: Sequence[dict[str, Any]], ax: Any = None) -> Any:
-    """Final position error per case (log scale), coloured by status."""
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(10, 4.5))
-    colors = {"SUCCESS": "tab:green", "CABLE_SLACK": "tab:red",
-              "THROTTLE_UNDEFINED": "tab:orange", "ILL_POSED": "tab:purple",
-              "INTEGRATOR_FAILURE": "black"}  # fmt: skip
-    labels = [f"{r['group']}\n{r['level']}" for r in rows]
-    values = [max(r["final_position_error_m"], 1e-12) for r in rows]
-    ax.bar(range(len(rows)), values, color=[colors.get(r["status"], "grey") for r in rows])
-    ax.set_yscale("log")
-    ax.set_xticks(range(len(rows)))
-    ax.set_xticklabels(labels, rotation=70, fontsize=7)
-    ax.set_ylabel("final |e_p| (m)")
-    ax.set_title("Robustness: one plant option varied at a time (colour: status)")
-    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colors.values()]
-    ax.legend(handles, list(colors), fontsize=7, loc="upper left")
-    return ax

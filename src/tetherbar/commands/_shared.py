@@ -18,8 +18,10 @@ from ..cli import UsageError, shorten
 from ..scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = [
+    "FIGURE_DPI",
     "FIGURE_FORMATS",
     "ProgressBar",
+    "add_figure_arguments",
     "add_scenario_arguments",
     "figure_formats",
     "jsonable",
@@ -30,7 +32,30 @@ __all__ = [
     "use_agg",
 ]
 
-FIGURE_FORMATS = ("png", "pdf")
+#: What ``--format`` accepts (tetherbar.viz.style.FORMATS; not imported: it loads matplotlib).
+FIGURE_FORMATS = ("png", "pdf", "svg")
+#: Default of ``--dpi`` (tetherbar.viz.style.DEFAULT_DPI) and its bounds.
+FIGURE_DPI = 150
+FIGURE_DPI_RANGE = (10, 1200)
+
+
+def add_figure_arguments(parser: argparse.ArgumentParser, *, formats: bool = True) -> None:
+    """``--format png,pdf,svg`` (also spelt ``--figures``; ``none``: no figures), ``--dpi N``.
+
+    The formats land in ``args.figures`` (parse them with :func:`figure_formats`), the
+    resolution in ``args.dpi``. ``formats=False`` adds ``--dpi`` only (a command whose
+    ``--format`` means something else).
+    """
+    group = parser.add_argument_group("figures")
+    if formats:
+        group.add_argument("--format", "--figures", dest="figures", default="png",
+                           metavar="FORMATS",
+                           help="figure formats, comma-separated: png (default), pdf, svg, "
+                           "e.g. png,pdf,svg; or none")  # fmt: skip
+    lo, hi = FIGURE_DPI_RANGE
+    group.add_argument("--dpi", type=number(lo, hi, integer=True), default=FIGURE_DPI,
+                       metavar="N", help=f"resolution of the PNG figures, {lo} to {hi} dots per "
+                       f"inch (default {FIGURE_DPI}; PDF and SVG are vector graphics)")  # fmt: skip
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -122,15 +147,16 @@ def output_file(option: str, value: str, suffixes: Sequence[str] = ()) -> Path:
     return path
 
 
-def figure_formats(text: str) -> tuple[str, ...]:
-    """``--figures png,pdf`` as ``("png", "pdf")``; ``none`` as ``()``."""
+def figure_formats(text: str, option: str = "--format/--figures") -> tuple[str, ...]:
+    """``--format png,pdf`` as ``("png", "pdf")``; ``none`` as ``()``."""
     items = tuple(f.strip().lower().lstrip(".") for f in text.split(",") if f.strip())
     if items == ("none",):
         return ()
     bad = [f for f in items if f not in FIGURE_FORMATS]
     if bad or not items:
         raise UsageError(
-            f"--figures {shorten(text)}: expected png, pdf, png,pdf or none, "
+            f"{option} {shorten(text)}: expected some of {', '.join(FIGURE_FORMATS)} "
+            f"(comma-separated, e.g. png,pdf,svg) or none, "
             f"got {shorten(', '.join(bad)) if bad else shorten(text)}"
         )
     return tuple(dict.fromkeys(items))

@@ -13,9 +13,9 @@ Runs the presets ``paper-fig4`` (paper mode: the authors' scheme, 12.99 s) and
   ``paper-circle.npz``: the two results.
 
 If ``DIR`` exists, the files this command writes (:data:`WRITES`: ``fig4_*.png``,
-``fig4_*.pdf``, the four scenario and result files, ``comparison.md``, ``summary.json``) are
-removed from it once both runs are done, before the new ones are written; other files are left
-alone.
+``fig4_*.pdf``, ``fig4_*.svg``, the four scenario and result files, ``comparison.md``,
+``summary.json``) are removed from it once both runs are done, before the new ones are
+written; other files are left alone.
 
 Exit status: 0 on success, 1 if a run left the model's domain, 2 on bad usage, 3 on a bug.
 """
@@ -33,7 +33,14 @@ from ..paper import load_authors_run
 from ..results import save_result
 from ..scenario import load_scenario
 from ..sim.result import SimulationResult
-from ._shared import ProgressBar, figure_formats, jsonable, say_warnings, use_agg
+from ._shared import (
+    ProgressBar,
+    add_figure_arguments,
+    figure_formats,
+    jsonable,
+    say_warnings,
+    use_agg,
+)
 
 __all__ = ["register", "run", "RUNS", "WRITES"]
 
@@ -44,7 +51,7 @@ RUNS: dict[str, tuple[str, tuple[str, ...]]] = {
     "exact mode": ("paper-circle", ()),
 }
 #: What the command writes besides ``NAME.toml`` and ``NAME.npz`` of each run (patterns).
-WRITES = ("fig4_*.png", "fig4_*.pdf", "comparison.md", "summary.json")
+WRITES = ("fig4_*.png", "fig4_*.pdf", "fig4_*.svg", "comparison.md", "summary.json")
 
 
 def register(subparsers: Any) -> None:
@@ -55,7 +62,7 @@ def register(subparsers: Any) -> None:
         description="Run the paper's scenario in paper mode (the authors' scheme, 12.99 s) and "
         "in exact mode (30 s); draw each Fig. 4 panel with paper mode and the authors' stored "
         "run on the left and exact mode on the right; print how they differ.",
-        epilog="If DIR exists, the files this command writes (fig4_*.png, fig4_*.pdf, "
+        epilog="If DIR exists, the files this command writes (fig4_*.png, fig4_*.pdf, fig4_*.svg, "
         "paper-fig4.toml, paper-fig4.npz, paper-circle.toml, paper-circle.npz, comparison.md, "
         "summary.json) are removed from it before the new ones are written; other files are "
         "kept. Exit status: 0 success, 1 a run left the model's domain, 2 bad usage, 3 a bug "
@@ -65,12 +72,7 @@ def register(subparsers: Any) -> None:
         "--out", default="out/reproduce", metavar="DIR", help="output directory "
         "(default: out/reproduce)"
     )  # fmt: skip
-    p.add_argument(
-        "--figures",
-        default="png",
-        metavar="FORMATS",
-        help="figure formats: png (default), pdf, png,pdf, or none",
-    )
+    add_figure_arguments(p)
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(run=run)
 
@@ -112,7 +114,9 @@ def run(args: argparse.Namespace) -> int:
             use_agg()
             from ..viz.side_by_side import fig4_side_by_side
 
-            figures = fig4_side_by_side(results, out, authors=authors, params=params, fmt=formats)
+            figures = fig4_side_by_side(
+                results, out, authors=authors, params=params, fmt=formats, dpi=args.dpi
+            )
         data_files = []
         for label, scenario in scenarios.items():
             toml = out / f"{scenario.name}.toml"

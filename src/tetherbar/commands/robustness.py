@@ -2,8 +2,9 @@
 
 Runs the default robustness grid (:func:`tetherbar.analysis.robustness.default_grid`) and the
 baselines on one scenario, and writes ``robustness.csv``/``.md``, ``baselines.csv``/``.md`` and
-``robustness.png`` to ``DIR``. If ``DIR`` exists, those files (:data:`WRITES`) are removed
-from it once the grid has run, before the new ones are written; other files are left alone.
+``robustness.png`` (``--format png,pdf,svg``, ``--dpi``) to ``DIR``. If ``DIR`` exists, those
+files (:data:`WRITES`) are removed from it once the grid has run, before the new ones are
+written; other files are left alone.
 A figure that cannot be drawn is a warning: the tables are the result.
 
 ``--duration S`` is ``--set duration=S``: checked as the scenario's ``duration`` key is.
@@ -18,12 +19,20 @@ from typing import Any
 from ..analysis import robustness as rb
 from ..cli import EXIT_OK, UsageError, clear_outputs, one_line, output_dir, shorten
 from ..scenario import ScenarioError, load_scenario
-from ._shared import number
+from ._shared import add_figure_arguments, figure_formats, number
 
 __all__ = ["register", "load_setup", "WRITES", "MAX_SEED"]
 
 #: What the command writes, removed from an existing output directory first.
-WRITES = ("robustness.csv", "robustness.md", "robustness.png", "baselines.csv", "baselines.md")
+WRITES = (
+    "robustness.csv",
+    "robustness.md",
+    "robustness.png",
+    "robustness.pdf",
+    "robustness.svg",
+    "baselines.csv",
+    "baselines.md",
+)
 #: The largest seed (the noise and wind generators take any seed from 0 to this).
 MAX_SEED = 2**63 - 1
 PROG = "tetherbar robustness"
@@ -52,6 +61,7 @@ def _setup(args: argparse.Namespace) -> Any:
 
 
 def _run(args: argparse.Namespace) -> int:
+    formats = figure_formats(args.figures)
     s = _setup(args)
     duration = s.t_final
     cases = rb.default_grid(seed=args.seed)
@@ -76,18 +86,12 @@ def _run(args: argparse.Namespace) -> int:
             f"--out {shorten(args.out)}: cannot write ({exc.strerror or exc})"
         ) from exc
     try:
-        import matplotlib
+        if formats:
+            from ..viz.robustness import robustness_figure
+            from ..viz.style import save_figure, style
 
-        if "matplotlib.pyplot" not in sys.modules:
-            matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(11, 5), layout="constrained")
-        try:
-            rb.plot_robustness(rows, ax=ax)
-            fig.savefig(out / "robustness.png", dpi=120)
-        finally:
-            plt.close(fig)
+            with style():
+                save_figure(robustness_figure(rows), out / "robustness", formats, args.dpi)
     except Exception as exc:  # noqa: BLE001 - a figure is not worth the tables
         print(f"{PROG}: warning: robustness.png not drawn ({type(exc).__name__}: "
               f"{one_line(str(exc))}); the tables are written", file=sys.stderr)  # fmt: skip
@@ -106,9 +110,9 @@ def register(sub: Any) -> None:
         "thrust limit, attitude lag; a documented seeded grid) and compare the paper's design "
         "choices with their alternatives; write CSV and Markdown tables and a figure.",
         epilog="If DIR exists, the files this command writes (robustness.csv, robustness.md, "
-        "robustness.png, baselines.csv, baselines.md) are removed from it before the new ones "
-        "are written; other files are kept. Exit status: 0 success, 2 bad usage, 3 a bug (see "
-        "tetherbar --help).",
+        "robustness.png/.pdf/.svg, baselines.csv, baselines.md) are removed from it before the "
+        "new ones are written; other files are kept. Exit status: 0 success, 2 bad usage, 3 a "
+        "bug (see tetherbar --help).",
     )
     p.add_argument("scenario", metavar="SCENARIO|PRESET")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key")
@@ -121,4 +125,5 @@ def register(sub: Any) -> None:
     p.add_argument("--quick", action="store_true", help="one level per option")
     p.add_argument("--no-baselines", action="store_true")
     p.add_argument("--quiet", action="store_true")
+    add_figure_arguments(p)
     p.set_defaults(run=_run)

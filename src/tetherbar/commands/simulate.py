@@ -11,7 +11,8 @@ over that run) and ``out/<PRESET>`` for a preset:
 - ``trajectory.csv``: one row per sample, named columns with units
   (:func:`tetherbar.analysis.trajectory.trajectory_columns`);
 - ``result.npz``: the whole result (:func:`tetherbar.results.load_result` reads it);
-- the Fig. 4 panels of the run (``--figures png`` by default; ``png,pdf`` or ``none``).
+- the Fig. 4 panels of the run (``--format png`` by default; any of
+  ``png,pdf,svg``, or ``none``; ``--dpi`` for the PNG files).
 
 If ``DIR`` exists, the files this command writes (:data:`WRITES`: the four above and
 ``fig4_*.png``, ``fig4_*.pdf``) are removed from it once the run is done, just before the new
@@ -41,7 +42,9 @@ from ..results import save_result
 from ..scenario import Scenario
 from ..sim.result import SimulationResult
 from ._shared import (
+    FIGURE_DPI,
     ProgressBar,
+    add_figure_arguments,
     add_scenario_arguments,
     figure_formats,
     jsonable,
@@ -56,7 +59,7 @@ __all__ = ["register", "run", "run_summary", "write_run", "default_out", "DATA_F
 #: The files every run writes (the figures come after them).
 DATA_FILES = ("scenario.toml", "summary.json", "trajectory.csv", "result.npz")
 #: Everything a run may write (patterns): removed from an existing output directory first.
-WRITES = (*DATA_FILES, "fig4_*.png", "fig4_*.pdf")
+WRITES = (*DATA_FILES, "fig4_*.png", "fig4_*.pdf", "fig4_*.svg")
 PROG = "tetherbar simulate"
 
 
@@ -83,12 +86,7 @@ def register(subparsers: Any) -> None:
         help="output directory (default: out/STEM for a scenario file STEM.toml, out/PRESET "
         "for a preset)",
     )
-    p.add_argument(
-        "--figures",
-        default="png",
-        metavar="FORMATS",
-        help="figure formats: png (default), pdf, png,pdf, or none",
-    )
+    add_figure_arguments(p)
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(run=run)
 
@@ -128,7 +126,9 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     clear_outputs(out, WRITES)  # now that there is a run to write in their place
-    files = write_run(out, scenario, result, reference=controller.reference, formats=formats)
+    files = write_run(
+        out, scenario, result, reference=controller.reference, formats=formats, dpi=args.dpi
+    )
     if not args.quiet:
         print(_report(scenario, result, out, files))
     if not result.success:
@@ -182,6 +182,7 @@ def write_run(
     *,
     reference: Any = None,
     formats: tuple[str, ...] = ("png",),
+    dpi: int = FIGURE_DPI,
 ) -> list[Path]:
     """Write the files of one run to ``out`` (see the module's docstring); returns them."""
     files = [out / name for name in DATA_FILES]
@@ -196,7 +197,9 @@ def write_run(
             from ..viz.figures import fig4
 
             try:
-                figures = fig4({scenario.name: result}, out, params=scenario.params, fmt=formats)
+                figures = fig4(
+                    {scenario.name: result}, out, params=scenario.params, fmt=formats, dpi=dpi
+                )
             except (OSError, MemoryError):
                 raise
             except Exception as exc:  # noqa: BLE001 - a figure is not worth the data

@@ -35,7 +35,7 @@ from typing import Any, TextIO
 
 from ..analysis import sweep as _sweep
 from ..cli import EXIT_OK, UsageError, internal_error, one_line, output_dir, shorten
-from ._shared import number
+from ._shared import FIGURE_DPI, add_figure_arguments, figure_formats, number
 
 __all__ = ["register", "run", "MAX_WORKERS"]
 
@@ -75,8 +75,10 @@ def register(subparsers: Any) -> None:
                    help="sweep: output directory (default: out/sweep-NAME); export, plot: the "
                    "file to write (default: DIR/runs.FORMAT, DIR/map.png)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
-    exp = p.add_argument_group("export")
-    exp.add_argument("--format", choices=("csv", "parquet"), help="default: csv")
+    p.add_argument("--format", metavar="FORMAT",
+                   help="export: csv (default) or parquet; plot: figure formats png, pdf, svg, "
+                   "comma-separated (default: the suffix of --out, or png)")  # fmt: skip
+    add_figure_arguments(p, formats=False)
     plot = p.add_argument_group("plot")
     plot.add_argument("--x", metavar="AXIS", help="horizontal axis (default: [plot] x)")
     plot.add_argument("--y", metavar="AXIS", help="vertical axis (default: [plot] y)")
@@ -101,7 +103,6 @@ def run(args: argparse.Namespace) -> int:
             return _export(args)
         if args.target == "plot":
             _reject(args, "plot", {"--workers": args.workers, "--scheduler": args.scheduler,
-                                   "--format": args.format,
                                    "--no-plot": args.no_plot})  # fmt: skip
             return _plot(args)
         if args.directory is not None:
@@ -202,7 +203,7 @@ def _run(args: argparse.Namespace) -> int:
     if not args.no_plot and "x" in plot and "y" in plot:
         try:
             path = _write_map(out, plot["x"], plot["y"], {}, out / "map.png", plot,
-                              definition.name)  # fmt: skip
+                              definition.name, dpi=args.dpi)  # fmt: skip
         except Exception as exc:  # noqa: BLE001 - the rows are the result, the map a view
             why = str(exc) if isinstance(exc, UsageError) else f"{type(exc).__name__}: {exc}"
             print(f"tetherbar sweep: warning: map.png not drawn ({one_line(why)}); the rows are "
@@ -273,7 +274,10 @@ def _plot(args: argparse.Namespace) -> int:
         raise UsageError("the map needs two axes: pass --x AXIS --y AXIS")
     target = Path(args.out) if args.out else directory / "map.png"
     name = definition.get("sweep", {}).get("name", "sweep")
-    path = _write_map(directory, x, y, where, target, plot, name)
+    formats = None if args.format is None else figure_formats(args.format, "--format")
+    if formats == ():
+        raise UsageError("--format none: 'tetherbar sweep plot' draws a map; give png, pdf or svg")
+    path = _write_map(directory, x, y, where, target, plot, name, formats, args.dpi)
     if not args.quiet:
         print(f"wrote {path}", file=sys.stderr)
     return EXIT_OK
@@ -287,21 +291,28 @@ def _write_map(
     target: Path,
     plot: Mapping[str, Any],
     name: str,
-) -> Path:
-    from ..analysis.maps import POSITION_TOL_M, THETA_TOL_DEG, sweep_figure
+    formats: tuple[str, ...] | None = None,
+    dpi: int = FIGURE_DPI,
+) -> str:
+    """Draw the map and write it (one file per format); the files' names, for a message."""
+    from ..analysis.maps import POSITION_TOL_M, THETA_TOL_DEG
+    from ..viz.maps import sweep_figure
+    from ..viz.style import save_figure, style
 
     rows = _sweep.read_rows(directory)
     try:
-        fig = sweep_figure(
-            rows, x, y, where=where or None,
-            position_tol_m=float(plot.get("position_tol_m", POSITION_TOL_M)),
-            theta_tol_deg=float(plot.get("theta_tol_deg", THETA_TOL_DEG)),
-            title=f"tetherbar sweep {name!r}: {len(rows)} runs",
-        )  # fmt: skip
+        with style():
+            fig = sweep_figure(
+                rows, x, y, where=where or None,
+                position_tol_m=float(plot.get("position_tol_m", POSITION_TOL_M)),
+                theta_tol_deg=float(plot.get("theta_tol_deg", THETA_TOL_DEG)),
+                title=f"tetherbar sweep {name!r}: {len(rows)} runs",
+            )  # fmt: skip
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
     try:
-        fig.savefig(target, dpi=130)
+        return ", ".join(str(f) for f in save_figure(fig, target, formats, dpi))
     except OSError as exc:
         raise UsageError(f"cannot write {target} ({exc})") from exc
-    return target
+    except ValueError as exc:  # --out with a suffix that is not a figure format
+        raise UsageError(f"--out {shorten(str(target))}: {exc}") from exc

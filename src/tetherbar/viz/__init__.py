@@ -1,35 +1,13 @@
 """Figures of simulation results (matplotlib). Drawing only: nothing here simulates.
 
 Importing :mod:`tetherbar` does not import this package (nor matplotlib); import it explicitly,
-``from tetherbar.viz import fig4``.
+``from tetherbar.viz import fig4``. Every figure is written by :func:`save_figure` (PNG, PDF,
+SVG) in the house style of :mod:`tetherbar.viz.style`; no module here imports pyplot except to
+create axes when the caller gave none.
 """
 
-from .figures import (
-    PANELS,
-    fig4,
-    plot_angular_velocities,
-    plot_attitude_error,
-    plot_lyapunov,
-    plot_margins,
-    plot_position_error,
-    plot_tensions,
-    plot_throttles,
-    plot_trajectory,
-    plot_trajectory_top,
-    plot_vehicle_forces,
-)
+from .figures import *  # noqa: F403 - the panels are this package's public names
+from .figures import __all__ as _panels
+from .style import save_figure
 
-__all__ = [
-    "PANELS",
-    "fig4",
-    "plot_angular_velocities",
-    "plot_attitude_error",
-    "plot_lyapunov",
-    "plot_margins",
-    "plot_position_error",
-    "plot_tensions",
-    "plot_throttles",
-    "plot_trajectory",
-    "plot_trajectory_top",
-    "plot_vehicle_forces",
-]
+__all__ = [*_panels, "save_figure"]

@@ -2,7 +2,10 @@
 interactive plots, the summary and the scenario.
 
 :func:`write_report` writes a single file that works offline: no network, no CDN, no external
-file. The page's own JavaScript (:mod:`tetherbar.viz._report_assets`) draws
+file. The page is rendered from the package's templates (``tetherbar/viz/templates``:
+``report.html``, ``report.css``, ``report_errors.js``, ``report.js``) with
+:class:`string.Template`; every user string (title, status message, summary, scenario) is
+HTML-escaped before it is substituted. The page's own JavaScript draws
 
 - the flight in 3-D on a ``<canvas>`` (perspective projection; drag to rotate, wheel to zoom,
   shift-drag to pan, double-click to reset; play/pause, a time slider, playback speed, top and
@@ -39,8 +42,12 @@ from __future__ import annotations
 import html
 import json
 import math
+import tomllib
 from collections.abc import Mapping
+from functools import cache
+from importlib import resources
 from pathlib import Path
+from string import Template
 from typing import Any
 
 import numpy as np
@@ -50,7 +57,6 @@ from .. import __version__
 from ..params import SystemParams
 from ..reference import PoseReference
 from ..sim.result import SimulationResult
-from ._report_assets import CSS, JS, JS_ERRORS
 from .animation import attachment_distances
 
 __all__ = ["write_report", "report_data", "MAX_SAMPLES"]
@@ -274,6 +280,23 @@ def _summary_rows(result: SimulationResult, extra: Mapping[str, Any] | None) -> 
     return "\n".join(rows)
 
 
+@cache
+def _asset(name: str) -> str:
+    """A file of the package's templates (``tetherbar/viz/templates/<name>``)."""
+    return resources.files(__package__).joinpath("templates", name).read_text(encoding="utf-8")
+
+
+def _scenario_name(scenario_text: str | None) -> str | None:
+    """The ``name`` of a scenario's TOML text (e.g. ``paper-circle`` for ``tetherbar paper``)."""
+    if not scenario_text:
+        return None
+    try:
+        name = tomllib.loads(scenario_text).get("name")
+    except tomllib.TOMLDecodeError:
+        return None
+    return str(name) if name else None
+
+
 def _json_for_script(data: Any) -> str:
     """JSON that is safe inside ``<script type="application/json">``."""
     text = json.dumps(data, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
@@ -328,16 +351,23 @@ def write_report(
         if scenario_text
         else "<p class='note'>No scenario was given with this result.</p>"
     )
+    name = _scenario_name(scenario_text)
+    scenario_line = (
+        f'<p class="meta">scenario <b>{html.escape(name)}</b> (its text is below)</p>'
+        if name
+        else ""
+    )
     embedded = data["samples"]
-    page = _PAGE.format(
+    page = Template(_asset("report.html")).substitute(
         title=html.escape(title),
-        css=CSS,
-        js_errors=JS_ERRORS,
-        js=JS,
+        css=_asset("report.css"),
+        js_errors=_asset("report_errors.js"),
+        js=_asset("report.js"),
         data=_json_for_script(data),
         status_class=status_class,
         status=html.escape(result.status.name),
         message=html.escape(result.message),
+        scenario_line=scenario_line,
         mode=html.escape(result.mode),
         duration=f"{float(result.t[-1] - result.t[0]):.4g}",
         samples=f"{embedded['embedded']} of {embedded['total']} samples",
@@ -348,84 +378,3 @@ def write_report(
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(page, encoding="utf-8")
     return path
-
-
-_PAGE = """<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<meta http-equiv="Content-Security-Policy"
-      content="default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'">
-<title>{title}</title>
-<style>{css}</style>
-<script>{js_errors}</script>
-</head>
-<body data-render="pending">
-<header>
-  <h1>{title}</h1>
-  <p class="status {status_class}"><b>{status}</b> {message}</p>
-  <p class="meta">{mode} mode, {duration} s simulated; the report embeds {samples}.</p>
-  <pre id="tb-errors" hidden></pre>
-</header>
-<section id="tb-flight">
-  <h2>Flight</h2>
-  <div class="flight">
-    <div class="scene-box">
-      <canvas id="tb-scene" aria-label="3-D view of the flight"></canvas>
-      <div class="controls">
-        <button id="tb-play" type="button">&#9654; play</button>
-        <input id="tb-slider" type="range" min="0" max="10000" step="1" value="10000"
-               aria-label="time">
-        <span id="tb-time" class="mono"></span>
-        <label>speed <select id="tb-speed">
-          <option value="0.25">0.25&times;</option><option value="0.5">0.5&times;</option>
-          <option value="1" selected>1&times;</option><option value="2">2&times;</option>
-          <option value="5">5&times;</option><option value="10">10&times;</option>
-        </select></label>
-        <span class="views">
-          <button type="button" data-view="iso">3-D</button>
-          <button type="button" data-view="top">top</button>
-          <button type="button" data-view="side">side</button>
-        </span>
-        <label><input id="tb-follow" type="checkbox"> follow the bar</label>
-      </div>
-    </div>
-    <div class="readout-box">
-      <table id="tb-readout" class="readout"></table>
-      <div class="legend3d">
-        <div><i style="background:#111"></i>bar</div>
-        <div><i style="background:#9a9a9a"></i>reference pose p*, n* (ghost)</div>
-        <div><i style="background:#1f77b4"></i>bar centre path</div>
-        <div><i style="background:#b4b4b4;height:2px"></i>reference path p*</div>
-        <div><i style="background:#777"></i>cables</div>
-        <div><i style="background:#ff7f0e"></i>vehicle 1</div>
-        <div><i style="background:#2ca02c"></i>vehicle 2</div>
-        <div><i style="background:#d62728"></i>thrust U<sub>i</sub> r<sub>i</sub>
-          <span id="tb-scale"></span></div>
-      </div>
-      <p class="hint">Drag to rotate, wheel to zoom, shift-drag to pan, double-click to reset.
-        Click a plot to jump to that time; click a legend entry to hide or show it.</p>
-    </div>
-  </div>
-</section>
-<section id="tb-plots-section">
-  <h2>Fig. 4 panels, Lyapunov functions and margins</h2>
-  <div id="tb-plots" class="plots"></div>
-</section>
-<section>
-  <h2>Summary</h2>
-  <table class="summary">
-{summary_rows}
-  </table>
-</section>
-<section>
-  <h2>Scenario</h2>
-  {scenario}
-</section>
-<footer>Written by tetherbar {version}. This file is self-contained and works offline.</footer>
-<script type="application/json" id="tb-data">{data}</script>
-<script>{js}</script>
-</body>
-</html>
-"""

@@ -27,14 +27,16 @@ from matplotlib.figure import Figure
 from ..params import SystemParams
 from ..sim.result import SimulationResult
 from . import figures
-from .figures import PANELS, Authors
+from .figures import PANELS, SERIES_SIZE_IN, TRAJECTORY_SIZE_IN, Authors, clip_like_authors
+from .style import DEFAULT_DPI, save_figure, style
+from .trajectory import figure_3d
 
-__all__ = ["fig4_side_by_side", "draw_side_by_side"]
+__all__ = ["draw_side_by_side", "fig4_side_by_side", "side_by_side_figure", "side_by_side_overview"]
 
-_TRAJECTORY = (figures.plot_trajectory, figures.plot_trajectory_top)
-#: Panels on which the authors' stored run is overlaid (it has those columns).
-_WITH_AUTHORS = (figures.plot_position_error, figures.plot_attitude_error, figures.plot_throttles,
-                 figures.plot_angular_velocities, figures.plot_tensions)  # fmt: skip
+_TRAJECTORY = figures.TRAJECTORY_PANELS
+#: Panels on which the authors' stored run is overlaid (their rows have the authors' columns).
+_WITH_AUTHORS = tuple(fn for stem, fn, _ in PANELS
+                      if getattr(figures.SERIES_BY_STEM.get(stem), "authors", None))  # fmt: skip
 
 
 def draw_side_by_side(
@@ -60,9 +62,10 @@ def draw_side_by_side(
             kwargs.update(params=params, snapshots=6)
         fn(res, ax, **kwargs)
         if fn is figures.plot_angular_velocities and authors is not None:
-            figures._clip_like_authors(ax, {label: res}, authors)
+            clip_like_authors(ax, {label: res}, authors)
         with_authors = k == 0 and authors is not None and fn in _WITH_AUTHORS
-        ax.set_title(f"{ax.get_title()}: {label}" + (" and the authors'" if with_authors else ""))
+        # the run on a line of its own: a column is too narrow for both
+        ax.set_title(f"{ax.get_title()}\n{label}" + (" and the authors'" if with_authors else ""))
     if share_y and fn not in _TRAJECTORY and len(axes) > 1:
         lows, highs = zip(*(ax.get_ylim() for ax in axes), strict=True)
         for ax in axes:
@@ -77,8 +80,8 @@ def fig4_side_by_side(
     params: SystemParams | None = None,
     panels: Sequence[str] | None = None,
     overview: bool = True,
-    fmt: Sequence[str] = ("png",),
-    dpi: int = 110,
+    fmt: str | Sequence[str] = ("png",),
+    dpi: int = DEFAULT_DPI,
 ) -> list[Path]:
     """Write each Fig. 4 panel with the runs side by side, and an overview of them all.
 
@@ -96,9 +99,10 @@ def fig4_side_by_side(
         Stems of :data:`~tetherbar.viz.figures.PANELS` to draw (default: all).
     overview : bool
         Also write ``fig4_overview.<fmt>``: every panel, one row each.
-    fmt : sequence of str
-        File formats.
+    fmt : str or sequence of str
+        Some of ``"png"``, ``"pdf"``, ``"svg"``.
     dpi : int
+        Resolution of the PNG files.
 
     Returns
     -------
@@ -111,34 +115,56 @@ def fig4_side_by_side(
     unknown = set(panels or ()) - {p[0] for p in PANELS}
     if unknown:
         raise ValueError(f"unknown panels {sorted(unknown)}; known: {[p[0] for p in PANELS]}")
-    formats = [fmt] if isinstance(fmt, str) else list(fmt)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    cols = len(results)
     written: list[Path] = []
+    with style():
+        for stem, fn, _ in chosen:
+            fig = side_by_side_figure(fn, results, authors=authors, params=params)
+            written += save_figure(fig, out / stem, fmt, dpi)
+        if overview and chosen:
+            fig = side_by_side_overview([fn for _, fn, _ in chosen], results, authors=authors,
+                                        params=params)  # fmt: skip
+            written += save_figure(fig, out / "fig4_overview", fmt, dpi)
+    return written
 
-    def save(fig: Figure, stem: str) -> None:
-        for ext in formats:
-            path = out / f"{stem}.{ext.lstrip('.')}"
-            fig.savefig(path, dpi=dpi)
-            written.append(path)
 
-    for stem, fn, is_3d in chosen:
-        size = (7.5 * cols, 6.0) if is_3d else (6.5 * cols, 4.2)
-        fig = Figure(figsize=size, layout="constrained")
-        axes = [fig.add_subplot(1, cols, k + 1, projection="3d" if is_3d else None)
+def side_by_side_figure(
+    fn: Any,
+    results: Mapping[str, SimulationResult],
+    *,
+    authors: Authors | None = None,
+    params: SystemParams | None = None,
+) -> Figure:
+    """Panel ``fn`` of :data:`~tetherbar.viz.figures.PANELS`, one column per run."""
+    cols = len(results)
+    w, h = TRAJECTORY_SIZE_IN if fn in _TRAJECTORY else SERIES_SIZE_IN
+    # the trajectories a column wide per run; the other panels a page wide for two runs
+    width = w * cols if fn in _TRAJECTORY else w * max(1.0, cols / 2)
+    if fn is figures.plot_trajectory:
+        fig, axes = figure_3d((width, h), cols)
+    else:
+        fig = Figure(figsize=(width, h), layout="constrained")
+        axes = [fig.add_subplot(1, cols, k + 1) for k in range(cols)]
+    draw_side_by_side(fn, axes, results, authors=authors, params=params)
+    return fig
+
+
+def side_by_side_overview(
+    fns: Sequence[Any],
+    results: Mapping[str, SimulationResult],
+    *,
+    authors: Authors | None = None,
+    params: SystemParams | None = None,
+) -> Figure:
+    """The panels ``fns``, one row each, one column per run."""
+    cols = len(results)
+    heights = [1.5 if fn is figures.plot_trajectory else 1.0 for fn in fns]
+    fig = Figure(figsize=(5.5 * cols, 3.0 * sum(heights)), layout="constrained")
+    grid = fig.add_gridspec(len(fns), cols, height_ratios=heights)
+    for row, fn in enumerate(fns):
+        is_3d = fn is figures.plot_trajectory
+        axes = [fig.add_subplot(grid[row, k], projection="3d" if is_3d else None)
                 for k in range(cols)]  # fmt: skip
         draw_side_by_side(fn, axes, results, authors=authors, params=params)
-        save(fig, stem)
-
-    if overview and chosen:
-        heights = [1.5 if is_3d else 1.0 for _, _, is_3d in chosen]
-        fig = Figure(figsize=(6.5 * cols, 3.6 * sum(heights)), layout="constrained")
-        grid = fig.add_gridspec(len(chosen), cols, height_ratios=heights)
-        for row, (_, fn, is_3d) in enumerate(chosen):
-            axes = [fig.add_subplot(grid[row, k], projection="3d" if is_3d else None)
-                    for k in range(cols)]  # fmt: skip
-            draw_side_by_side(fn, axes, results, authors=authors, params=params)
-        fig.suptitle("Fig. 4, side by side: " + ", ".join(results), fontsize="x-large")
-        save(fig, "fig4_overview")
-    return written
+    fig.suptitle("Fig. 4, side by side: " + ", ".join(results))
+    return fig

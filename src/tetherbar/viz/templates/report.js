@@ -1,80 +1,3 @@
-"""The stylesheet and the JavaScript of the HTML report (:mod:`tetherbar.viz.report`).
-
-Plain JavaScript (ES2017) on ``<canvas>``: no library, no network. ``JS_ERRORS`` runs first,
-in the page's head, so that an error anywhere later (a syntax error included) is caught and
-written into the page (``#tb-errors``, ``body[data-render="error"]``).
-"""
-
-CSS = r"""
-:root { --fg: #222; --muted: #666; --line: #ddd; --bg: #fff; }
-* { box-sizing: border-box; }
-body { font: 14px/1.4 system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; color: var(--fg);
-  background: var(--bg); margin: 0 auto; padding: 12px 20px 24px; max-width: 1500px; }
-h1 { font-size: 22px; margin: 4px 0 6px; }
-h2 { font-size: 17px; margin: 18px 0 8px; border-bottom: 1px solid var(--line);
-  padding-bottom: 3px; }
-.status { margin: 4px 0; padding: 6px 10px; border-radius: 4px; }
-.status.ok { background: #e8f5e9; border-left: 4px solid #2e7d32; }
-.status.bad { background: #fdecea; border-left: 4px solid #c62828; }
-.meta, .note, .hint { color: var(--muted); margin: 4px 0; }
-.hint { font-size: 12px; }
-#tb-errors { background: #fdecea; color: #b71c1c; padding: 8px; white-space: pre-wrap; }
-.flight { display: flex; gap: 16px; align-items: flex-start; flex-wrap: wrap; }
-.scene-box { flex: 1 1 760px; min-width: 360px; }
-#tb-scene { width: 100%; height: 540px; display: block; border: 1px solid var(--line);
-  border-radius: 4px; cursor: grab; touch-action: none; background: #fff; }
-#tb-scene.dragging { cursor: grabbing; }
-.controls { display: flex; align-items: center; gap: 10px; margin-top: 6px; flex-wrap: wrap; }
-.controls input[type=range] { flex: 1 1 240px; }
-.controls button { font: inherit; padding: 2px 10px; }
-.mono { font-family: ui-monospace, Menlo, Consolas, monospace; min-width: 90px; }
-.readout-box { flex: 0 0 300px; }
-table.readout { border-collapse: collapse; width: 100%; font-variant-numeric: tabular-nums; }
-table.readout td { padding: 2px 6px; border-bottom: 1px solid #f0f0f0; }
-table.readout td.v { text-align: right; font-family: ui-monospace, Menlo, Consolas, monospace; }
-.legend3d { margin: 10px 0; font-size: 13px; }
-.legend3d i { display: inline-block; width: 18px; height: 4px; margin: 0 6px 3px 0;
-  vertical-align: middle; }
-.plots { display: grid; grid-template-columns: repeat(auto-fill, minmax(440px, 1fr));
-  gap: 12px; }
-.plot { position: relative; border: 1px solid var(--line); border-radius: 4px; }
-.plot canvas { width: 100%; height: 270px; display: block; cursor: crosshair; }
-.tip { position: absolute; pointer-events: none; background: rgba(255,255,255,0.94);
-  border: 1px solid #bbb; border-radius: 3px; padding: 4px 6px; font-size: 12px;
-  font-family: ui-monospace, Menlo, Consolas, monospace; white-space: pre; display: none; }
-table.summary { border-collapse: collapse; font-variant-numeric: tabular-nums; }
-table.summary th, table.summary td { text-align: left; padding: 3px 10px;
-  border-bottom: 1px solid #eee; }
-table.summary th { font-weight: normal; color: var(--muted); }
-pre.scenario { background: #f7f7f7; border: 1px solid var(--line); padding: 10px;
-  overflow: auto; max-height: 520px; }
-footer { margin-top: 24px; color: var(--muted); font-size: 12px; }
-"""
-
-JS_ERRORS = r"""
-"use strict";
-window.tbErrors = [];
-window.tbReportError = function (msg) {
-  window.tbErrors.push(String(msg));
-  document.body.dataset.render = "error";
-  var box = document.getElementById("tb-errors");
-  if (box) {
-    box.textContent = "JavaScript error: " + window.tbErrors.join("\n");
-    box.hidden = false;
-  }
-};
-window.addEventListener("error", function (e) {
-  window.tbReportError(e.message + " (line " + e.lineno + ":" + e.colno + ")");
-});
-document.addEventListener("securitypolicyviolation", function (e) {
-  window.tbReportError("blocked by the page's offline policy: " + e.blockedURI);
-});
-window.addEventListener("unhandledrejection", function (e) {
-  window.tbReportError("unhandled rejection: " + e.reason);
-});
-"""
-
-JS = r"""
 "use strict";
 (function () {
 const D = JSON.parse(document.getElementById("tb-data").textContent);
@@ -382,11 +305,16 @@ const scene = (function () {
 // --- plots -----------------------------------------------------------------------------------
 function Plot(panel, parent) {
   const box = document.createElement("div"); box.className = "plot"; box.id = "plot-" + panel.id;
+  // The title is an HTML heading above the canvas: it wraps instead of being cut off.
+  const heading = document.createElement("h3"); heading.className = "plot-title";
+  heading.textContent = panel.title;
   const canvas = document.createElement("canvas");
+  canvas.setAttribute("aria-label", panel.title);
   const tip = document.createElement("div"); tip.className = "tip";
-  box.appendChild(canvas); box.appendChild(tip); parent.appendChild(box);
+  box.appendChild(heading); box.appendChild(canvas); box.appendChild(tip);
+  parent.appendChild(box);
   const hidden = new Set();
-  const M = { l: 62, r: 12, t: 26, b: 34 };
+  const M = { l: 62, r: 12, t: 10, b: 34 };
   const isLog = !!panel.log;
   let ctx, W, H, base = null, ylo, yhi, legendBoxes = [], hover = null;
   const tx = (t) => M.l + (t - T0) / (T1 - T0 || 1) * (W - M.l - M.r);
@@ -467,10 +395,8 @@ function Plot(panel, parent) {
       ctx.stroke();
     }
     ctx.restore(); ctx.setLineDash([]);
-    // title and legend
-    ctx.fillStyle = "#222"; ctx.font = "bold 12px system-ui, sans-serif";
+    // legend (the title is the heading above the canvas)
     ctx.textAlign = "left"; ctx.textBaseline = "middle";
-    ctx.fillText(panel.title, M.l, 13);
     ctx.font = "11px system-ui, sans-serif";
     legendBoxes = [];
     let x = W - M.r - 6;
@@ -592,4 +518,3 @@ document.body.dataset.plots = String(plots.length);
 document.body.dataset.plotsDrawn = String(plotsDrawn);
 if (window.tbErrors.length === 0) document.body.dataset.render = "ok";
 })();
-"""
