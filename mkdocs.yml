@@ -111,6 +111,7 @@ nav:
       - tetherbar.results: api/results.md
       - tetherbar.paper: api/paper.md
       - tetherbar.analysis: api/analysis.md
+      - tetherbar.sweeps: api/sweeps.md
       - tetherbar.viz: api/viz.md
       - tetherbar.export: api/export.md
       - tetherbar.crosscheck: api/crosscheck.md

@@ -70,7 +70,7 @@ def write_sweep(tmp: Path, samples: int, t_final: float, seed: int) -> Path:
 
 def throughput(tmp: Path, samples: int, t_final: float, workers: int) -> tuple[float, float]:
     """(runs/s end to end, mean run wall time in the workers, s)."""
-    from tetherbar.analysis import sweep as sw
+    from tetherbar import sweeps as sw
 
     d = sw.load_sweep(write_sweep(tmp, samples, t_final, seed=workers))
     out = tmp / f"tp-{workers}"
@@ -146,7 +146,7 @@ def main() -> None:
     print(f"machine: {machine()}")
     with tempfile.TemporaryDirectory(prefix="tetherbar-bench-") as tmp_name:
         tmp = Path(tmp_name)
-        from tetherbar.analysis import sweep as sw
+        from tetherbar import sweeps as sw
 
         t0 = time.perf_counter()
         sw.run_sweep(sw.load_sweep(write_sweep(tmp, 1, 1.0, seed=0)), tmp / "warm", workers=0)

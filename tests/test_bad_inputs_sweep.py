@@ -2,7 +2,7 @@
 files in a sweep's output directory that are not its database.
 
 Each case builds its input in a fresh directory and names the exception the API raises (a
-:class:`~tetherbar.analysis.sweep.SweepError`, a ``ValueError``) or the exit code of the command
+:class:`~tetherbar.sweeps.SweepError`, a ``ValueError``) or the exit code of the command
 line, and the texts its message must contain: the file or the key (``[sweep] name``) and what
 is expected. No case may print a traceback, and a foreign file is left byte for byte as it was.
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from tetherbar import cli
-from tetherbar.analysis import sweep as sw
+from tetherbar import sweeps as sw
 
 AXES = "[axes]\nattitude_error_deg = { values = [0.0, 90.0] }\n"
 GOOD = f'[sweep]\nname = "ok"\nscenario = "paper-circle"\nt_final = 0.2\n\n{AXES}'
@@ -60,6 +60,19 @@ def named(name_toml: str) -> Callable[[Path], Path]:
     return make
 
 
+def text(body: str) -> Callable[[Path], Path]:
+    def make(d: Path) -> Path:
+        p = d / "s.toml"
+        p.write_text(body)
+        return p
+
+    return make
+
+
+def with_simulation(line: str) -> Callable[[Path], Path]:
+    return text(f'[sweep]\nscenario = "paper-circle"\n\n[simulation]\n{line}\n\n{AXES}')
+
+
 def directory_as_sweep(d: Path) -> Path:
     p = d / "dir.toml"
     p.mkdir()
@@ -88,6 +101,42 @@ FILE_CASES = [
     FileCase("name-empty", named('""'), ("[sweep] name", "got ''")),
     FileCase("name-huge", named('"' + "a" * 5000 + '"'), ("[sweep] name", "1 to 64")),
     FileCase("directory", directory_as_sweep, ("dir.toml", "is not a file")),
+    FileCase(
+        "t-final-negative",
+        text(f'[sweep]\nscenario = "paper-circle"\nt_final = -1.0\n\n{AXES}'),
+        ("[sweep] t_final", "a finite number > 0", "got -1.0"),
+    ),
+    FileCase(
+        "rtol-string",
+        with_simulation('rtol = "tight"'),
+        ("[simulation] rtol", "must be a real number", "'tight'"),
+    ),
+    FileCase(
+        "sample-dt-zero",
+        with_simulation("sample_dt = 0.0"),
+        ("[simulation] sample_dt", "a finite number > 0", "got 0.0"),
+    ),
+    FileCase("atol-nan", with_simulation("atol = nan"), ("[simulation] atol", "got nan")),
+    FileCase(
+        "unknown-key-huge",
+        with_simulation("a" * 5000 + " = 1"),
+        ("unknown key", "in [simulation]", "expected one of rtol"),
+    ),
+    FileCase(
+        "compiled-huge",
+        with_simulation('compiled = "' + "a" * 5000 + '"'),
+        ("[simulation] compiled", 'true, false or "auto"'),
+    ),
+    FileCase(
+        "axis-values-huge",
+        text(f'[sweep]\nscenario = "paper-circle"\n\n[axes]\nk = {{ values = "{"a" * 5000}" }}\n'),
+        ("axis 'k'", "values must be a list of numbers"),
+    ),
+    FileCase(
+        "samples-missing",
+        text('[sweep]\nscenario = "paper-circle"\n\n[axes]\nk = { uniform = [0.0, 1.0] }\n'),
+        ("[random] samples", "an integer >= 1", "random axes: k"),
+    ),
 ]
 
 

@@ -463,7 +463,7 @@ def test_sweep_whose_runs_raised_exits_3(
 ) -> None:
     from collections import Counter
 
-    from tetherbar.analysis import sweep as sw
+    from tetherbar import sweeps as sw
 
     monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path / "cache"))
     real = sw.run_sweep

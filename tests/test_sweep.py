@@ -1,4 +1,4 @@
-"""Sweeps (tetherbar.analysis.sweep, ``tetherbar sweep``): definitions, initial states, the
+"""Sweeps (tetherbar.sweeps, ``tetherbar sweep``): definitions, initial states, the
 process pool against a Dask ``LocalCluster``, resuming after a real ``SIGKILL``, export.
 
 The simulated sweep is small: 12 runs of 2 s of the paper's system (two values of ``k``, so two
@@ -26,9 +26,10 @@ import pytest
 
 import tetherbar as tb
 from tetherbar import cli
+from tetherbar import sweeps as sw
 from tetherbar.analysis import maps
-from tetherbar.analysis import sweep as sw
 from tetherbar.sim.events import NEAR_EDGE
+from tetherbar.state import ZBAR, bar_direction, bar_position, thrust_directions
 from tetherbar.viz import maps as map_plots
 
 SMALL = """
@@ -180,31 +181,32 @@ def test_initial_state_on_the_reference_and_turned_by_the_requested_angle() -> N
     sig = ref.evaluate(0.0, order=0)
     init = INITIAL | {"position_direction": [0.0, 0.0, 1.0]}
     on_ref = sw.initial_state(params, zbar0, ref, params, init, {})
-    np.testing.assert_allclose(on_ref[0:3], sig["p"][0], atol=1e-15)
-    np.testing.assert_allclose(on_ref[3:6], sig["n"][0], atol=1e-15)
+    np.testing.assert_allclose(bar_position(on_ref), sig["p"][0], atol=1e-15)
+    np.testing.assert_allclose(bar_direction(on_ref), sig["n"][0], atol=1e-15)
     for angle in (10.0, 90.0, 135.0, 180.0):
         z = sw.initial_state(params, zbar0, ref, params, init,
                              {"attitude_error_deg": angle, "position_offset_m": -0.7})  # fmt: skip
-        theta = math.degrees(math.acos(np.clip(z[3:6] @ sig["n"][0][:3], -1.0, 1.0)))
+        theta = math.degrees(math.acos(np.clip(bar_direction(z) @ sig["n"][0], -1.0, 1.0)))
         assert theta == pytest.approx(angle, abs=1e-9)
-        np.testing.assert_allclose(z[0:3] - sig["p"][0], [0.0, 0.0, -0.7], atol=1e-15)
-        assert np.max(np.abs(tb.model.constraint_residual(params, z[:24]))) < 1e-14
+        np.testing.assert_allclose(bar_position(z) - sig["p"][0], [0.0, 0.0, -0.7], atol=1e-15)
+        assert np.max(np.abs(tb.model.constraint_residual(params, z[ZBAR.z]))) < 1e-14
 
 
 def test_initial_state_cable_angles_and_rates() -> None:
     params, ref, zbar0 = _setup()
     z = sw.initial_state(params, zbar0, ref, params, INITIAL,
                          {"cable1_angle_deg": 30.0, "cable2_rate_rad_s": -1.5})  # fmt: skip
-    n1, n2 = tb.model.cable_directions(params, z[:24]).reshape(2, 3)
-    w1, w2 = tb.model.cable_angular_velocities(params, z[:24]).reshape(2, 3)
+    n1, n2 = tb.model.cable_directions(params, z[ZBAR.z]).reshape(2, 3)
+    w1, w2 = tb.model.cable_angular_velocities(params, z[ZBAR.z]).reshape(2, 3)
     assert math.degrees(math.acos(n1 @ [0.0, 0.0, 1.0])) == pytest.approx(30.0, abs=1e-9)
     np.testing.assert_allclose(n2, [0.0, 0.0, 1.0], atol=1e-15)
     np.testing.assert_allclose(w1, 0.0, atol=1e-15)
     np.testing.assert_allclose(w2, [0.0, -1.5, 0.0], atol=1e-14)
-    np.testing.assert_allclose(z[24:30], zbar0[24:30])  # thrust as the scenario's
+    # thrust as the scenario's
+    np.testing.assert_allclose(thrust_directions(z), thrust_directions(zbar0))
     cable = sw.initial_state(params, zbar0, ref, params, INITIAL | {"thrust": "cable"},
                              {"cable1_angle_deg": 30.0})  # fmt: skip
-    np.testing.assert_allclose(cable[24:27], n1, atol=1e-15)
+    np.testing.assert_allclose(thrust_directions(cable)[0], n1, atol=1e-15)
 
 
 def test_relative_to_scenario_reproduces_its_state() -> None:

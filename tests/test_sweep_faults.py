@@ -1,6 +1,6 @@
-"""Faults around a running sweep (tetherbar.analysis.sweep): the main process killed under its
-workers, two sweeps started into one directory, the lock files, and the temporary files a
-worker writes.
+"""Faults around a running sweep (tetherbar.sweeps): the main process killed under its
+workers, two sweeps started into one directory, the lock files, and the temporary files
+a worker must not leave.
 
 The processes are real: a sweep's main process is started as a child, its workers are found
 through ``/proc`` (Linux) by their parent pids before it is killed, and their exit is watched.
@@ -19,8 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from tetherbar.analysis import sweep as sw
-from tetherbar.symbolic import backend as _backend
+from tetherbar import sweeps as sw
+from tetherbar.sweeps import store, worker
+from tetherbar.symbolic import backend
 
 LONG = """
 [sweep]
@@ -34,7 +35,7 @@ attitude_error_deg = {{ linspace = [0.0, 180.0, {n}] }}
 
 MAIN = r"""
 import sys
-from tetherbar.analysis import sweep as sw
+from tetherbar import sweeps as sw
 sw.run_sweep(sw.load_sweep(sys.argv[1]), sys.argv[2], workers=int(sys.argv[3]),
              start_method=sys.argv[4])
 """
@@ -177,7 +178,7 @@ def test_second_sweep_into_a_busy_directory_is_refused(tmp_path: Path) -> None:
     # the kernel released the lock with the process: the lock file (and its stale pid) does
     # not block the next sweep
     assert (out / sw.LOCK_NAME).exists()
-    with sw._directory_lock(out):
+    with store.directory_lock(out):
         assert (out / sw.LOCK_NAME).read_text().strip() == str(os.getpid())
 
 
@@ -187,7 +188,7 @@ def test_run_sweep_refuses_a_locked_directory(tmp_path: Path) -> None:
     d = sw.load_sweep(path)
     out = tmp_path / "out"
     out.mkdir()
-    with sw._directory_lock(out):
+    with store.directory_lock(out):
         with pytest.raises(sw.SweepBusyError, match=f"process {os.getpid()} holds runs.lock"):
             sw.run_sweep(d, out, workers=0)
     assert not (out / sw.DB_NAME).exists()  # refused before anything was opened
@@ -218,7 +219,7 @@ def test_build_lock_is_in_the_cache_directory(
     monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
     (tmp_path / "tmp").mkdir()
     monkeypatch.setattr("tempfile.tempdir", None)
-    with sw._build_lock("some structure"):
+    with worker.build_lock("some structure"):
         (lock,) = (cache / "locks").iterdir()
         assert lock.stat().st_mode & 0o777 == 0o600
         assert (cache / "locks").stat().st_mode & 0o777 == 0o700
@@ -230,12 +231,12 @@ def test_build_lock_does_not_follow_a_planted_symlink(
 ) -> None:
     cache = tmp_path / "cache"
     monkeypatch.setenv("TETHERBAR_CACHE", str(cache))
-    with sw._build_lock("k"):
+    with worker.build_lock("k"):
         (lock,) = (cache / "locks").iterdir()
     lock.unlink()
     victim = tmp_path / "victim"
     lock.symlink_to(victim)
-    with sw._build_lock("k"):  # no lock rather than a file created through the link
+    with worker.build_lock("k"):  # no lock rather than a file created through the link
         pass
     assert not victim.exists()
 
@@ -245,11 +246,11 @@ def test_cache_lock_excludes_another_process(
 ) -> None:
     monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path))
     probe = (
-        "import sys, time; from tetherbar.symbolic import backend as _backend\n"
+        "import sys, time; from tetherbar.symbolic import backend\n"
         "t0 = time.monotonic()\n"
-        "with _backend.cache_lock('shared'): print(time.monotonic() - t0)\n"
+        "with backend.cache_lock('shared'): print(time.monotonic() - t0)\n"
     )
-    with _backend.cache_lock("shared"):
+    with backend.cache_lock("shared"):
         other = subprocess.Popen([sys.executable, "-c", probe], stdout=subprocess.PIPE,
                                  text=True, env={**os.environ})  # fmt: skip
         time.sleep(2.0)
@@ -264,8 +265,8 @@ def test_cache_lock_excludes_another_process(
 def test_worker_leaves_no_temporary_directory(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A worker that cannot read the scenario's path (another machine) writes the shipped
-    text to a temporary file to load it; the directory is removed afterwards."""
+    """A worker that cannot read the scenario's path (another machine) parses the shipped
+    text from memory: nothing is written to the temporary directory."""
     scenario = tmp_path / "mine.toml"
     scenario.write_text('mode = "exact"\nduration = 2.0\n')
     path = tmp_path / "s.toml"
@@ -278,6 +279,75 @@ def test_worker_leaves_no_temporary_directory(
     tmp.mkdir()
     monkeypatch.setenv("TMPDIR", str(tmp))
     monkeypatch.setattr("tempfile.tempdir", None)
-    worker = sw._Worker(payload)
-    assert worker.base.t_final == 2.0  # the shipped text, not the default 30 s
+    w = worker.Worker(payload)
+    assert w.base.t_final == 2.0  # the shipped text, not the default 30 s
+    assert list(tmp.iterdir()) == []
+
+
+POOL_CHILD = r"""
+import atexit, concurrent.futures as cf, multiprocessing, os, shutil, sys, tempfile
+
+
+def task(register):
+    from tetherbar.sweeps import worker
+
+    if register:
+        worker.atexit_in_child()
+    # what the compiled mode does when the cache cannot be used: a private directory removed
+    # by an atexit handler
+    path = tempfile.mkdtemp(prefix="tetherbar-cache-")
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
+
+
+if __name__ == "__main__":
+    ctx = multiprocessing.get_context(sys.argv[1])
+    with cf.ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        path = pool.submit(task, sys.argv[2] == "register").result()
+    print(path)
+"""
+
+
+@pytest.mark.parametrize(
+    ("method", "register"),
+    [("forkserver", True), ("spawn", True), ("forkserver", False)],
+    ids=["forkserver", "spawn", "forkserver-unregistered"],
+)
+def test_pool_worker_runs_its_atexit_handlers(tmp_path: Path, method: str, register: bool) -> None:
+    """A forked pool worker ends with os._exit, which skips atexit: with
+    :func:`~tetherbar.sweeps.worker.atexit_in_child` (called by every sweep worker) the handler
+    that removes the compiled mode's private directory still runs; without it, the directory
+    stays (the check can fail; a spawned worker ends with sys.exit, which runs them)."""
+    script = tmp_path / "child.py"
+    script.write_text(POOL_CHILD)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp)}
+    cmd = [sys.executable, str(script), method, "register" if register else "no"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stderr
+    path = Path(out.stdout.strip())
+    assert path.parent == tmp  # the worker created it there
+    assert list(tmp.iterdir()) == ([] if register else [path])
+
+
+@pytest.mark.slow
+def test_compiled_sweep_leaves_no_temporary_directory(tmp_path: Path) -> None:
+    """Compiled mode with an unusable cache (writable by every user): each worker compiles into
+    a private directory; once the sweep's process has ended, the temporary directory is empty
+    (about 20 s: two compilations; before, two directories of 0.5 MB stayed)."""
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    cache.chmod(0o777)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    path = tmp_path / "compiled.toml"
+    path.write_text(LONG.format(n=4).replace("[axes]", "[simulation]\ncompiled = true\n\n[axes]"))
+    assert sw.load_sweep(path).simulation["compiled"] is True
+    env = {**os.environ, "TETHERBAR_CACHE": str(cache), "TMPDIR": str(tmp)}
+    cmd = [sys.executable, "-c", MAIN, str(path), str(tmp_path / "out"), "2", "forkserver"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "cannot be used" in out.stderr  # the workers did compile into private directories
+    assert _stored(tmp_path / "out" / sw.DB_NAME) == 4
     assert list(tmp.iterdir()) == []

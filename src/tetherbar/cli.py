@@ -286,12 +286,12 @@ def internal_error(summary: str, details: str, argv: Sequence[str] | None = None
 def _input_error(exc: BaseException) -> bool:
     """A library exception that reports bad input: a ``ValueError`` carrying the offending
     ``key`` (:class:`tetherbar.scenario.ScenarioError`, :class:`tetherbar.results.ResultFileError`)
-    or a sweep file's :class:`~tetherbar.analysis.sweep.SweepError`."""
+    or a sweep file's :class:`~tetherbar.sweeps.SweepError`."""
     if not isinstance(exc, ValueError) or isinstance(exc, ControlDomainError):
         return False
     if hasattr(exc, "key"):
         return True
-    sweep = sys.modules.get(f"{__package__}.analysis.sweep")
+    sweep = sys.modules.get(f"{__package__}.sweeps")
     return sweep is not None and isinstance(exc, getattr(sweep, "SweepError", ()))
 
 

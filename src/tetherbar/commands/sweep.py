@@ -6,7 +6,7 @@
     tetherbar sweep export DIR [--format csv|parquet] [--out FILE]
     tetherbar sweep plot DIR [--x AXIS] [--y AXIS] [--where AXIS=VALUE] [--out FILE]
 
-``SWEEP.toml`` is a sweep file (:mod:`tetherbar.analysis.sweep` documents the format) or a
+``SWEEP.toml`` is a sweep file (:mod:`tetherbar.sweeps` documents the format) or a
 preset shipped with tetherbar (``tension-map``, ``k-map``, ``cable-map``). The runs go to a
 local process pool of ``N`` workers (default: the CPUs available) or, with ``--scheduler``, to
 a Dask distributed cluster; each row is committed to ``DIR/runs.sqlite`` as its run finishes,
@@ -33,7 +33,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
-from ..analysis import sweep as _sweep
+from .. import sweeps as _sweep
 from ..cli import EXIT_OK, UsageError, internal_error, one_line, output_dir, shorten
 from ._shared import FIGURE_DPI, add_figure_arguments, figure_formats, number
 

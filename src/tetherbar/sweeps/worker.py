@@ -1,0 +1,240 @@
+"""The task of every worker: simulate one run of a sweep and reduce it to one row.
+
+:func:`run_task` is the one function that the local process pool, the in-process loop and a
+Dask cluster all run. A worker builds the controller's CasADi functions once per *structure*
+(parameters and gains) and keeps them for every run that differs only in its initial state.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import json
+import math
+import multiprocessing
+import multiprocessing.util
+import threading
+import time
+import warnings
+from collections import OrderedDict
+from collections.abc import Iterator, Mapping
+from typing import Any
+
+import numpy as np
+
+from ..control.controller import Controller
+from ..params import Gains, SystemParams
+from ..sim.loops import closed_loop
+from ..sim.result import SimulationResult
+from ..sim.simulate import simulate
+from ..symbolic.backend import cache_lock
+from .axes import Axis
+from .perturb import initial_state, load_base, structure
+
+__all__ = [
+    "RESULT_COLUMNS",
+    "ERROR_STATUS",
+    "SUMMARY_KEYS",
+    "Worker",
+    "build_lock",
+    "run_task",
+    "atexit_in_child",
+]
+
+#: Columns of a row after the run id and the inputs: (name, SQLite type).
+RESULT_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("status", "TEXT"),
+    ("t_event_s", "REAL"),
+    ("t_end_s", "REAL"),
+    ("final_position_error_m", "REAL"),
+    ("peak_position_error_m", "REAL"),
+    ("final_theta_deg", "REAL"),
+    ("min_tension_N", "REAL"),
+    ("min_T_cl_norm_N", "REAL"),
+    ("min_n_dot_r", "REAL"),
+    ("max_constraint_drift", "REAL"),
+    ("wellposedness_slack", "REAL"),
+    ("steps", "INTEGER"),
+    ("nfev", "INTEGER"),
+    ("wall_time_s", "REAL"),
+    ("message", "TEXT"),
+)
+#: Status of a run whose simulation raised (the exception's text is the row's message).
+ERROR_STATUS = "ERROR"
+#: The columns taken from :meth:`tetherbar.sim.result.SimulationResult.summary` whose names
+#: there differ: column -> summary key (the other result columns have the same name there,
+#: ``wellposedness_slack`` is the controller's and ``wall_time_s`` the whole run's).
+SUMMARY_KEYS: dict[str, str] = {
+    "t_end_s": "t_final_s",
+    "min_tension_N": "tension_min_N",
+    "steps": "stats_steps",
+    "nfev": "stats_nfev",
+}
+
+
+def _finite(x: Any) -> float | None:
+    if x is None:
+        return None
+    v = float(x)
+    return v if math.isfinite(v) else None
+
+
+def result_row(res: SimulationResult, wellposedness_slack: float) -> dict[str, Any]:
+    """The result columns of a run's row (all but ``wall_time_s``): plain numbers, ``None``
+    for a quantity that does not exist or is not finite."""
+    summary = res.summary() | {"wellposedness_slack": wellposedness_slack}
+    row: dict[str, Any] = {}
+    for name, sql_type in RESULT_COLUMNS:
+        if name == "wall_time_s":
+            continue
+        value = summary.get(SUMMARY_KEYS.get(name, name))
+        if sql_type == "REAL":
+            row[name] = _finite(value)
+        elif sql_type == "INTEGER":
+            row[name] = int(value or 0)
+        else:
+            row[name] = value
+    return row
+
+
+@contextlib.contextmanager
+def build_lock(key: str | None) -> Iterator[None]:
+    """Serialise the compilation of one structure across this user's processes.
+
+    Two workers that start on the same structure would otherwise both compile it (about 15 s
+    of CPU each); with the lock the second one waits and loads the first one's shared
+    libraries from the disk cache. The lock file is in the user's cache directory
+    (``tetherbar.symbolic.backend.cache_lock``), not in a shared temporary directory.
+    """
+    if key is None:
+        yield
+        return
+    with cache_lock("sweep-build\0" + key):
+        yield
+
+
+_atexit_registered = False
+
+
+def atexit_in_child() -> None:
+    """Run this process's ``atexit`` handlers when it ends, if it is a ``multiprocessing``
+    child (a pool's or a Dask nanny's worker).
+
+    Such a child ends with ``os._exit`` after its ``multiprocessing`` finalizers, skipping its
+    ``atexit`` handlers; among them the removal of the private directory the compiled mode
+    falls back to when the cache cannot be used: without this, every worker left one in the
+    temporary directory (about 0.5 MB each).
+    """
+    global _atexit_registered
+    if _atexit_registered or multiprocessing.parent_process() is None:
+        return
+    _atexit_registered = True
+    multiprocessing.util.Finalize(None, atexit._run_exitfuncs, exitpriority=0)
+
+
+class Worker:
+    """A worker's state for one sweep: its base scenario and controllers by structure."""
+
+    #: Controllers kept per worker (least recently used dropped first).
+    MAX_CONTROLLERS = 8
+
+    def __init__(self, payload: Mapping[str, Any]) -> None:
+        atexit_in_child()
+        d = payload["definition"]
+        sw = d["sweep"]
+        self.base = load_base(
+            sw["scenario"], sw.get("overrides", []), payload.get("scenario_text"), "worker"
+        )
+        self.t_final = float(sw["t_final"])
+        self.simulation = d["simulation"]
+        self.initial = d["initial"]
+        self.axes = [Axis(name, spec) for name, spec in d["axes"].items()]
+        self.controllers: OrderedDict[tuple[Any, ...], Controller] = OrderedDict()
+
+    def controller(self, params: SystemParams, gains: Gains, plant: SystemParams) -> Controller:
+        key = (params, gains, plant)
+        if key in self.controllers:
+            self.controllers.move_to_end(key)
+            return self.controllers[key]
+        b = self.base
+        compiled = bool(self.simulation["compiled"])
+        with build_lock(repr((key, b.reference, b.mode, b.throttle)) if compiled else None):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # well-posedness: reported in the row instead
+                ctrl = Controller(
+                    params,
+                    gains,
+                    b.reference,
+                    mode=b.mode,  # type: ignore[arg-type]
+                    throttle=b.throttle,  # type: ignore[arg-type]
+                    compiled=compiled,
+                )
+                closed_loop(ctrl, plant, "vehicle")  # compile (or load) now, under the lock
+        self.controllers[key] = ctrl
+        while len(self.controllers) > self.MAX_CONTROLLERS:
+            self.controllers.popitem(last=False)
+        return ctrl
+
+    def run(self, run_id: int, inputs: Mapping[str, float]) -> dict[str, Any]:
+        b = self.base
+        wall0 = time.perf_counter()
+        row: dict[str, Any] = {"run_id": int(run_id)}
+        row.update({a.column: float(inputs[a.name]) for a in self.axes})
+        try:
+            params, gains, plant = structure(b, self.axes, inputs)
+            ctrl = self.controller(params, gains, plant)
+            if b.equilibrium_start:
+                start, start_params = np.asarray(ctrl.equilibrium(0.0), dtype=float), params
+            else:
+                start, start_params = b.zbar0, b.params
+            zbar0 = initial_state(start_params, start, b.reference, plant, self.initial, inputs)
+            sim = self.simulation
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                res = simulate(
+                    plant,
+                    ctrl,
+                    zbar0,
+                    self.t_final,
+                    rtol=sim["rtol"],
+                    atol=sim["atol"],
+                    sample_dt=sim["sample_dt"],
+                    **b.sim_options,
+                )
+            row.update(result_row(res, ctrl.well_posedness.rigorous_slack))
+        except Exception as exc:  # noqa: BLE001 - a run's failure is data, kept in its row
+            row.update({name: None for name, _ in RESULT_COLUMNS})
+            row.update(status=ERROR_STATUS, message=f"{type(exc).__name__}: {exc}")
+        row["wall_time_s"] = time.perf_counter() - wall0
+        return row
+
+
+_LOCAL = threading.local()
+
+
+def run_task(payload: str, run_id: int, inputs: Mapping[str, float]) -> dict[str, Any]:
+    """Simulate one run of a sweep and return its row: the task of every worker.
+
+    Parameters
+    ----------
+    payload : str
+        :meth:`SweepDefinition.payload` (JSON). Each worker (each thread, as CasADi's buffers
+        are not thread-safe) parses it once and keeps the controllers it builds.
+    run_id : int
+    inputs : mapping
+        The run's axis values, by axis name.
+
+    Returns
+    -------
+    dict
+        ``run_id``, the inputs by column and :data:`RESULT_COLUMNS`.
+    """
+    cache: OrderedDict[str, Worker] | None = getattr(_LOCAL, "workers", None)
+    if cache is None:
+        cache = _LOCAL.workers = OrderedDict()
+    worker = cache.get(payload)
+    if worker is None:
+        worker = cache[payload] = Worker(json.loads(payload))
+        while len(cache) > 2:
+            cache.popitem(last=False)
+    return worker.run(run_id, inputs)
