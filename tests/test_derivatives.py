@@ -13,6 +13,7 @@ from scipy.integrate import solve_ivp
 
 import tetherbar as tb
 from tetherbar.sim.loops import closed_loop
+from tetherbar.state import X, z_of
 from tetherbar.symbolic.backend import FastFunction
 
 P = tb.SystemParams.paper()
@@ -36,7 +37,7 @@ def _solution(rhs, s0):
 
 @pytest.fixture(scope="module")
 def fully_actuated_path(ctrl):
-    z0 = tb.paper.initial_state(P)[:24]
+    z0 = z_of(tb.paper.initial_state(P))
     return _solution(FastFunction(ctrl.graphs.fully_actuated_loop), z0)
 
 
@@ -78,7 +79,7 @@ def test_u_dot_and_u_ddot(ctrl, fully_actuated_path):
 
     def u(t, z):
         x = tb.transforms.to_cascade(P, z)
-        out = step1(t, x[0:12])
+        out = step1(t, x[X.x1])
         return np.concatenate([out[0], out[1]])
 
     z0 = fully_actuated_path[round(T0, 12)]
@@ -100,5 +101,5 @@ def test_ucl_dot_along_vehicle_loop(ctrl, vehicle_path):
     diag = ctrl.graphs.diagnostics
     zbar0 = vehicle_path[round(T0, 12)]
     exact = np.asarray(diag(t=T0, zbar=zbar0)["ucl_dot"]).ravel()
-    fds = _differences(vehicle_path, lambda t, s: ucl(t, s[:24])[0], 1)
+    fds = _differences(vehicle_path, lambda t, s: ucl(t, z_of(s))[0], 1)
     _assert_converges(exact, fds, "ucl'")

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import tetherbar as tb
+from tetherbar.state import X, pair, thrust_directions, z_of
 
 TOL = 1e-9
 P = tb.SystemParams.paper()
@@ -32,17 +33,17 @@ def random_states(ctrl, count, seed):
     for _ in range(count):
         t = rng.uniform(0, 15)
         zs = ctrl.equilibrium(t)
-        x = tb.transforms.to_cascade(P, zs[:24])
-        n = x[6:9] + 0.3 * rng.normal(size=3)
-        n1 = x[12:15] + 0.3 * rng.normal(size=3)
-        n2 = x[15:18] + 0.3 * rng.normal(size=3)
-        r = zs[24:30].reshape(2, 3) + 0.2 * rng.normal(size=(2, 3))
+        x = tb.transforms.to_cascade(P, z_of(zs))
+        n = x[X.n] + 0.3 * rng.normal(size=3)
+        n1 = x[X.n1] + 0.3 * rng.normal(size=3)
+        n2 = x[X.n2] + 0.3 * rng.normal(size=3)
+        r = thrust_directions(zs) + 0.2 * rng.normal(size=(2, 3))
         zbar = tb.transforms.admissible_state(
-            P, x[0:3] + 0.5 * rng.normal(size=3), n / np.linalg.norm(n),
+            P, x[X.p] + 0.5 * rng.normal(size=3), n / np.linalg.norm(n),
             n1 / np.linalg.norm(n1), n2 / np.linalg.norm(n2),
-            v=x[3:6] + 0.5 * rng.normal(size=3), omega=x[9:12] + 0.5 * rng.normal(size=3),
-            omega1=x[18:21] + 0.5 * rng.normal(size=3),
-            omega2=x[21:24] + 0.5 * rng.normal(size=3), r=r,
+            v=x[X.v] + 0.5 * rng.normal(size=3), omega=x[X.omega] + 0.5 * rng.normal(size=3),
+            omega1=x[X.omega1] + 0.5 * rng.normal(size=3),
+            omega2=x[X.omega2] + 0.5 * rng.normal(size=3), r=r,
         )  # fmt: skip
         out.append((t, zbar))
     return out
@@ -60,7 +61,7 @@ def run_states(ctrl):
 
 def _bar_field(x1, n1, n2, T1, T2):
     # written here again, on purpose: the test's own copy of companion eq. (25)
-    v, n, w = x1[3:6], x1[6:9], x1[9:12]
+    v, n, w = x1[X.v], x1[X.n], x1[X.omega]
     return ca.vertcat(
         v,
         (T1 * n1 + T2 * n2) / P.m - P.g * E3,
@@ -79,9 +80,9 @@ def build_stage_residuals(ctrl):
     F = ctrl.graphs
     t, x = ca.SX.sym("t"), ca.SX.sym("x", 24)
     tx = ca.vertcat(t, x)
-    s1 = F.step1(t=t, x1=x[0:12])
+    s1 = F.step1(t=t, x1=x[X.x1])
     c = F.cascade(t=t, x=x)
-    n1, n2, w1, w2 = x[12:15], x[15:18], x[18:21], x[21:24]
+    n1, n2, w1, w2 = x[X.n1], x[X.n2], x[X.omega1], x[X.omega2]
     u1, u2 = s1["u1"], s1["u2"]
     T1, T2 = ca.dot(n1, u1), ca.dot(n2, u2)
     zeros12 = ca.DM.zeros(12)
@@ -90,9 +91,9 @@ def build_stage_residuals(ctrl):
         return ca.fabs(a - b) / ca.fmax(ca.fmax(ca.fabs(a), ca.fabs(b)), 1e-300)
 
     # stage 1, commanded tensions: dV1/dt = W1 - sum |u_i| (nc_i x n_i) . q_i
-    x1dot = _bar_field(x[0:12], n1, n2, T1, T2)
+    x1dot = _bar_field(x[X.x1], n1, n2, T1, T2)
     dV1 = ca.jtimes(s1["V1"], tx, ca.vertcat(1, x1dot, zeros12))
-    nc1, nc2, q1, q2 = c["nc"][0:3], c["nc"][3:6], c["q"][0:3], c["q"][3:6]
+    nc1, nc2, q1, q2 = *pair(c["nc"]), *pair(c["q"])
     W1_cmd = (
         s1["W1"]
         - ca.norm_2(u1) * ca.dot(ca.cross(nc1, n1), q1)
@@ -100,14 +101,14 @@ def build_stage_residuals(ctrl):
     )
     # stage 1, full desired vectors T_icl: dV1/dt = W1
     x1dot_full = ca.vertcat(
-        x[3:6], (u1 + u2) / P.m - P.g * E3, ca.cross(x[9:12], x[6:9]),
-        ca.cross(x[6:9], P.d1 * u1 + P.d2 * u2) / P.J,
+        x[X.v], (u1 + u2) / P.m - P.g * E3, ca.cross(x[X.omega], x[X.n]),
+        ca.cross(x[X.n], P.d1 * u1 + P.d2 * u2) / P.J,
     )  # fmt: skip
     dV1_full = ca.jtimes(s1["V1"], tx, ca.vertcat(1, x1dot_full, zeros12))
     # stage 2, any cable angular velocities: dV2/dt = W2 + kVg sum (nc_i x n_i).(w_i - w_icl)
     ydot = ca.vertcat(1, x1dot, ca.cross(w1, n1), ca.cross(w2, n2), ca.DM.zeros(6))
     dV2 = ca.jtimes(c["V"][1], tx, ydot)
-    wcl1, wcl2 = c["omega_cl"][0:3], c["omega_cl"][3:6]
+    wcl1, wcl2 = pair(c["omega_cl"])
     W2_expected = c["W"][1] + G.k_Vgamma * (
         ca.dot(ca.cross(nc1, n1), w1 - wcl1) + ca.dot(ca.cross(nc2, n2), w2 - wcl2)
     )
@@ -145,7 +146,7 @@ def build_end_to_end(ctrl):
 def _check_stages(fn, states):
     worst = np.zeros(4)
     for t, zbar in states:
-        x = tb.transforms.to_cascade(P, zbar[:24])
+        x = tb.transforms.to_cascade(P, z_of(zbar))
         r = np.array([float(v) for v in fn(t, x)])
         worst = np.maximum(worst, r)
     assert np.all(worst < TOL), worst
@@ -168,7 +169,7 @@ def test_end_to_end(ctrl, end_to_end, run_states, source):
         dV4, W4 = (float(v) for v in f4(t, zbar))
         assert W4 <= 0.0
         assert abs(dV4 - W4) <= TOL * abs(W4), (t, dV4, W4)
-        dV3, W3 = (float(v) for v in f3(t, zbar[:24]))
+        dV3, W3 = (float(v) for v in f3(t, z_of(zbar)))
         assert W3 <= 0.0
         assert abs(dV3 - W3) <= TOL * abs(W3), (t, dV3, W3)
 
@@ -191,7 +192,7 @@ def test_identities_detect_a_missing_backstepping_vector(ctrl):
     f4, _ = build_end_to_end(broken)
     worst_stage1 = worst_e2e = 0.0
     for t, zbar in random_states(ctrl, 10, seed=3):
-        x = tb.transforms.to_cascade(P, zbar[:24])
+        x = tb.transforms.to_cascade(P, z_of(zbar))
         worst_stage1 = max(worst_stage1, float(stages(t, x)[0]))
         dV4, W4 = (float(v) for v in f4(t, zbar))
         worst_e2e = max(worst_e2e, abs(dV4 - W4) / abs(W4))

@@ -35,14 +35,15 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 import tetherbar as tb
+from tetherbar.state import ZBAR, Z, pair
 
 TOL = 1e-9
 
 
 def cable_dirs(params: tb.SystemParams, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``n_i`` written out in the test, from the layout of spec 1.1."""
-    p, n = z[0:3], z[3:6]
-    return (z[6:9] - p - params.d1 * n) / params.l1, (z[9:12] - p - params.d2 * n) / params.l2
+    p, n = z[Z.p], z[Z.n]
+    return (z[Z.p1] - p - params.d1 * n) / params.l1, (z[Z.p2] - p - params.d2 * n) / params.l2
 
 
 # --- symbolic builders (memoised per parameters) ---------------------------------------------
@@ -114,7 +115,7 @@ def test_non_tangent_direction_is_detected() -> None:
     u = tb.transforms.hover_forces(params)
     Zv = tb.model.vector_field(params, z, u).copy()
     n1, _ = cable_dirs(params, z)
-    Zv[18:21] += 0.1 * n1  # v1' off by 0.1 m/s^2 along the cable
+    Zv[Z.v1] += 0.1 * n1  # v1' off by 0.1 m/s^2 along the cable
     zs = ca.SX.sym("z", 24)
     J = ca.Function("J", [zs], [ca.jacobian(tb.model.constraint_residual(params, zs), zs)])
     rate = np.asarray(J(z)) @ Zv
@@ -126,8 +127,8 @@ def test_non_tangent_direction_is_detected() -> None:
 
 def expected_rates(params: tb.SystemParams, z: np.ndarray, u: np.ndarray):
     """``P', H', E'`` by the right-hand sides of spec 1.4: external forces only."""
-    p, p1, p2, v1, v2 = z[0:3], z[6:9], z[9:12], z[18:21], z[21:24]
-    u1, u2 = u[0:3], u[3:6]
+    p, p1, p2, v1, v2 = z[Z.p], z[Z.p1], z[Z.p2], z[Z.v1], z[Z.v2]
+    u1, u2 = pair(u)
     g, m, m1, m2 = params.g, params.m, params.m1, params.m2
     P_dot = u1 + u2 - (m + m1 + m2) * g * E3
     H_dot = np.cross(p1, u1) + np.cross(p2, u2) - g * np.cross(m * p + m1 * p1 + m2 * p2, E3)
@@ -164,7 +165,7 @@ def test_momentum_identities_direct(case, u) -> None:
     assert_allclose(tb.model.energy(params, z), [E], rtol=1e-13, atol=1e-13 * scale_of(E))
     # their rates by the product rule, with the accelerations from Z
     Zv = tb.model.vector_field(params, z, u)
-    a, wd, a1, a2 = Zv[12:15], Zv[15:18], Zv[18:21], Zv[21:24]
+    a, wd, a1, a2 = Zv[Z.v], Zv[Z.omega], Zv[Z.v1], Zv[Z.v2]
     P_dot = m * a + m1 * a1 + m2 * a2
     H_dot = m * np.cross(p, a) + J * wd + m1 * np.cross(p1, a1) + m2 * np.cross(p2, a2)
     E_dot = (
@@ -198,7 +199,9 @@ def lagrange_solution(params: tb.SystemParams, z: np.ndarray, u: np.ndarray):
     p, n, p1, p2, v, w, v1, v2 = (z[k : k + 3] for k in range(0, 24, 3))
     n_dot = np.cross(w, n)
     mass = np.diag(np.repeat([m, J, m1, m2], 3))
-    F = np.concatenate([-m * g * E3, np.zeros(3), u[0:3] - m1 * g * E3, u[3:6] - m2 * g * E3])
+    F = np.concatenate(
+        [-m * g * E3, np.zeros(3), pair(u)[0] - m1 * g * E3, pair(u)[1] - m2 * g * E3]
+    )
     G = np.zeros((3, 12))
     c = np.zeros(3)
     G[0, 3:6] = n
@@ -316,7 +319,7 @@ def test_attachment_at_centre_of_mass(which: int) -> None:
 def test_vector_field_underactuated(case, U, w1, w2) -> None:
     params, zbar = case
     U = np.array(U)
-    z, r1, r2 = zbar[:24], zbar[24:27], zbar[27:30]
+    z, r1, r2 = zbar[ZBAR.z], zbar[ZBAR.r1], zbar[ZBAR.r2]
     want = np.concatenate(
         [
             tb.model.vector_field(params, z, np.concatenate([U[0] * r1, U[1] * r2])),
@@ -356,19 +359,19 @@ def _perturb(params, zbar, kind, delta):
     z = zbar.copy()
     n1, _ = cable_dirs(params, z)
     if kind == "n_length":
-        z[3:6] *= 1 + delta
+        z[Z.n] *= 1 + delta
         return z, 0, delta
     if kind == "cable1_length":
-        z[6:9] += delta * n1
+        z[Z.p1] += delta * n1
         return z, 1, delta
     if kind == "spin":
-        z[15:18] += delta * z[3:6]
+        z[Z.omega] += delta * z[Z.n]
         return z, 3, delta
     if kind == "cable1_rate":
-        z[18:21] += delta * n1
+        z[Z.v1] += delta * n1
         return z, 4, delta
     if kind == "r1_length":
-        z[24:27] *= 1 + delta
+        z[ZBAR.r1] *= 1 + delta
         return z, 6, delta
     raise AssertionError(kind)
 
@@ -400,7 +403,7 @@ def test_project(with_r, data) -> None:
     pw = tb.model.project(params, w)
     assert pw.shape == w.shape
     # p and v are copied, not recomputed
-    assert np.array_equal(pw[0:3], w[0:3]) and np.array_equal(pw[12:15], w[12:15])
+    assert np.array_equal(pw[Z.p], w[Z.p]) and np.array_equal(pw[Z.v], w[Z.v])
     # the projection lands on the manifold ...
     res = tb.model.constraint_residual(params, pw)
     assert res.shape == ((8,) if with_r else (6,))
@@ -417,21 +420,21 @@ def test_project_formula_example() -> None:
     p = tb.SystemParams.paper()
     z = tb.transforms.hover_state(p)
     w = z.copy()
-    w[3:6] = [2.0, 0.0, 0.0]  # nh = e1: the attachment points do not move
-    w[6:9] += [0.3, 0.0, 0.0]  # a1 = (0.3, 0, 0.5): p1 <- d1 e1 + l1 a1/|a1|
-    w[15:18] = [0.0, 0.0, 1.0]  # omega along e3 (already orthogonal to e1): kept
+    w[Z.n] = [2.0, 0.0, 0.0]  # nh = e1: the attachment points do not move
+    w[Z.p1] += [0.3, 0.0, 0.0]  # a1 = (0.3, 0, 0.5): p1 <- d1 e1 + l1 a1/|a1|
+    w[Z.omega] = [0.0, 0.0, 1.0]  # omega along e3 (already orthogonal to e1): kept
     pw = tb.model.project(p, w)
     a1 = np.array([0.3, 0.0, 0.5])
-    assert_allclose(pw[3:6], [1, 0, 0], atol=1e-15)
+    assert_allclose(pw[Z.n], [1, 0, 0], atol=1e-15)
     assert_allclose(
-        pw[6:9], p.d1 * np.array([1, 0, 0]) + p.l1 * a1 / np.linalg.norm(a1), atol=1e-15
+        pw[Z.p1], p.d1 * np.array([1, 0, 0]) + p.l1 * a1 / np.linalg.norm(a1), atol=1e-15
     )
-    assert_allclose(pw[15:18], [0, 0, 1], atol=1e-15)
+    assert_allclose(pw[Z.omega], [0, 0, 1], atol=1e-15)
     # b1 = v1 - v - d1 omega x nh = -d1 e2, orthogonal to a1: v1 <- d1 e2 ... + l1 (-d1 e2)/|a1|
     e = a1 / np.linalg.norm(a1)
     b1 = -p.d1 * np.array([0.0, 1.0, 0.0])
     want_v1 = p.d1 * np.array([0.0, 1.0, 0.0]) + p.l1 * (b1 - e * (e @ b1)) / np.linalg.norm(a1)
-    assert_allclose(pw[18:21], want_v1, atol=1e-15)
+    assert_allclose(pw[Z.v1], want_v1, atol=1e-15)
 
 
 # --- cable directions and rates ---------------------------------------------------------------
@@ -630,10 +633,12 @@ def test_numpy_and_casadi_agree(name, sym, data) -> None:
     # off-manifold points too: the formulas are evaluated as written everywhere
     args = [data.draw(flat_arrays(k, 3.0)).copy() for k in sizes]
     if sizes[0] in (24, 30):
-        args[0][3:6] += [5.0, 0.0, 0.0]  # keep |n|, the cable offsets and |r_i| away from 0
-        args[0][6:12] += np.tile([0.0, 0.0, 10.0], 2)
+        args[0][Z.n] += [5.0, 0.0, 0.0]  # keep |n|, the cable offsets and |r_i| away from 0
+        args[0][Z.p1] += [0.0, 0.0, 10.0]
+        args[0][Z.p2] += [0.0, 0.0, 10.0]
         if sizes[0] == 30:
-            args[0][24:30] += np.tile([0.0, 0.0, 5.0], 2)
+            args[0][ZBAR.r1] += [0.0, 0.0, 5.0]
+            args[0][ZBAR.r2] += [0.0, 0.0, 5.0]
     got = numeric(symbolic_function(name, sym, params), *args)
     want = np.asarray(fn(params, *args))
     assert want.ndim == 1

@@ -18,7 +18,7 @@ import tetherbar as tb
 from tetherbar import rigid
 from tetherbar.model import vector_field_rigid
 from tetherbar.rigid import VehicleParams
-from tetherbar.state import XR
+from tetherbar.state import XR, ZBAR, thrust_directions
 
 P = tb.SystemParams.paper()
 VEH = VehicleParams()
@@ -48,8 +48,14 @@ def test_layout_and_accessors():
     np.testing.assert_array_equal(rigid.heading_axes(x)[0], R[0][:, 0])
     np.testing.assert_allclose(rigid.world_rates(x)[1], R[1] @ x[45:48], rtol=1e-14)
     zbar = rigid.zbar_of(x)
-    np.testing.assert_array_equal(zbar[:24], x[:24])
+    np.testing.assert_array_equal(zbar[:24], x[:24])  # the documented layout, literally
     np.testing.assert_array_equal(zbar[27:30], R[1][:, 2])
+    assert (XR.R1, XR.R2, XR.Omega1, XR.Omega2) == (
+        slice(24, 33),
+        slice(33, 42),
+        slice(42, 45),
+        slice(45, 48),
+    )
     # time-major arrays
     xs = np.stack([x, random_rigid_state(rng)])
     assert rigid.rotations(xs).shape == (2, 2, 3, 3)
@@ -68,14 +74,14 @@ def test_translation_is_the_24_state_model_with_u_i_along_r_i(seed):
     tau = rng.normal(size=(2, 3))
     xd = vector_field_rigid(P, VEH, x, U, tau)
     r = rigid.thrust_directions(x)
-    zd = tb.model.vector_field(P, x[:24], np.concatenate([U[0] * r[0], U[1] * r[1]]))
-    np.testing.assert_allclose(xd[:24], zd, rtol=0, atol=1e-12 * (1 + np.abs(zd).max()))
+    zd = tb.model.vector_field(P, x[XR.z], np.concatenate([U[0] * r[0], U[1] * r[1]]))
+    np.testing.assert_allclose(xd[XR.z], zd, rtol=0, atol=1e-12 * (1 + np.abs(zd).max()))
     # the step-4 (underactuated) field sees the same z' and r_i' = varpi_i x r_i
     w = rigid.world_rates(x)
     zbd = tb.model.vector_field_underactuated(P, rigid.zbar_of(x), U, w)
     R_dot = [xd[s].reshape(3, 3) for s in XR.R]
-    np.testing.assert_allclose(R_dot[0][:, 2], zbd[24:27], atol=1e-12 * 10)
-    np.testing.assert_allclose(R_dot[1][:, 2], zbd[27:30], atol=1e-12 * 10)
+    np.testing.assert_allclose(R_dot[0][:, 2], zbd[ZBAR.r1], atol=1e-12 * 10)
+    np.testing.assert_allclose(R_dot[1][:, 2], zbd[ZBAR.r2], atol=1e-12 * 10)
     # heading axes turn with the same world rate: b_i' = varpi_i x b_i
     b = rigid.heading_axes(x)
     np.testing.assert_allclose(R_dot[1][:, 0], np.cross(w[1], b[1]), atol=1e-11)
@@ -110,8 +116,8 @@ def test_torque_free_body_conserves_energy_momentum_and_stays_on_SO3():
     veh = VehicleParams(inertia=(J, J * 1.3))
     rng = np.random.default_rng(3)
     x0 = random_rigid_state(rng)
-    x0[42:45] = [0.1, 6.0, 0.2]  # near the intermediate axis: the body flips (Dzhanibekov)
-    x0[45:48] = [4.0, -3.0, 2.0]
+    x0[XR.Omega1] = [0.1, 6.0, 0.2]  # near the intermediate axis: the body flips (Dzhanibekov)
+    x0[XR.Omega2] = [4.0, -3.0, 2.0]
     sol = _integrate_free(veh, x0, 3.0)
     assert sol.success
     xs = sol.y.T
@@ -137,8 +143,8 @@ def test_symmetric_body_spin_matches_the_closed_form():
     a, c = 0.012, 0.022
     veh = VehicleParams(inertia=((a, a, c), (a, a, c)))
     x0 = random_rigid_state(np.random.default_rng(5))
-    x0[42:45] = [1.5, -0.5, 8.0]
-    x0[45:48] = [0.0, 2.0, -3.0]
+    x0[XR.Omega1] = [1.5, -0.5, 8.0]
+    x0[XR.Omega2] = [0.0, 2.0, -3.0]
     T = 2.0
     sol = _integrate_free(veh, x0, T)
     for i in range(2):
@@ -171,19 +177,19 @@ def test_numpy_and_casadi_agree():
 
 def test_rigid_state_builds_rotations_with_the_heading():
     zbar = tb.paper.initial_state(P)
-    zbar[24:27] = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+    zbar[ZBAR.r1] = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
     x = rigid.rigid_state(zbar, headings=(0.7, -2.0), Omega=[[1, 2, 3], [4, 5, 6]])
     R = rigid.rotations(x)
     assert rigid.orthogonality_drift(x) < 1e-15
     assert np.all(np.linalg.det(R) > 0.999999)
-    np.testing.assert_allclose(R[:, :, 2], zbar[24:30].reshape(2, 3), atol=1e-15)
+    np.testing.assert_allclose(R[:, :, 2], thrust_directions(zbar), atol=1e-15)
     for i, psi in enumerate((0.7, -2.0)):
         b = R[i][:, 0]
         c = np.array([np.cos(psi), np.sin(psi), 0.0])
         # b is the projection of c onto the plane normal to r, normalised
         pc = c - R[i][:, 2] * (R[i][:, 2] @ c)
         np.testing.assert_allclose(b, pc / np.linalg.norm(pc), atol=1e-15)
-    np.testing.assert_array_equal(x[42:48], [1, 2, 3, 4, 5, 6])
+    np.testing.assert_array_equal(rigid.body_rates(x).ravel(), [1, 2, 3, 4, 5, 6])
 
 
 def test_project_rotations():
@@ -191,19 +197,19 @@ def test_project_rotations():
     x = random_rigid_state(rng)
     np.testing.assert_allclose(rigid.project_rotations(x), x, atol=1e-15)  # a fixed point
     bad = x.copy()
-    bad[24:42] += 1e-4 * rng.normal(size=18)
+    bad[XR.R1.start : XR.R2.stop] += 1e-4 * rng.normal(size=18)
     assert rigid.orthogonality_drift(bad) > 1e-5
     fixed = rigid.project_rotations(bad)
     assert rigid.orthogonality_drift(fixed) < 1e-15
     assert np.all(np.linalg.det(rigid.rotations(fixed)) > 0)
     assert np.abs(fixed - x).max() < 1e-3  # moved by O(perturbation)
-    np.testing.assert_array_equal(fixed[:24], bad[:24])
-    np.testing.assert_array_equal(fixed[42:], bad[42:])
+    np.testing.assert_array_equal(fixed[XR.z], bad[XR.z])
+    np.testing.assert_array_equal(rigid.body_rates(fixed), rigid.body_rates(bad))
     # the polar factor is the nearest rotation: closer than the Gram-Schmidt orthonormalisation
-    M = bad[24:33].reshape(3, 3)
+    M = bad[XR.R1].reshape(3, 3)
     q, rr = np.linalg.qr(M)
     q = q * np.sign(np.diag(rr))
-    assert np.linalg.norm(fixed[24:33].reshape(3, 3) - M) <= np.linalg.norm(q - M) + 1e-15
+    assert np.linalg.norm(rigid.rotations(fixed)[0] - M) <= np.linalg.norm(q - M) + 1e-15
 
 
 def test_default_vehicles():

@@ -21,7 +21,7 @@ import tetherbar as tb
 from tetherbar import rigid
 from tetherbar.control.torque import RateGains, TorqueController
 from tetherbar.rigid import VehicleParams
-from tetherbar.state import XR
+from tetherbar.state import PAIR, XR, X, Z, pair, thrust_directions, z_of
 
 TOL = 1e-9
 SETUP = tb.paper.setup("exact")
@@ -61,17 +61,17 @@ def random_states(ctrl, count, seed, yaw=2.5, rate=3.0):
     for _ in range(count):
         t = rng.uniform(0, 15)
         zs = rigid.zbar_of(ctrl.equilibrium(t))
-        x = tb.transforms.to_cascade(P, zs[:24])
-        n = x[6:9] + 0.3 * rng.normal(size=3)
-        n1 = x[12:15] + 0.3 * rng.normal(size=3)
-        n2 = x[15:18] + 0.3 * rng.normal(size=3)
-        r = zs[24:30].reshape(2, 3) + 0.2 * rng.normal(size=(2, 3))
+        x = tb.transforms.to_cascade(P, z_of(zs))
+        n = x[X.n] + 0.3 * rng.normal(size=3)
+        n1 = x[X.n1] + 0.3 * rng.normal(size=3)
+        n2 = x[X.n2] + 0.3 * rng.normal(size=3)
+        r = thrust_directions(zs) + 0.2 * rng.normal(size=(2, 3))
         zbar = tb.transforms.admissible_state(
-            P, x[0:3] + 0.5 * rng.normal(size=3), n / np.linalg.norm(n),
+            P, x[X.p] + 0.5 * rng.normal(size=3), n / np.linalg.norm(n),
             n1 / np.linalg.norm(n1), n2 / np.linalg.norm(n2),
-            v=x[3:6] + 0.5 * rng.normal(size=3), omega=x[9:12] + 0.5 * rng.normal(size=3),
-            omega1=x[18:21] + 0.5 * rng.normal(size=3),
-            omega2=x[21:24] + 0.5 * rng.normal(size=3), r=r,
+            v=x[X.v] + 0.5 * rng.normal(size=3), omega=x[X.omega] + 0.5 * rng.normal(size=3),
+            omega1=x[X.omega1] + 0.5 * rng.normal(size=3),
+            omega2=x[X.omega2] + 0.5 * rng.normal(size=3), r=r,
         )  # fmt: skip
         psi = np.asarray(heading(t)) + rng.uniform(-yaw, yaw, 2)
         out.append((t, rigid.rigid_state(zbar, psi, rate * rng.normal(size=(2, 3)))))
@@ -92,7 +92,7 @@ def matched_initial_state(ctrl, zbar, psi):
     x = rigid.rigid_state(zbar, psi)
     w_d = np.asarray(ctrl.graphs.desired_rate(0.0, x)).ravel()
     R = rigid.rotations(x)
-    x[42:48] = np.concatenate([R[i].T @ w_d[3 * i : 3 * i + 3] for i in range(2)])
+    x[XR.Omega1], x[XR.Omega2] = (R[i].T @ pair(w_d)[i] for i in range(2))
     return x
 
 
@@ -152,7 +152,7 @@ def test_the_law_equals_the_generic_construction(tc):
     Delta = d["Delta"]
     V4_yaw = V[4] - 0.5 * tc.rate_gains.k_Vw * ca.dot(Delta, Delta)
     x_dot = tc.graphs.closed_loop(t, x)
-    x_dot_no_torque = ca.vertcat(x_dot[:42], ca.DM.zeros(6))  # V4 + V_yaw do not see Omega'
+    x_dot_no_torque = ca.vertcat(x_dot[XR.pose], ca.DM.zeros(6))  # V4 + V_yaw do not see Omega'
     dV = ca.jtimes(V4_yaw, ca.vertcat(t, x), ca.vertcat(1, x_dot_no_torque))
     grads = [ca.gradient(dV, x[XR.Omega[i]]) for i in range(2)]
     f = ca.Function("generic", [t, x], [*grads, d["angular_acceleration"], d["omega_d_dot"],
@@ -162,7 +162,7 @@ def test_the_law_equals_the_generic_construction(tc):
         g1, g2, acc, wdd, De, a, h = (np.asarray(v, dtype=float).ravel() for v in f(tt, xx))
         R = rigid.rotations(xx)
         for i, g in enumerate((g1, g2)):
-            s = slice(3 * i, 3 * i + 3)
+            s = PAIR[i]
             generic = wdd[s] - RG.k_w * De[s] - (R[i] @ g) / RG.k_Vw
             np.testing.assert_allclose(acc[s], generic, rtol=0, atol=1e-9 * np.abs(acc[s]).max())
             r = R[i][:, 2]
@@ -213,7 +213,7 @@ def test_equilibrium(tc):
 def test_domain_errors(tc):
     x = tc.equilibrium(0.0)
     bad = x.copy()
-    bad[24:42] = np.concatenate([np.diag([1.0, -1.0, -1.0]).ravel()] * 2)  # r_i = -e3
+    bad[XR.R1] = bad[XR.R2] = np.diag([1.0, -1.0, -1.0]).ravel()  # r_i = -e3
     with pytest.raises(tb.ThrottleUndefinedError, match="n1 . r1"):
         tc.torque_command(0.0, bad)
     # thrust axis horizontal and along the desired heading c_1 = e1 (psi*_1(0) = 0): a cable
@@ -221,7 +221,7 @@ def test_domain_errors(tc):
     n1 = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)
     zbar = tb.transforms.admissible_state(P, [0, 0, 0], [1, 0, 0], n1, [0, 0, 1],
                                           r=[[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # fmt: skip
-    x_h = np.concatenate([zbar[:24], [0, 0, 1, 0, 1, 0, -1, 0, 0], np.eye(3).ravel(), np.zeros(6)])
+    x_h = np.concatenate([z_of(zbar), [0, 0, 1, 0, 1, 0, -1, 0, 0], np.eye(3).ravel(), np.zeros(6)])
     with pytest.raises(tb.IllPosedError, match="heading axis of vehicle 1 is undefined"):
         tc.torque_command(0.0, x_h)
     assert tc.margins(0.0, x_h)[1][0] < 1e-12
@@ -280,7 +280,7 @@ def _run_checks(ctrl, sol, identity_fn=None):
 
 
 def _position_error(t, x):
-    return np.linalg.norm(x[0:3] - REF.evaluate(t, 0)["p"][0])
+    return np.linalg.norm(x[XR.z][Z.p] - REF.evaluate(t, 0)["p"][0])
 
 
 def test_convergence_short(tc, identity):
@@ -302,7 +302,7 @@ def test_convergence_short(tc, identity):
     errs = []
     for t, x in zip(sol.t[1:], sol.y.T[1:], strict=True):
         xp = rigid.project_rotations(x)
-        xp[:24] = tb.model.project(P, xp[:24])
+        xp[XR.z] = tb.model.project(P, xp[XR.z])
         dV5, W5, _, _ = (float(v) for v in identity(t, xp))
         errs.append(abs(dV5 - W5) / abs(W5))
     assert max(errs) < TOL, max(errs)

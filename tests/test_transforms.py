@@ -29,6 +29,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 import tetherbar as tb
+from tetherbar.state import NU, X, Z, cable_rates, thrust_directions, vehicle_positions
 
 TOL = 1e-9
 
@@ -107,8 +108,8 @@ def test_to_cascade_layout() -> None:
     )
     assert_allclose(x, want, rtol=0, atol=1e-14)
     # and the inverse puts the vehicles at p + d_i n + l_i n_i
-    assert_allclose(z[6:9], [1 + 0.45 + 0.5 * 0.6, 2, 3 + 0.5 * 0.8], atol=1e-14)
-    assert_allclose(z[9:12], [1 - 0.55, 2, 3 + 0.65], atol=1e-14)
+    assert_allclose(z[Z.p1], [1 + 0.45 + 0.5 * 0.6, 2, 3 + 0.5 * 0.8], atol=1e-14)
+    assert_allclose(z[Z.p2], [1 - 0.55, 2, 3 + 0.65], atol=1e-14)
 
 
 # --- the input map: Dg3 Z(z, ubar(z, nu)) = X3(g3(z), nu) ----------------------------------
@@ -118,7 +119,7 @@ def test_to_cascade_layout() -> None:
 def cascade_identity(params: tb.SystemParams) -> ca.Function:
     """``(z, nu) -> (Dg3(z) Z(z, ubar(z, nu)), X3(g3(z), nu))`` with ``Dg3 . Z`` by ``jtimes``."""
     z, nu = ca.SX.sym("z", 24), ca.SX.sym("nu", 8)
-    u = tb.transforms.input_map(params, z, nu[0:2], nu[2:8])
+    u = tb.transforms.input_map(params, z, nu[NU.T], nu[NU.tau])
     g3 = tb.transforms.to_cascade(params, z)
     lhs = ca.jtimes(g3, z, tb.model.vector_field(params, z, u))
     rhs = tb.transforms.cascade_vector_field(params, g3, nu)
@@ -136,7 +137,7 @@ def check_cascade_identity(params, z, nu) -> None:
     atol = TOL * scale_of(lhs, rhs, nu)
     assert_allclose(lhs, rhs, rtol=TOL, atol=atol)
     # the same through the NumPy entry points and a CasADi Jacobian matrix
-    u = tb.transforms.input_map(params, z, nu[0:2], nu[2:8].reshape(2, 3))
+    u = tb.transforms.input_map(params, z, nu[NU.T], nu[NU.tau].reshape(2, 3))
     Dg3 = np.asarray(g3_jacobian(params)(z))
     lhs_np = Dg3 @ tb.model.vector_field(params, z, u)
     rhs_np = tb.transforms.cascade_vector_field(params, tb.transforms.to_cascade(params, z), nu)
@@ -162,7 +163,7 @@ def test_cascade_vector_field_formula(case, nu) -> None:
     """X3 against companion 25-27 written out here, with ``omega_i' = Pi(n_i) tau_i``."""
     params, x = case
     p, v, n, w, n1, n2, w1, w2 = (x[k : k + 3] for k in range(0, 24, 3))
-    T1, T2, tau1, tau2 = nu[0], nu[1], nu[2:5], nu[5:8]
+    (T1, T2), tau1, tau2 = nu[NU.T], nu[NU.tau1], nu[NU.tau2]
     want = np.concatenate(
         [
             v,
@@ -182,11 +183,11 @@ def test_cascade_vector_field_formula(case, nu) -> None:
 @given(systems(), nus)
 def test_input_map_produces_requested_tensions(case, nu) -> None:
     params, z = case
-    u = tb.transforms.input_map(params, z, nu[0:2], nu[2:8])
+    u = tb.transforms.input_map(params, z, nu[NU.T], nu[NU.tau])
     assert u.shape == (6,)
     T = tb.model.tensions(params, z, u)
     # the requested tensions are recovered through a 2x2 solve: relative to the forces involved
-    assert_allclose(T, nu[0:2], rtol=TOL, atol=TOL * scale_of(nu[0:2], u))
+    assert_allclose(T, nu[NU.T], rtol=TOL, atol=TOL * scale_of(nu[NU.T], u))
 
 
 @given(systems(), nus, st.floats(-10.0, 10.0), st.floats(-10.0, 10.0))
@@ -194,12 +195,12 @@ def test_input_map_ignores_tau_along_cables(case, nu, c1, c2) -> None:
     """Only ``Pi(n_i) tau_i`` is produced: adding ``c n_i`` to ``tau_i`` changes nothing."""
     params, z = case
     n1, n2 = (
-        (z[6:9] - z[0:3] - params.d1 * z[3:6]) / params.l1,
-        (z[9:12] - z[0:3] - params.d2 * z[3:6]) / params.l2,
+        (z[Z.p1] - z[Z.p] - params.d1 * z[Z.n]) / params.l1,
+        (z[Z.p2] - z[Z.p] - params.d2 * z[Z.n]) / params.l2,
     )
-    tau = nu[2:8] + np.concatenate([c1 * n1, c2 * n2])
-    u0 = tb.transforms.input_map(params, z, nu[0:2], nu[2:8])
-    u1 = tb.transforms.input_map(params, z, nu[0:2], tau)
+    tau = nu[NU.tau] + np.concatenate([c1 * n1, c2 * n2])
+    u0 = tb.transforms.input_map(params, z, nu[NU.T], nu[NU.tau])
+    u1 = tb.transforms.input_map(params, z, nu[NU.T], tau)
     assert_allclose(u1, u0, rtol=TOL, atol=TOL * scale_of(u0, tau))
 
 
@@ -221,9 +222,9 @@ def test_admissible_state_removes_spin_components(params, n, n1, n2, w, w1) -> N
         params, [0, 0, 0], n, n1, n2, omega=w + 2.0 * n, omega1=w1 - 3.0 * n1, omega2=5.0 * n2
     )
     x = tb.transforms.to_cascade(params, z)
-    assert_allclose(x[9:12], proj(n, w), atol=1e-13 * scale_of(w))
-    assert_allclose(x[18:21], proj(n1, w1), atol=1e-13 * scale_of(w1))
-    assert_allclose(x[21:24], 0.0, atol=1e-13 * 5)
+    assert_allclose(x[X.omega], proj(n, w), atol=1e-13 * scale_of(w))
+    assert_allclose(x[X.omega1], proj(n1, w1), atol=1e-13 * scale_of(w1))
+    assert_allclose(x[X.omega2], 0.0, atol=1e-13 * 5)
 
 
 def test_admissible_state_zbar() -> None:
@@ -232,7 +233,7 @@ def test_admissible_state_zbar() -> None:
         params, [0, 0, 0], [1, 0, 0], [0, 0, 1], [0, 0, 1], r=[[0, 0, 2.0], [3.0, 0, 4.0]]
     )
     assert zbar.shape == (30,)
-    assert_allclose(zbar[24:30], [0, 0, 1, 0.6, 0, 0.8], atol=1e-15)
+    assert_allclose(thrust_directions(zbar).ravel(), [0, 0, 1, 0.6, 0, 0.8], atol=1e-15)
     assert_allclose(tb.model.constraint_residual(params, zbar), 0.0, atol=1e-15)
 
 
@@ -277,12 +278,16 @@ def test_admissible_state_bad_input(kwargs, msg) -> None:
 @given(any_params, vectors(5.0))
 def test_hover_state_and_forces(params, position) -> None:
     z = tb.transforms.hover_state(params, position)
-    assert_allclose(z[0:3], position, rtol=0, atol=0)
+    assert_allclose(z[Z.p], position, rtol=0, atol=0)
     assert_allclose(tb.model.constraint_residual(params, z), 0.0, atol=1e-14 * scale_of(z))
     x = tb.transforms.to_cascade(params, z)
-    assert_allclose(x[6:18], [1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1], atol=1e-14 * scale_of(z))
-    assert_allclose(x[3:6], 0.0, atol=0)  # at rest
-    assert_allclose(x[18:24], 0.0, atol=0)
+    assert_allclose(
+        np.concatenate([x[X.n], x[X.omega], x[X.n1], x[X.n2]]),
+        [1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1],
+        atol=1e-14 * scale_of(z),
+    )
+    assert_allclose(x[X.v], 0.0, atol=0)  # at rest
+    assert_allclose(cable_rates(x), 0.0, atol=0)
     u = tb.transforms.hover_forces(params)
     Zv = tb.model.vector_field(params, z, u)
     # every acceleration vanishes (the velocities are zero): rounding of the O(g m) forces
@@ -300,7 +305,7 @@ def test_hover_paper_values() -> None:
     # 0.5 * 9.81 * 0.55 / 1.0 and 0.5 * 9.81 * 0.45 / 1.0 on top of 1.2 g and 1.5 g
     assert_allclose(u, [0, 0, 1.2 * 9.81 + 2.69775, 0, 0, 1.5 * 9.81 + 2.20725], rtol=1e-14)
     z = tb.transforms.hover_state(params, [1.0, -2.0, 3.0])
-    assert_allclose(z[6:12], [1.45, -2.0, 3.5, 0.45, -2.0, 3.65], rtol=1e-14)
+    assert_allclose(vehicle_positions(z).ravel(), [1.45, -2.0, 3.5, 0.45, -2.0, 3.65], rtol=1e-14)
 
 
 # --- bad input ------------------------------------------------------------------------------
@@ -356,7 +361,11 @@ def test_numpy_and_casadi_agree(params, a, b) -> None:
     cases = [
         (tb.transforms.to_cascade, [zs], [z]),
         (tb.transforms.from_cascade, [xs], [a]),
-        (tb.transforms.input_map, [zs, Ts, taus], [z, b[0:2], b[2:8]]),
+        (
+            tb.transforms.input_map,
+            [zs, Ts, taus],
+            [z, b[NU.T], b[NU.tau]],
+        ),
         (tb.transforms.cascade_vector_field, [xs, nus_], [a, b]),
     ]
     for fn, symbols, values in cases:

@@ -139,8 +139,8 @@ XR: Any = _RigidLayout()
 #: The slices of the two vehicles' 3-vectors in a stacked (6,) pair (``u``, ``tau``, ...).
 PAIR = (slice(0, 3), slice(3, 6))
 
-#: Slices of the cascade input ``nu = (T1, T2, tau1, tau2)`` (8,).
-NU: Any = _Layout(NU_SIZE, T=slice(0, 2), tau1=slice(2, 5), tau2=slice(5, 8))
+#: Slices of the cascade input ``nu = (T1, T2, tau1, tau2)`` (8,); ``tau`` is both ``tau_i``.
+NU: Any = _Layout(NU_SIZE, T=slice(0, 2), tau=slice(2, 8), tau1=slice(2, 5), tau2=slice(5, 8))
 
 
 #: The longest representation of a received value an error message echoes, characters.
