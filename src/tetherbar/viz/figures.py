@@ -59,6 +59,7 @@ from .trajectory import figure_3d, plot_trajectory, plot_trajectory_top
 
 __all__ = [
     "PANELS",
+    "Overlay",
     "RUN_STYLES",
     "RunOptions",
     "SERIES_BY_STEM",
@@ -87,6 +88,15 @@ TIME_LABEL = "time (s)"
 
 # The right-hand axes of plot_margins, so that an overlay reuses it.
 _TWINS: weakref.WeakKeyDictionary[Axes, Axes] = weakref.WeakKeyDictionary()
+
+
+class Overlay(TypedDict, total=False):
+    """What a whole figure of runs may add: the authors' run and the system's parameters."""
+
+    #: ``tb.paper.load_authors_run()``, overlaid dashed on the first run's panels.
+    authors: Authors | None
+    #: For the attachment points in the trajectory panels (default: the paper's).
+    params: SystemParams | None
 
 
 class RunOptions(TypedDict, total=False):
@@ -427,11 +437,7 @@ def fig4(
 
 
 def panel_figure(
-    fn: Any,
-    results: Mapping[str, SimulationResult],
-    *,
-    authors: Authors | None = None,
-    params: SystemParams | None = None,
+    fn: Any, results: Mapping[str, SimulationResult], **overlay: Unpack[Overlay]
 ) -> Figure:
     """One panel of :data:`PANELS` (its function ``fn``), every run overlaid, as a figure.
 
@@ -445,16 +451,11 @@ def panel_figure(
         size = TRAJECTORY_SIZE_IN if fn in TRAJECTORY_PANELS else SERIES_SIZE_IN
         fig = Figure(figsize=size, layout="constrained")
         ax = fig.add_subplot()
-    draw_runs(fn, ax, results, authors, params)
+    draw_runs(fn, ax, results, overlay.get("authors"), overlay.get("params"))
     return fig
 
 
-def overview_figure(
-    results: Mapping[str, SimulationResult],
-    *,
-    authors: Authors | None = None,
-    params: SystemParams | None = None,
-) -> Figure:
+def overview_figure(results: Mapping[str, SimulationResult], **overlay: Unpack[Overlay]) -> Figure:
     """Every panel of :data:`PANELS` in one figure (``fig4_overview``)."""
     fig = Figure(figsize=(15.0, 16.0), layout="constrained")
     grid = fig.add_gridspec(4, 3, height_ratios=(1.5, 1.0, 1.0, 1.0))
@@ -462,8 +463,7 @@ def overview_figure(
              grid[2, 1], grid[2, 2], grid[3, 0], grid[3, 1:3]]  # fmt: skip
     for cell, (_, fn, is_3d) in zip(cells, PANELS, strict=True):
         ax = fig.add_subplot(cell, projection="3d" if is_3d else None)
-        draw_runs(fn, ax, results, authors, params)
-    fig.suptitle(
-        "Fig. 4: " + ", ".join(results) + (f" and the {AUTHORS_LABEL}' run" if authors else "")
-    )
+        draw_runs(fn, ax, results, overlay.get("authors"), overlay.get("params"))
+    theirs = f" and the {AUTHORS_LABEL}' run" if overlay.get("authors") is not None else ""
+    fig.suptitle("Fig. 4: " + ", ".join(results) + theirs)
     return fig

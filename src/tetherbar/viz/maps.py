@@ -44,11 +44,13 @@ OUTCOME_COLORS = {
 }
 
 
-def _axes(ax: Axes | None) -> Axes:
-    if ax is not None:
-        return ax
-    fig = Figure(figsize=(4.5, 3.4), layout="constrained")
-    return fig.add_subplot()
+def _start(
+    ax: Axes | None, rows: Sequence[Row], x: str, y: str, where: Mapping[str, float] | None
+) -> tuple[Axes, str, str, list[Row]]:
+    """The axes (a new figure's if None), the two columns and the rows to draw."""
+    if ax is None:
+        ax = Figure(figsize=(4.5, 3.4), layout="constrained").add_subplot()
+    return ax, column_name(x), column_name(y), select_rows(rows, x, y, where)
 
 
 def outcome_map(
@@ -82,9 +84,7 @@ def outcome_map(
     -------
     matplotlib Axes
     """
-    ax = _axes(ax)
-    xs, ys = column_name(x), column_name(y)
-    chosen = select_rows(rows, x, y, where)
+    ax, xs, ys, chosen = _start(ax, rows, x, y, where)
     names = [outcome(r, position_tol_m, theta_tol_deg) for r in chosen]
     index = {name: i for i, name in enumerate(OUTCOMES)}
     cmap = ListedColormap([OUTCOME_COLORS[o] for o in OUTCOMES])
@@ -138,9 +138,7 @@ def quantity_map(
     -------
     matplotlib Axes
     """
-    ax = _axes(ax)
-    xs, ys = column_name(x), column_name(y)
-    chosen = select_rows(rows, x, y, where)
+    ax, xs, ys, chosen = _start(ax, rows, x, y, where)
     if chosen and column not in chosen[0]:
         raise ValueError(f"{column!r} is not a column of these rows")
 

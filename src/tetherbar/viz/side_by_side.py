@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Unpack
 
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -27,7 +27,14 @@ from matplotlib.figure import Figure
 from ..params import SystemParams
 from ..sim.result import SimulationResult
 from . import figures
-from .figures import PANELS, SERIES_SIZE_IN, TRAJECTORY_SIZE_IN, Authors, clip_like_authors
+from .figures import (
+    PANELS,
+    SERIES_SIZE_IN,
+    TRAJECTORY_SIZE_IN,
+    Authors,
+    Overlay,
+    clip_like_authors,
+)
 from .style import DEFAULT_DPI, save_figure, style
 from .trajectory import figure_3d
 
@@ -129,11 +136,7 @@ def fig4_side_by_side(
 
 
 def side_by_side_figure(
-    fn: Any,
-    results: Mapping[str, SimulationResult],
-    *,
-    authors: Authors | None = None,
-    params: SystemParams | None = None,
+    fn: Any, results: Mapping[str, SimulationResult], **overlay: Unpack[Overlay]
 ) -> Figure:
     """Panel ``fn`` of :data:`~tetherbar.viz.figures.PANELS`, one column per run."""
     cols = len(results)
@@ -145,16 +148,12 @@ def side_by_side_figure(
     else:
         fig = Figure(figsize=(width, h), layout="constrained")
         axes = [fig.add_subplot(1, cols, k + 1) for k in range(cols)]
-    draw_side_by_side(fn, axes, results, authors=authors, params=params)
+    draw_side_by_side(fn, axes, results, **overlay)
     return fig
 
 
 def side_by_side_overview(
-    fns: Sequence[Any],
-    results: Mapping[str, SimulationResult],
-    *,
-    authors: Authors | None = None,
-    params: SystemParams | None = None,
+    fns: Sequence[Any], results: Mapping[str, SimulationResult], **overlay: Unpack[Overlay]
 ) -> Figure:
     """The panels ``fns``, one row each, one column per run."""
     cols = len(results)
@@ -165,6 +164,6 @@ def side_by_side_overview(
         is_3d = fn is figures.plot_trajectory
         axes = [fig.add_subplot(grid[row, k], projection="3d" if is_3d else None)
                 for k in range(cols)]  # fmt: skip
-        draw_side_by_side(fn, axes, results, authors=authors, params=params)
+        draw_side_by_side(fn, axes, results, **overlay)
     fig.suptitle("Fig. 4, side by side: " + ", ".join(results))
     return fig

@@ -7,7 +7,7 @@ sample, labelled with its time.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, TypedDict, Unpack
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -21,13 +21,30 @@ from ..params import SystemParams
 from ..sim.result import SimulationResult
 from .legend import legend, next_style, run_label
 
-__all__ = ["figure_3d", "plot_trajectory", "plot_trajectory_top", "snapshot_indices"]
+__all__ = [
+    "TrajectoryOptions",
+    "figure_3d",
+    "plot_trajectory",
+    "plot_trajectory_top",
+    "snapshot_indices",
+]
 
 #: The smallest span of an axis of the 3-D view, as a share of the largest: a flight that
 #: hardly moves along one axis still gets a box that can be read.
 MIN_SPAN_SHARE = 0.3
 
 Array = NDArray[np.float64]
+
+
+class TrajectoryOptions(TypedDict, total=False):
+    """Keyword arguments of :func:`plot_trajectory` and :func:`plot_trajectory_top`."""
+
+    authors: Mapping[str, Array] | None
+    label: str | None
+    params: SystemParams | None
+    snapshots: int
+    linestyle: Any | None
+
 
 # Colours of the trajectory panels: quantity -> colour.
 _TRAJ = {"bar centre p": "C0", "vehicle 1": "C1", "vehicle 2": "C2", "reference p*": "0.55"}
@@ -101,16 +118,12 @@ def _draw_configuration(ax: Axes, g: Mapping[str, Array], k: int, t: float, dims
             clip_on=True)  # fmt: skip
 
 
-def _trajectory(
-    ax: Axes,
-    result: SimulationResult,
-    params: SystemParams | None,
-    label: str | None,
-    linestyle: Any,
-    snapshots: int,
-    dims: int,
-) -> None:
-    g = _geometry(result, params)
+def _trajectory(ax: Axes, result: SimulationResult, options: TrajectoryOptions, dims: int) -> None:
+    # the authors' stored run has no positions: options["authors"] draws nothing here
+    g = _geometry(result, options.get("params"))
+    linestyle = next_style(ax, options.get("linestyle"))
+    label = options.get("label")
+    snapshots = options.get("snapshots", 6)
     for name, key in (("reference p*", "p_ref"), ("bar centre p", "p"), ("vehicle 1", "p1"),
                       ("vehicle 2", "p2")):  # fmt: skip
         lw = 0.9 if key == "p_ref" else 1.2
@@ -141,14 +154,7 @@ def _equal_aspect_3d(ax: Any) -> None:
 
 
 def plot_trajectory(
-    result: SimulationResult,
-    ax: Axes | None = None,
-    *,
-    authors: Mapping[str, Array] | None = None,
-    label: str | None = None,
-    params: SystemParams | None = None,
-    snapshots: int = 6,
-    linestyle: Any | None = None,
+    result: SimulationResult, ax: Axes | None = None, **options: Unpack[TrajectoryOptions]
 ) -> Axes:
     """Fig. 4(a): the bar centre, the vehicles and the reference ``p*`` in 3-D.
 
@@ -175,7 +181,6 @@ def plot_trajectory(
     -------
     Axes
     """
-    del authors  # the stored run has no positions
     if ax is None:
         ax = _new_axes("3d")
     if ax.name != "3d":
@@ -183,7 +188,7 @@ def plot_trajectory(
             f"plot_trajectory needs a 3-D axes, got a {ax.name!r} axes; create it with "
             "fig.add_subplot(projection='3d'), or use plot_trajectory_top for a 2-D view"
         )
-    _trajectory(ax, result, params, label, next_style(ax, linestyle), snapshots, 3)
+    _trajectory(ax, result, options, 3)
     _equal_aspect_3d(ax)
     ax3: Any = ax
     ax.set_title("(a) Trajectory")
@@ -212,20 +217,12 @@ def _bottom_legend(ax: Axes) -> None:
 
 
 def plot_trajectory_top(
-    result: SimulationResult,
-    ax: Axes | None = None,
-    *,
-    authors: Mapping[str, Array] | None = None,
-    label: str | None = None,
-    params: SystemParams | None = None,
-    snapshots: int = 6,
-    linestyle: Any | None = None,
+    result: SimulationResult, ax: Axes | None = None, **options: Unpack[TrajectoryOptions]
 ) -> Axes:
     """Fig. 4(b): the trajectory seen from above (x-y plane); see :func:`plot_trajectory`."""
-    del authors
     if ax is None:
         ax = _new_axes()
-    _trajectory(ax, result, params, label, next_style(ax, linestyle), snapshots, 2)
+    _trajectory(ax, result, options, 2)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title("(b) Trajectory (top view)")
     ax.set_xlabel("x (m)")
