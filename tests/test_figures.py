@@ -256,3 +256,63 @@ def test_fig4_writes_pdf_and_svg(runs: dict[str, tb.SimulationResult], tmp_path:
     assert all(f.stat().st_size > 1000 for f in files)
     # SVG text stays text (svg.fonttype none): a reader can search the figure
     assert "time (s)" in (tmp_path / "fig4_h_tensions.svg").read_text()
+
+
+# --- the command line: --format and --dpi on every command that draws -------------------------
+
+#: Bad figure options: (arguments, exit status, what the message must name).
+BAD_FIGURE_OPTIONS = [
+    (["simulate", "hover-step", "--format", "gif"], 2, "--format/--figures 'gif'"),
+    (["simulate", "hover-step", "--figures", "png,jpeg"], 2, "--format/--figures"),
+    (["simulate", "hover-step", "--format", ""], 2, "--format/--figures"),
+    (["simulate", "hover-step", "--dpi", "0"], 2, "--dpi"),
+    (["simulate", "hover-step", "--dpi", "72.5"], 2, "--dpi"),
+    (["paper", "--format", "tiff"], 2, "--format/--figures 'tiff'"),
+    (["paper", "--dpi", "5000"], 2, "--dpi"),
+    (["reproduce", "--format", "png,bmp"], 2, "--format/--figures"),
+    (["robustness", "hover-step", "--format", "x" * 200], 2, "--format/--figures"),
+    (["robustness", "hover-step", "--dpi", "nan"], 2, "--dpi"),
+    (["sweep", "plot", "no-such-dir", "--dpi", "-1"], 2, "--dpi"),
+]
+
+
+@pytest.mark.parametrize("argv, code, named", BAD_FIGURE_OPTIONS,
+                         ids=[" ".join(a)[:40] for a, _, _ in BAD_FIGURE_OPTIONS])  # fmt: skip
+def test_bad_figure_options(
+    argv: list[str], code: int, named: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tetherbar import cli
+
+    assert (
+        cli.main([*argv, *(["--out", str(tmp_path / "o")] if argv[0] != "sweep" else [])]) == code
+    )
+    err = capsys.readouterr().err
+    assert named in err and "Traceback" not in err
+    assert "x" * 100 not in err  # a long value is shortened
+    assert not (tmp_path / "o").exists()  # refused before anything ran or was written
+
+
+def test_simulate_writes_the_formats_asked_for(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from matplotlib.image import imread
+
+    from tetherbar import cli
+
+    out = tmp_path / "run"
+    argv = ["simulate", "hover-step", "--set", "duration=0.1", "--out", str(out), "--quiet"]
+    assert cli.main([*argv, "--format", "svg,png", "--dpi", "40"]) == 0
+    names = {p.name for p in out.iterdir()}
+    stems = [stem for stem, _, _ in figures.PANELS] + ["fig4_overview"]
+    assert {f"{s}.svg" for s in stems} <= names and {f"{s}.png" for s in stems} <= names
+    assert not any(n.endswith(".pdf") for n in names)
+    height, width = imread(out / "fig4_h_tensions.png").shape[:2]
+    assert (width, height) == (
+        round(figures.SERIES_SIZE_IN[0] * 40),
+        round(figures.SERIES_SIZE_IN[1] * 40),
+    )
+    # a rerun in another format removes the earlier figures
+    assert cli.main([*argv, "--format", "pdf"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert not any(n.endswith((".svg", ".png")) for n in names)
+    assert {f"{s}.pdf" for s in stems} <= names
