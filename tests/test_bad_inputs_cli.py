@@ -9,7 +9,7 @@ input, 3 an unexpected error (a bug; the traceback goes to a log file).
 
 The malformed result files are checked twice: through :func:`tetherbar.results.load_result`
 (a :class:`~tetherbar.results.ResultFileError` whose ``key`` is the field) and through
-``tetherbar report DIR``. The scenario values are validated by :mod:`tetherbar.scenario`.
+``tetherbar report DIR``. The scenario values are validated by :mod:`tetherbar.config`.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import pytest
 
 import tetherbar as tb
 from tetherbar import cli, results
-from tetherbar import scenario as sc
+from tetherbar import config as sc
 from tetherbar.commands import simulate as simulate_command
 
 HUGE = "9" * 40_000_000  # a 40-MB value
@@ -126,7 +126,7 @@ CASES = [
       files={"bom.toml": b'\xef\xbb\xbfname = "bom"\nduration = 0.1\n'}),
     C("sweep-not-utf8", "sweep {tmp}/s.toml", 2, "s.toml", "UTF-8",
       files={"s.toml": b'[sweep]\nname = "caf\xe9"\n'}),
-    # --- scenario values (tetherbar.scenario validates them) ----------------------------------
+    # --- scenario values (tetherbar.config validates them) ----------------------------------
     *[C(f"set-{key}", ("simulate", "hover-step", "--figures", "none", "--out", "{tmp}/o",
                        "--set", f"{key}={value}"), 2, key)
       for key, value in [("params.m", "1e308"), ("duration", "1e9"),

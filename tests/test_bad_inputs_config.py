@@ -19,8 +19,10 @@ from typing import Any
 import pytest
 
 import tetherbar as tb
-from tetherbar import scenario as sc
-from tetherbar.scenario import ScenarioError, load_scenario
+from tetherbar import config as sc
+from tetherbar.config import ScenarioError, load_scenario
+from tetherbar.config.check import check_value
+from tetherbar.config.toml import show_name
 
 #: Longest message a case may produce (one line).
 MESSAGE_CHARS = 300
@@ -86,7 +88,7 @@ CASES: list[Case] = [
     Case("file-description-two-lines", file=b'description = "one\\ntwo"\n', key="description",
          says="line break"),
     Case("file-huge-unknown-key", file=b"[params]\n" + b"q" * 100_000 + b" = 1\n",
-         key=sc._show_name("params." + "q" * 100_000), says="unknown key"),
+         key=show_name("params." + "q" * 100_000), says="unknown key"),
     Case("set-huge-key", _sets("q" * 100_000 + "=1"), says="expected KEY=VALUE"),
     # --- physical parameters the run cannot survive ----------------------------------------------
     Case("bar-mass-1e308", _sets("params.m=1e308"), key="params.m",
@@ -316,7 +318,7 @@ def test_every_preset_parses_within_the_bounds(name: str) -> None:
     s = load_scenario(name)
     for key, value in s.values().items():
         spec = sc.SCHEMA[key]
-        assert sc._check(key, spec, value, "") == value, key
+        assert check_value(key, spec, value) == value, key
 
 
 def test_the_papers_values_pass() -> None:

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import tetherbar as tb
-from tetherbar import scenario as sc
+from tetherbar import config as sc
 from tetherbar.analysis.trajectory import read_csv
 from tetherbar.cli import main
 from tetherbar.commands import reproduce

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tetherbar.scenario import load_scenario, preset_names
+from tetherbar.config import load_scenario, preset_names
 
 PINNED = json.loads((Path(__file__).parent / "data" / "preset_numbers.json").read_text())
 PRESETS: dict[str, Any] = PINNED["presets"]

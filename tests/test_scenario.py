@@ -1,4 +1,4 @@
-"""Scenario files (tetherbar.scenario): the schema, the loader's messages, overrides, the TOML
+"""Scenario files (tetherbar.config): the schema, the loader's messages, overrides, the TOML
 writer, the presets, and the progress callback of tb.simulate.
 
 Everything here is fast (no run longer than 0.2 s of simulated time): the commands that run
@@ -19,9 +19,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import tetherbar as tb
-from tetherbar import scenario as sc
+from tetherbar import config as sc
 from tetherbar.commands._shared import ProgressBar
-from tetherbar.scenario import ScenarioError, load_scenario, parse_scenario, toml_value
+from tetherbar.config import ScenarioError, load_scenario, parse_scenario, value_text
 
 PRESETS = ["figure-eight", "hover-step", "paper-circle", "paper-fig4", "point-to-point"]
 
@@ -294,21 +294,21 @@ _texts = st.text(st.characters(codec="utf-8"), max_size=40)
         st.lists(st.floats(allow_nan=False, allow_infinity=False), max_size=4),
     )
 )
-def test_toml_value_round_trips(value: Any) -> None:
+def test_value_text_round_trips(value: Any) -> None:
     """Every value the writer emits is read back by tomllib as the same value (floats bit
     for bit, strings with quotes, backslashes, control characters and any code point)."""
-    back = tomllib.loads(f"v = {toml_value(value)}")["v"]
+    back = tomllib.loads(f"v = {value_text(value)}")["v"]
     assert back == value and type(back) is type(value)
     if isinstance(value, float):
         assert math.copysign(1.0, back) == math.copysign(1.0, value)
 
 
-def test_toml_value_specials() -> None:
-    assert toml_value(math.inf) == "inf"
-    assert math.isnan(tomllib.loads(f"v = {toml_value(math.nan)}")["v"])
-    assert toml_value('a "b"\n\x7f') == '"a \\"b\\"\\n\\u007f"'
+def test_value_text_specials() -> None:
+    assert value_text(math.inf) == "inf"
+    assert math.isnan(tomllib.loads(f"v = {value_text(math.nan)}")["v"])
+    assert value_text('a "b"\n\x7f') == '"a \\"b\\"\\n\\u007f"'
     with pytest.raises(TypeError):
-        toml_value({"a": 1})
+        value_text({"a": 1})
 
 
 def test_resolved_toml_documents_every_key() -> None:

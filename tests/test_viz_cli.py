@@ -181,7 +181,7 @@ def test_paper_output_is_a_source_for_report_and_animate(
     that ``tetherbar report out`` and ``tetherbar animate out`` work on its directory."""
     from PIL import Image
 
-    from tetherbar import scenario as sc
+    from tetherbar import config as sc
 
     out: Path = paper_run["out"]
     res = tb.results.load_result(out / "result.npz")

@@ -285,7 +285,7 @@ def internal_error(summary: str, details: str, argv: Sequence[str] | None = None
 
 def _input_error(exc: BaseException) -> bool:
     """A library exception that reports bad input: a ``ValueError`` carrying the offending
-    ``key`` (:class:`tetherbar.scenario.ScenarioError`, :class:`tetherbar.results.ResultFileError`)
+    ``key`` (:class:`tetherbar.config.ScenarioError`, :class:`tetherbar.results.ResultFileError`)
     or a sweep file's :class:`~tetherbar.sweeps.SweepError`."""
     if not isinstance(exc, ValueError) or isinstance(exc, ControlDomainError):
         return False
@@ -313,7 +313,7 @@ def _jsonable(x: Any) -> Any:
 
 def _run_paper(args: argparse.Namespace) -> int:
     from .commands._shared import figure_formats
-    from .scenario import load_scenario
+    from .config import load_scenario
 
     formats = figure_formats(args.figures)
     exact_scenario = load_scenario(EXACT_PRESET)

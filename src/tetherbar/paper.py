@@ -1,4 +1,8 @@
-"""The paper's scenario (section VII, spec 8) and the authors' stored data.
+"""The paper's scenario (section VII) and the authors' stored data.
+
+The scenario itself is two presets, the one place its numbers are written:
+``paper-fig4`` (the authors' run, paper mode) and ``paper-circle`` (the same task in exact
+mode). :func:`setup` loads one of them.
 
 >>> import tetherbar as tb
 >>> setup = tb.paper.setup("paper")
@@ -10,20 +14,19 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
 from importlib import resources
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .params import Gains, SystemParams
-from .reference import Circle
+from .config.scenario import Setup, load_scenario, paper_state
+from .params import SystemParams
 
 __all__ = [
     "AUTHORS_RATE",
     "PAPER_RATE",
-    "Setup",
+    "PRESETS",
     "initial_state",
     "setup",
     "load_authors_run",
@@ -31,54 +34,33 @@ __all__ = [
     "AUTHORS_FINAL_THETA_DEG",
 ]
 
-#: The circle's rate in the authors' run, ``2 * 3.14/15`` rad/s (spec 3).
+#: The circle's rate in the authors' run, ``2 * 3.14/15`` rad/s (theory §10.3).
 AUTHORS_RATE = 2 * 3.14 / 15
 #: The rate the paper's text states, ``2 pi/15`` rad/s.
 PAPER_RATE = 2 * math.pi / 15
-#: The authors' attitude error at the end of their run (t = 12.99 s), deg (spec 8).
+#: The authors' attitude error at the end of their run (t = 12.99 s), deg (theory §10.5).
 AUTHORS_FINAL_THETA_DEG = 3.73
-
-
-@dataclass(frozen=True)
-class Setup:
-    """Everything that defines a run of the paper's scenario."""
-
-    params: SystemParams
-    gains: Gains
-    reference: Circle
-    zbar0: NDArray[np.float64]
-    t_final: float
-    mode: Literal["exact", "paper"]
+#: The preset of each mode: the authors' run, and the same task as the text states it.
+PRESETS = {"paper": "paper-fig4", "exact": "paper-circle"}
 
 
 def initial_state(params: SystemParams) -> NDArray[np.float64]:
-    """The paper's initial state on the manifold (spec 8): ``p = 0``, ``n = e1``,
+    """The paper's initial state on the manifold (theory §10.3): ``p = 0``, ``n = e1``,
     ``p_i = d_i e1 + l_i e3`` (cables vertical), at rest, ``r1 = r2 = e3``."""
-    z = np.zeros(30)
-    z[3] = 1.0
-    z[6:9] = [params.d1, 0.0, params.l1]
-    z[9:12] = [params.d2, 0.0, params.l2]
-    z[24:27] = z[27:30] = [0.0, 0.0, 1.0]
-    return z
+    return paper_state(params)
 
 
 def setup(mode: Literal["exact", "paper"] = "paper", t_final: float | None = None) -> Setup:
-    """The paper's scenario.
+    """The paper's scenario: the preset of ``mode`` (:data:`PRESETS`), built.
 
     ``mode="paper"``: the authors' run (``w = 2*3.14/15``, 12.99 s, Euler). ``mode="exact"``:
-    the same task with the rate the text states (``w = 2 pi/15``) and 30 s.
+    the same task with the rate the text states (``w = 2 pi/15``) and 30 s. ``t_final``
+    replaces the preset's duration.
     """
-    params = SystemParams.paper()
-    rate = AUTHORS_RATE if mode == "paper" else PAPER_RATE
-    duration = t_final if t_final is not None else (12.99 if mode == "paper" else 30.0)
-    return Setup(
-        params=params,
-        gains=Gains.paper(params),
-        reference=Circle(radius=2.0, rate=rate, height=0.5),
-        zbar0=initial_state(params),
-        t_final=duration,
-        mode=mode,
-    )
+    if mode not in PRESETS:
+        raise ValueError(f"mode must be one of {sorted(PRESETS)}, got {mode!r}")
+    overrides = [] if t_final is None else [f"duration={float(t_final)!r}"]
+    return load_scenario(PRESETS[mode], overrides).setup()
 
 
 def _data_text(name: str) -> str:

@@ -1,7 +1,10 @@
-"""System parameters and controller gains: frozen, validated dataclasses in SI units (spec 1, 7).
+"""System parameters and controller gains: frozen, validated dataclasses in SI units.
 
-Field names are the spec's symbols, so that a reader with ``CONTROLLER.md`` open can go from an
-equation to the code and back; ``docs/notation.md`` has the whole table.
+Field names are the paper's symbols (theory §2.1 for the parameters, §10.4 for the gains), so
+that a reader can go from an equation to the code and back; ``docs/notation.md`` has the whole
+table. Each field's metadata (:func:`describe`, :func:`bounds`) is the one source of its
+meaning, unit, bounds and their reason: the scenario schema (:mod:`tetherbar.config.schema`),
+the resolved scenario file's comments and the scenario-file docs read them from here.
 """
 
 from __future__ import annotations
@@ -15,7 +18,10 @@ from typing import Any
 __all__ = [
     "SystemParams",
     "Gains",
+    "ParamsError",
+    "ParamsTypeError",
     "bounds",
+    "describe",
     "range_text",
     "in_bounds",
     "count_digits",
@@ -27,7 +33,7 @@ __all__ = [
 # Every field carries metadata: its unit, a one-line meaning, closed bounds (lo, hi) and why.
 # The bounds keep a run finite and the integrator's work bounded (measured on the paper's circle:
 # see each reason); they admit the paper's values and every shipped preset with room to spare.
-# The scenario schema (tetherbar.scenario.SCHEMA) reads them from here.
+# The scenario schema (tetherbar.config.SCHEMA) reads them from here.
 
 #: Masses, kg: a gram to a tonne.
 MASS = (1e-3, 1e3)
@@ -72,6 +78,35 @@ def _spec(
     if default is None:
         return dataclasses.field(metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)
+
+
+class ParamsError(ValueError):
+    """A value of :class:`SystemParams` or :class:`Gains` refused.
+
+    Attributes
+    ----------
+    fields : tuple of str
+        The fields the message names (``("l1",)``; ``("d1", "d2")`` for two attachments too
+        close), so that a caller can name its own key without reading the message.
+    """
+
+    def __init__(self, message: str, fields: tuple[str, ...]) -> None:
+        super().__init__(message)
+        self.fields = fields
+
+
+class ParamsTypeError(ParamsError, TypeError):
+    """A field of :class:`SystemParams` or :class:`Gains` that is not a real number."""
+
+
+def describe(cls: type, name: str) -> str:
+    """The meaning of field ``name`` with its unit, as the docs and the TOML comments write it.
+
+    >>> describe(SystemParams, "m"), describe(Gains, "beta")
+    ('bar mass, kg', 'cross-term weight of V_xi')
+    """
+    md = {f.name: f for f in fields(cls)}[name].metadata
+    return str(md["doc"]) + (f", {md['unit']}" if md["unit"] else "")
 
 
 def bounds(cls: type, name: str) -> tuple[float, float]:
@@ -132,30 +167,34 @@ def _check_fields(obj: Any) -> None:
         unit = f.metadata["unit"]
         name = f"{owner}.{f.name}"
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise TypeError(
+            raise ParamsTypeError(
                 f"{name} must be a real number, got {_short(value)} of type "
-                f"{type(value).__name__}; expected a number {range_text(lo, hi, unit)}"
+                f"{type(value).__name__}; expected a number {range_text(lo, hi, unit)}",
+                (f.name,),
             )
         if not isinstance(value, numbers.Integral) and not math.isfinite(value):
-            raise ValueError(
+            raise ParamsError(
                 f"{name} must be finite, got {value!r}; expected a finite real number "
-                f"{range_text(lo, hi, unit)}"
+                f"{range_text(lo, hi, unit)}",
+                (f.name,),
             )
         if in_bounds(value, lo, hi):
             continue
         if lo > 0 and value <= 0:
-            raise ValueError(
+            raise ParamsError(
                 f"{name} must be > 0, got {_short(value)}; expected a value "
-                f"{range_text(lo, hi, unit)}"
+                f"{range_text(lo, hi, unit)}",
+                (f.name,),
             )
-        raise ValueError(
-            f"{name} must be {range_text(lo, hi, unit)}, got {_short(value)}: {f.metadata['why']}"
+        raise ParamsError(
+            f"{name} must be {range_text(lo, hi, unit)}, got {_short(value)}: {f.metadata['why']}",
+            (f.name,),
         )
 
 
 @dataclass(frozen=True)
 class SystemParams:
-    """Physical parameters of the bar and the two vehicles (spec section 1).
+    """Physical parameters of the bar and the two vehicles (theory §2.1).
 
     Parameters
     ----------
@@ -176,9 +215,9 @@ class SystemParams:
 
     Raises
     ------
-    TypeError
+    ParamsTypeError (a TypeError)
         A value is not a real number (a string, a bool, None).
-    ValueError
+    ParamsError (a ValueError)
         A value is not finite or outside its bounds (:func:`bounds`; each field's metadata
         gives its unit, bounds and why), or ``|d1 - d2| < 0.01`` m.
 
@@ -187,10 +226,11 @@ class SystemParams:
     >>> p = SystemParams.paper()
     >>> p.m, p.d1, p.l2
     (0.5, 0.45, 0.65)
-    >>> SystemParams.paper().replace(l1=-1.0)
-    Traceback (most recent call last):
-    ...
-    ValueError: SystemParams.l1 must be > 0, got -1.0; expected a value in [0.01, 100] m
+    >>> try:
+    ...     SystemParams.paper().replace(l1=-1.0)
+    ... except ParamsError as exc:
+    ...     print(exc.fields, exc)
+    ('l1',) SystemParams.l1 must be > 0, got -1.0; expected a value in [0.01, 100] m
     """
 
     m: float = _spec("kg", "bar mass", MASS, _MASS_WHY)
@@ -221,11 +261,12 @@ class SystemParams:
     def __post_init__(self) -> None:
         _check_fields(self)
         if abs(self.d1 - self.d2) < MIN_SEPARATION:
-            raise ValueError(
+            raise ParamsError(
                 f"SystemParams.d1 and SystemParams.d2 must differ by at least "
                 f"{MIN_SEPARATION:g} m, got d1 = {self.d1!r}, d2 = {self.d2!r}; expected two "
                 "distinct attachment points (the desired cable forces divide by d1 - d2, "
-                "theory §5.1)"
+                "theory §5.1)",
+                ("d1", "d2"),
             )
 
     @classmethod
@@ -256,7 +297,7 @@ class SystemParams:
 
 @dataclass(frozen=True)
 class Gains:
-    """Controller gains and saturation levels (spec section 7).
+    """Controller gains and saturation levels (theory §10.4).
 
     Parameters
     ----------
@@ -290,9 +331,9 @@ class Gains:
 
     Raises
     ------
-    TypeError
+    ParamsTypeError (a TypeError)
         A value is not a real number.
-    ValueError
+    ParamsError (a ValueError)
         A value is not finite or outside its bounds (:func:`bounds`, with the reason in each
         field's metadata), or ``kd_n / sd`` (the attitude damping rate near rest) exceeds
         1e3 1/s.
@@ -332,16 +373,17 @@ class Gains:
     def __post_init__(self) -> None:
         _check_fields(self)
         if self.kd_n > MAX_DAMPING_RATE * self.sd:
-            raise ValueError(
+            raise ParamsError(
                 f"Gains.kd_n / Gains.sd = {self.kd_n / self.sd:.3g} 1/s must be at most "
                 f"{MAX_DAMPING_RATE:g} 1/s (kd_n = {self.kd_n!r}, sd = {self.sd!r}): it is the "
                 "attitude law's damping rate near rest (theory §4.4), faster makes the run "
-                "stiff; lower kd_n or raise sd"
+                "stiff; lower kd_n or raise sd",
+                ("kd_n", "sd"),
             )
 
     @classmethod
     def paper(cls, params: SystemParams | None = None) -> Gains:
-        """The authors' gains (spec section 7); ``k = 0.25 m g d1 / J`` of ``params``."""
+        """The authors' gains (theory §10.4); ``k = 0.25 m g d1 / J`` of ``params``."""
         p = SystemParams.paper() if params is None else params
         half_sqrt2 = math.sqrt(2.0) / 2.0
         return cls(

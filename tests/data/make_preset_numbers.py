@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 import tetherbar as tb
-from tetherbar.scenario import load_scenario, preset_names
+from tetherbar.config import load_scenario, preset_names
 
 OUT = Path(__file__).with_name("preset_numbers.json")
 SUMMARY_KEYS = ("final_position_error_m", "peak_position_error_m", "final_theta_deg",

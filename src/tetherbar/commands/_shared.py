@@ -15,7 +15,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from ..cli import UsageError, shorten
-from ..scenario import Scenario, ScenarioError, load_scenario
+from ..config import Scenario, ScenarioError, load_scenario
 
 __all__ = [
     "FIGURE_DPI",

@@ -8,7 +8,7 @@
    summary);
 2. a result file written by :func:`tetherbar.results.save_result` (``.npz``), with a
    ``scenario.toml`` and ``summary.json`` beside it used as above;
-3. a scenario file or a preset, simulated first (:mod:`tetherbar.scenario`).
+3. a scenario file or a preset, simulated first (:mod:`tetherbar.config`).
 
 ``tetherbar paper --out DIR`` writes ``DIR/result.npz`` and ``DIR/scenario.toml`` (its
 exact-mode run), so its directory is a source too; its ``summary.json`` describes both runs
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .. import scenario
+from .. import config
 from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, shorten
 from ..params import SystemParams
 from ..reference import PoseReference
@@ -111,7 +111,7 @@ def _beside(source: Source, folder: Path, prefix: str, quiet: bool) -> None:
             raise UsageError(f"{scenario_path}: cannot read ({exc})") from None
         try:
             with _warnings_as_lines(prefix, quiet=True):
-                scn = scenario.load_scenario(scenario_path, check_well_posedness=False)
+                scn = config.load_scenario(scenario_path, check_well_posedness=False)
                 source.params = scn.params
                 source.reference = scn.build_reference()
                 source.name = scn.name
@@ -152,7 +152,7 @@ def _kind(path: Path) -> str:
 
 
 def _simulate(spec: str, overrides: list[str], prefix: str, quiet: bool) -> Source:
-    presets = list(scenario.preset_names())
+    presets = list(config.preset_names())
     if not _exists(Path(spec)) and spec not in presets:
         raise UsageError(
             f"{shorten(spec)}: no such directory, result file, scenario file or preset "
@@ -160,8 +160,8 @@ def _simulate(spec: str, overrides: list[str], prefix: str, quiet: bool) -> Sour
             f".toml, or one of the presets {', '.join(presets)})"
         )
     try:
-        scn = scenario.load_scenario(spec, overrides)
-    except scenario.ScenarioError as exc:
+        scn = config.load_scenario(spec, overrides)
+    except config.ScenarioError as exc:
         raise UsageError(str(exc)) from None
     if not quiet:
         print(f"{prefix}: simulating {scn.source} ({scn.duration:g} s)", file=sys.stderr)

@@ -6,7 +6,7 @@ scenario: its parameters, gains and reference. Export is exact mode only: a scen
 mode (the authors' finite differences, a reproduction device) is exported with the exact law on
 the same parameters, gains and reference, and the command says so.
 
-``SCENARIO`` is a scenario file or a preset, read by :func:`tetherbar.scenario.load_scenario`.
+``SCENARIO`` is a scenario file or a preset, read by :func:`tetherbar.config.load_scenario`.
 
 Writing into an existing ``DIR`` replaces these files (the same names for the same ``--name``);
 other files are left alone.
@@ -25,7 +25,7 @@ from typing import Any
 from ..cli import UsageError, output_dir, shorten
 from ..control import Controller
 from ..export import export_c
-from ..scenario import load_scenario
+from ..config import load_scenario
 
 __all__ = ["register", "run"]
 

@@ -7,7 +7,7 @@ import tomllib
 from typing import Any
 
 from ..cli import EXIT_OK
-from ..scenario import preset_names, preset_text
+from ..config import preset_names, preset_text
 
 __all__ = ["register", "run", "preset_lines"]
 

@@ -31,7 +31,7 @@ from ..analysis.compare import comparison, comparison_markdown, deviation_from_a
 from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, clear_outputs, output_dir, shorten
 from ..paper import load_authors_run
 from ..results import save_result
-from ..scenario import load_scenario
+from ..config import load_scenario
 from ..sim.result import SimulationResult
 from ._shared import (
     ProgressBar,

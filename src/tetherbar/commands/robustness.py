@@ -18,7 +18,7 @@ from typing import Any
 
 from ..analysis import robustness as rb
 from ..cli import EXIT_OK, UsageError, clear_outputs, one_line, output_dir, shorten
-from ..scenario import ScenarioError, load_scenario
+from ..config import ScenarioError, load_scenario
 from ._shared import add_figure_arguments, figure_formats, number
 
 __all__ = ["register", "load_setup", "WRITES", "MAX_SEED"]

@@ -39,7 +39,7 @@ from ..analysis.trajectory import trajectory_columns, write_csv
 from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, clear_outputs, one_line, output_dir, shorten
 from ..control import ControlDomainError
 from ..results import save_result
-from ..scenario import Scenario
+from ..config import Scenario
 from ..sim.result import SimulationResult
 from ._shared import (
     FIGURE_DPI,

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..params import Gains, SystemParams
-from ..scenario import toml_value
+from ..config import value_text
 from ..state import shorten
 from .axes import Axis, flatten_axes, parse_axis
 from .errors import SweepError, check_keys, fail, finite, number
@@ -209,7 +209,7 @@ def _inline(v: Any) -> str:
     """A TOML value; a table as an inline table (an axis: ``{ linspace = [0.0, 1.0, 5] }``)."""
     if isinstance(v, Mapping):
         return "{ " + ", ".join(f"{_toml_key(k)} = {_inline(x)}" for k, x in v.items()) + " }"
-    return toml_value(v)
+    return value_text(v)
 
 
 def _toml_key(k: str) -> str:
@@ -498,7 +498,7 @@ def _overrides(source: str, raw: Any) -> list[str]:
                 if isinstance(v, Mapping):
                     walk(f"{prefix}{k}.", v)
                 else:
-                    flat.append(f"{prefix}{k}={toml_value(v)}")
+                    flat.append(f"{prefix}{k}={value_text(v)}")
 
         walk("", raw)
         return flat

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
-from ..scenario import Scenario, load_scenario, parse_scenario
+from ..config import Scenario, load_scenario, parse_scenario
 from ..state import ZBAR, X, thrust_directions
 from ..transforms import admissible_state, to_cascade
 from .axes import Axis
@@ -47,7 +47,7 @@ class BaseScenario:
 def load_base(
     scenario: str, overrides: Sequence[str], scenario_text: str | None, source: str
 ) -> BaseScenario:
-    """The base scenario, through :func:`tetherbar.scenario.load_scenario`.
+    """The base scenario, through :func:`tetherbar.config.load_scenario`.
 
     A worker on another machine cannot read the scenario's path: the file's text travels with
     the sweep (``scenario_text``) and is parsed from memory (nothing is written to disk).
@@ -65,7 +65,7 @@ def load_base(
 
 
 def _adapt(sc: Scenario) -> BaseScenario:
-    """A :class:`tetherbar.scenario.Scenario` as a :class:`BaseScenario`."""
+    """A :class:`tetherbar.config.Scenario` as a :class:`BaseScenario`."""
     equilibrium = sc.initial.get("kind") == "equilibrium"
     opts = sc.simulate_options()
     return BaseScenario(

@@ -1,0 +1,171 @@
+"""The rules that involve several keys of a scenario, each refusal naming the key to change.
+
+A single key's type and bounds are checked against the schema (:mod:`.check`); these rules
+need the resolved values together: the step-4 correction's gain (:func:`check_step4`), the
+run's size and the ``[plant]`` table as a whole (:func:`check_run_size`), an initial pose the
+throttle law can start from (:func:`check_pose`), and the well-posedness condition
+(:func:`check_well_posed`, theory §7). The key a message names is :func:`given_key`: the one
+the user gave last of those involved.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..control.wellposedness import WellPosedness
+from ..params import Gains, ParamsError, SystemParams
+from .schema import MAX_CONTROL_PERIODS, MAX_SAMPLES, MAX_STEP4_GAIN, ScenarioError
+from .toml import show
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
+__all__ = ["given_key", "check_step4", "check_run_size", "check_pose", "check_well_posed"]
+
+
+def given_key(keys: Sequence[str], given: Mapping[str, int], default: str) -> str:
+    """The key to name of ``keys``: the last one given with --set, else the last one the file
+    gives, else ``default`` (``given``: 2 for a key from --set, 1 for one from the file)."""
+    rank = max((given.get(k, 0) for k in keys), default=0)
+    if rank == 0:
+        return default
+    return [k for k in keys if given.get(k, 0) == rank][-1]
+
+
+def check_step4(
+    params: SystemParams | None,
+    gains: Gains,
+    resolved: Mapping[str, Any],
+    given: Mapping[str, int],
+    note: Callable[[str], str],
+) -> None:
+    """Refuse a step-4 correction so strong that the run is stiff (:data:`MAX_STEP4_GAIN`)."""
+    assert params is not None
+    for i, (m_i, l_i) in enumerate(zip(params.vehicle_masses, params.cable_lengths, strict=True)):
+        gain = gains.k_Vomega / (gains.k_Vr * m_i * l_i)
+        if gain <= MAX_STEP4_GAIN:
+            continue
+        key = given_key(
+            (f"params.m{i + 1}", f"params.l{i + 1}", "gains.k_Vomega", "gains.k_Vr"),
+            given,
+            "gains.k_Vr",
+        )
+        need = gains.k_Vomega / (MAX_STEP4_GAIN * m_i * l_i)
+        raise ScenarioError(
+            f"{key} = {show(resolved[key])}{note(key)}: k_Vomega/(k_Vr m{i + 1} l{i + 1}) = "
+            f"{gain:.3g} 1/(kg m), the gain of the step-4 correction, exceeds "
+            f"{MAX_STEP4_GAIN:g}: the run would be stiff (about 50 steps per simulated second "
+            f"per unit); expected gains.k_Vr >= {need:.3g}",
+            key,
+        )
+
+
+def check_run_size(
+    scenario: Scenario, given: Mapping[str, int], note: Callable[[str], str]
+) -> None:
+    """The ``[plant]`` table as a whole, the plant's parameters, and what the run will hold:
+    at most :data:`MAX_SAMPLES` samples and :data:`MAX_CONTROL_PERIODS` control periods."""
+    plant = scenario.plant_options()  # validates the [plant] table as a whole
+    try:
+        scenario.plant_params()
+    except ParamsError as exc:
+        keys = [f"plant.mismatch_{n}" for n in exc.fields if f"mismatch_{n}" in scenario.plant]
+        key = given_key(keys, given, keys[-1] if keys else "plant.mismatch_m")
+        value = scenario.plant.get(key.partition(".")[2], 0.0)
+        raise ScenarioError(
+            f"{key} = {show(value)}{note(key)}: the plant's parameters are out of bounds: {exc}",
+            key,
+        ) from None
+    duration, opts = scenario.duration, scenario.integrator
+    euler = opts["method"] == "euler" and plant is None
+    step_key = "integrator.dt" if euler else "integrator.sample_dt"
+    step = opts["dt"] if euler else opts["sample_dt"]
+    if euler and step > duration:
+        key = given_key(("duration", step_key), given, step_key)
+        raise ScenarioError(
+            f"{key} = {show(scenario.values()[key])}{note(key)}: expected the Euler step "
+            f"integrator.dt = {step:g} s no longer than duration = {duration:g} s (the run "
+            "takes whole steps)",
+            key,
+        )
+    samples = duration / step
+    if samples > MAX_SAMPLES:
+        key = given_key(("duration", step_key), given, "duration")
+        raise ScenarioError(
+            f"{key} = {show(scenario.values()[key])}{note(key)}: duration/"
+            f"{step_key.partition('.')[2]} = {samples:.3g} samples; expected at most "
+            f"{MAX_SAMPLES:.0e} (a result holds 65 numbers per sample: "
+            f"{samples * 65 * 8 / 2**30:.3g} GiB); shorten the run or sample it less often",
+            key,
+        )
+    rate = scenario.plant["control_rate"]
+    if rate * duration > MAX_CONTROL_PERIODS:
+        key = given_key(("duration", "plant.control_rate"), given, "plant.control_rate")
+        raise ScenarioError(
+            f"{key} = {show(scenario.values()[key])}{note(key)}: control_rate*duration = "
+            f"{rate * duration:.3g} control periods; expected at most {MAX_CONTROL_PERIODS:.0e} "
+            "(each is an integration segment)",
+            key,
+        )
+
+
+def check_pose(initial: Mapping[str, Any]) -> None:
+    """Thrust directions on the cables' side, cables not along the bar."""
+    n = np.asarray(initial["n"])
+    for i in (1, 2):
+        if float(np.asarray(initial[f"r{i}"]) @ np.asarray(initial[f"n{i}"])) <= 0.0:
+            key = f"initial.r{i}"
+            raise ScenarioError(
+                f"{key} = {show(initial[f'r{i}'])}: expected a thrust direction with "
+                f"n{i} . r{i} > 0 (the throttle law is undefined otherwise; n{i} = "
+                f"{show(initial[f'n{i}'])})",
+                key,
+            )
+        if abs(float(np.asarray(initial[f"n{i}"]) @ n)) > 1.0 - 1e-12:
+            key = f"initial.n{i}"
+            raise ScenarioError(
+                f"{key} = {show(initial[f'n{i}'])}: expected a cable direction not along the "
+                f"bar (initial.n = {show(initial['n'])})",
+                key,
+            )
+
+
+def check_well_posed(
+    wp: WellPosedness,
+    params: SystemParams,
+    gains: Gains,
+    resolved: Mapping[str, Any],
+    note: Callable[[str], str],
+) -> None:
+    """Reject gains for which even the authors' bookkeeping of the well-posedness
+    condition (theory §7.2) leaves no slack."""
+    if wp.authors_slack >= 0.0:
+        return
+    lever = params.J / (params.m * min(abs(params.d1), abs(params.d2)))
+    G = gains
+    terms = {
+        "gains.kp": (G.kp * G.sp, "kp sp"),
+        "gains.kv": (G.kv * G.sv, "kv sv"),
+        "gains.kp_n": (lever * G.kp_n, "J/(m min|d_i|) kp_n"),
+        "gains.kd_n": (lever * G.kd_n * G.sd, "J/(m min|d_i|) kd_n sd"),
+        "gains.k": (lever * abs(G.k), "J/(m min|d_i|) |k|"),
+        "reference.kind": (
+            wp.sup_p_ref_ddot + lever * wp.sup_tau_ref_authors,
+            "the reference's sup|p*''| + J/(m min|d_i|) sup|tau*|",
+        ),
+    }
+    ranked = sorted(terms.items(), key=lambda kv: -kv[1][0])
+    key = ranked[0][0]
+    listing = ", ".join(f"{text} = {value:.3g}" for _, (value, text) in ranked[:3])
+    raise ScenarioError(
+        f"{key} = {show(resolved[key])}{note(key)}: the gains violate the well-posedness "
+        f"condition (theory §7, eq. 32) badly: even the authors' bookkeeping leaves slack "
+        f"{wp.authors_slack:.3g} m/s^2 (rigorous: {wp.rigorous_slack:.3g}); g = {params.g:g} "
+        f"m/s^2 must exceed the sum of the terms, the largest {listing} m/s^2. Lower {key}"
+        f"{' (slow the reference down)' if key == 'reference.kind' else ''}; "
+        "tetherbar check SCENARIO prints the table",
+        key,
+    )

@@ -1,0 +1,559 @@
+"""The run record: a :class:`Scenario` (every key of the schema resolved), loaded and validated.
+
+A scenario file names the system's parameters, the gains, the reference, the initial state,
+the controller's mode, the duration and the integrator's options; every key is optional and
+has the default :data:`~tetherbar.config.schema.SCHEMA` gives it (the paper's system, the
+authors' gains, the paper's circle, the paper's initial state, exact mode, 30 s).
+:func:`load_scenario` reads a file or a preset shipped with the package, applies
+``--set key.path=value`` overrides and checks every key: an unknown key, a value of the wrong
+type or out of its bounds, parameters the model rejects (``d1 == d2``), gains that violate the
+well-posedness condition badly, and a run that would store more than
+:data:`~tetherbar.config.schema.MAX_SAMPLES` samples raise a :class:`ScenarioError` naming the
+key's dotted path (its ``key`` attribute), the value (shortened: never more than about 80
+characters of it) and what is expected, in one line. :meth:`Scenario.to_toml` writes the fully
+resolved scenario back (every key with its value); loading that text gives the same scenario.
+
+A minimal file::
+
+    mode = "exact"
+    duration = 20.0
+
+    [gains]
+    kp = 2.0                  # the other gains: the authors'
+
+    [reference]
+    kind = "figure-eight"
+    size = 1.2
+
+Examples
+--------
+>>> import tomllib
+>>> s = load_scenario("paper-circle", ["duration=0.5", "gains.kp=2.0"])
+>>> s.mode, s.duration, s.gains.kp, s.reference["kind"]
+('exact', 0.5, 2.0, 'circle')
+>>> parse_scenario(tomllib.loads(s.to_toml())) == s
+True
+>>> try:
+...     load_scenario("paper-circle", ["params.m=-1"])
+... except ScenarioError as exc:
+...     print(exc.key, "|", exc)  # doctest: +NORMALIZE_WHITESPACE
+params.m | preset paper-circle: params.m = -1 (from --set):
+    expected a number in [0.001, 1000] (bar mass, kg)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control import Controller
+from ..control.wellposedness import WellPosedness, well_posedness
+from ..params import Gains, ParamsError, SystemParams
+from ..reference import Circle, FigureEight, Hover, PointToPoint, PoseReference, ReferenceError_
+from ..sim.result import SimulationResult
+from .check import (
+    SELECTORS,
+    apply_override,
+    check_value,
+    drop_other_kind,
+    flatten,
+    not_for,
+    parse_override,
+)
+from .presets import not_found, preset_names, preset_text
+from .rules import check_pose, check_run_size, check_step4, check_well_posed, given_key
+from .schema import GAIN_NAMES, PARAM_NAMES, SCHEMA, TABLES, ScenarioError
+from .toml import dumps, loads, read_text, show, show_name, value_text
+
+if TYPE_CHECKING:
+    from ..sim.plant import PlantOptions
+
+__all__ = [
+    "Scenario",
+    "Setup",
+    "build_reference",
+    "load_scenario",
+    "parse_scenario",
+    "paper_state",
+    "pose_state",
+]
+
+
+@dataclass(frozen=True)
+class Setup:
+    """A scenario's objects, built: what ``tb.simulate`` and the figures take.
+
+    :meth:`Scenario.setup` builds it; :func:`tetherbar.paper.setup` is that of a paper preset.
+    """
+
+    params: SystemParams
+    gains: Gains
+    reference: PoseReference
+    zbar0: NDArray[np.float64]
+    t_final: float
+    mode: Literal["exact", "paper"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run, fully resolved: every key of :data:`SCHEMA` has its value.
+
+    Attributes
+    ----------
+    name, description : str
+    mode : {"exact", "paper"}
+    duration : float
+        s.
+    throttle : {"cascade", "naive"}
+    compiled : bool
+    params : SystemParams
+    gains : Gains
+    reference : dict
+        The ``[reference]`` table: ``kind`` and that kind's parameters.
+    initial : dict
+        The ``[initial]`` table: ``kind`` and, for ``"pose"``, the pose and rates.
+    integrator : dict
+        ``method``, ``rtol``, ``atol``, ``sample_dt``, ``dt``, ``max_step``.
+    plant : dict
+        The ``[plant]`` table: thrust limit, lags, sampled-data control, noise, wind,
+        parameter mismatch, slack-cable handling (all off by default).
+    source : str
+        Where the scenario was read from (not part of its value).
+    """
+
+    name: str
+    description: str
+    mode: Literal["exact", "paper"]
+    duration: float
+    throttle: Literal["cascade", "naive"]
+    compiled: bool
+    params: SystemParams
+    gains: Gains
+    reference: dict[str, Any]
+    initial: dict[str, Any]
+    integrator: dict[str, Any]
+    plant: dict[str, Any] = field(default_factory=dict)
+    source: str = field(default="", compare=False)
+
+    # -- values ----------------------------------------------------------------------------
+
+    def values(self) -> dict[str, Any]:
+        """Every key by dotted path (the resolved file, flat)."""
+        out: dict[str, Any] = {
+            "name": self.name,
+            "description": self.description,
+            "mode": self.mode,
+            "duration": self.duration,
+            "throttle": self.throttle,
+            "compiled": self.compiled,
+        }
+        out.update({f"params.{k}": getattr(self.params, k) for k in PARAM_NAMES})
+        out.update({f"gains.{k}": getattr(self.gains, k) for k in GAIN_NAMES})
+        for table in ("reference", "initial", "integrator", "plant"):
+            out.update({f"{table}.{k}": v for k, v in getattr(self, table).items()})
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scenario as nested tables (what :meth:`to_toml` writes)."""
+        nested: dict[str, Any] = {}
+        for key, value in self.values().items():
+            if "." not in key:
+                nested[key] = value
+        for t in TABLES:
+            nested[t] = {}
+        for key, value in self.values().items():
+            table, _, name = key.rpartition(".")
+            if table:
+                nested[table][name] = list(value) if isinstance(value, list) else value
+        return nested
+
+    def to_toml(self) -> str:
+        """The fully resolved scenario as TOML, each key with its meaning as a comment."""
+        from .. import __version__
+
+        header = (
+            f"tetherbar {__version__} scenario, fully resolved: every key has its value.",
+            "Run it with: tetherbar simulate scenario.toml   (keys: docs/scenario-files.md)",
+        )
+        return dumps(self.values(), header)
+
+    # -- objects ---------------------------------------------------------------------------
+
+    def build_reference(self) -> PoseReference:
+        """The reference the ``[reference]`` table describes."""
+        return build_reference(self.reference)
+
+    def controller(self, *, compiled: bool | None = None) -> Controller:
+        """The controller: ``params``, ``gains``, the reference, ``mode`` and ``throttle``."""
+        return Controller(
+            self.params,
+            self.gains,
+            self.build_reference(),
+            mode=self.mode,
+            throttle=self.throttle,
+            compiled=self.compiled if compiled is None else compiled,
+        )
+
+    def initial_state(self, controller: Controller | None = None) -> NDArray[np.float64]:
+        """``zbar0`` (30,): the ``[initial]`` table's state (``equilibrium`` needs the controller,
+        built here if not given)."""
+        kind = self.initial["kind"]
+        if kind == "paper":
+            return paper_state(self.params)
+        if kind == "equilibrium":
+            ctrl = controller if controller is not None else self.controller()
+            return np.asarray(ctrl.equilibrium(0.0), dtype=float).copy()
+        return pose_state(self.params, self.initial)
+
+    def setup(self) -> Setup:
+        """The scenario's objects built (:class:`Setup`: params, gains, the reference object,
+        ``zbar0``, ``t_final``, mode), what :func:`tetherbar.paper.setup` returns."""
+        return Setup(
+            params=self.params,
+            gains=self.gains,
+            reference=self.build_reference(),
+            zbar0=self.initial_state(),
+            t_final=self.duration,
+            mode=self.mode,
+        )
+
+    def plant_options(self) -> PlantOptions | None:
+        """The ``[plant]`` table as :class:`~tetherbar.sim.PlantOptions` (``None``: the
+        paper's plant)."""
+        from ..sim.plant import Noise, PlantOptions, Wind
+
+        p = self.plant
+        noise = None
+        if any(p[f"noise_{k}"] > 0 for k in ("position", "direction", "velocity",
+                                             "angular_velocity")):  # fmt: skip
+            noise = Noise(
+                position=p["noise_position"],
+                direction=p["noise_direction"],
+                velocity=p["noise_velocity"],
+                angular_velocity=p["noise_angular_velocity"],
+                seed=p["noise_seed"],
+            )
+        wind = None
+        forces = [tuple(float(x) for x in p[f"wind_{b}"]) for b in ("bar", "vehicle1", "vehicle2")]
+        if p["gust"] > 0 or any(any(f) for f in forces):
+            wind = Wind(bar=forces[0], vehicle1=forces[1], vehicle2=forces[2], gust=p["gust"],  # type: ignore[arg-type]
+                        bandwidth=p["gust_bandwidth"], seed=p["wind_seed"])  # fmt: skip
+        control_rate = p["control_rate"] or None
+        if noise is not None and control_rate is None:
+            raise ScenarioError(
+                "plant.control_rate = 0: measurement noise is sampled at the control rate; "
+                "expected a number > 0 (Hz) with plant.noise_*", "plant.control_rate",
+            )  # fmt: skip
+        try:
+            options = PlantOptions(
+                thrust_max=None if math.isinf(p["thrust_max"]) else p["thrust_max"],
+                tau_att=p["tau_att"] or None, tau_thrust=p["tau_thrust"] or None,
+                control_rate=control_rate, noise=noise, wind=wind, slack=p["slack"],
+            )  # fmt: skip
+        except ValueError as exc:
+            raise ScenarioError(f"plant: {exc}", "plant.slack") from None
+        return None if options.ideal else options
+
+    def plant_params(self) -> SystemParams:
+        """The plant's parameters: ``params`` with the ``plant.mismatch_*`` fractions applied."""
+        from ..sim.plant import mismatched
+
+        fractions = {k[len("mismatch_"):]: v for k, v in self.plant.items()
+                     if k.startswith("mismatch_") and v != 0.0}  # fmt: skip
+        return mismatched(self.params, **fractions) if fractions else self.params
+
+    def simulate_options(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`tetherbar.simulate` from the ``[integrator]`` table."""
+        opts = dict(self.integrator)
+        return {
+            "method": opts["method"],
+            "rtol": opts["rtol"],
+            "atol": opts["atol"],
+            "sample_dt": opts["sample_dt"],
+            "dt": opts["dt"],
+            "max_step": opts["max_step"],
+        }
+
+    def simulate(
+        self,
+        *,
+        controller: Controller | None = None,
+        progress: Callable[[float], None] | None = None,
+    ) -> SimulationResult:
+        """Run the scenario: :func:`tetherbar.simulate` with its controller, initial state,
+        duration and integrator options, on the ``[plant]`` table's plant.
+
+        With ``plant.mismatch_*`` the plant's parameters differ from the controller's: the
+        plant starts from the nominal initial state projected onto its own constraint manifold
+        (:func:`tetherbar.model.project`: the cables keep their directions and take the
+        plant's lengths), so that the run starts from an admissible state of the plant.
+        """
+        from ..model import project
+        from ..sim import simulate
+
+        ctrl = controller if controller is not None else self.controller()
+        plant_params = self.plant_params()
+        zbar0 = self.initial_state(ctrl)
+        if plant_params != self.params:
+            zbar0 = np.asarray(project(plant_params, zbar0), dtype=float)
+        options = self.simulate_options()
+        plant = self.plant_options()
+        if plant is not None:
+            options.pop("method")
+            options.pop("dt")
+            options["plant"] = plant
+        return simulate(
+            plant_params,
+            ctrl,
+            zbar0,
+            self.duration,
+            progress=progress,
+            **options,
+        )
+
+    def well_posedness(self) -> WellPosedness:
+        """Both slacks of the well-posedness condition (theory §7) over ``[0, duration]``."""
+        return _well_posedness(self.params, self.gains, self.reference, self.duration)
+
+    def with_overrides(self, overrides: Sequence[str]) -> Scenario:
+        """A copy with ``key.path=value`` overrides applied (validated again)."""
+        return parse_scenario(self.to_dict(), overrides, source=self.source)
+
+
+def build_reference(spec: Mapping[str, Any]) -> PoseReference:
+    """The reference object of a resolved ``[reference]`` table."""
+    kind = spec["kind"]
+    if kind == "circle":
+        return Circle(radius=spec["radius"], rate=spec["rate"], height=spec["height"])
+    if kind == "figure-eight":
+        return FigureEight(size=spec["size"], rate=spec["rate"], height=spec["height"])
+    if kind == "hover":
+        return Hover(position=spec["position"], direction=spec["direction"])
+    return PointToPoint(
+        start=spec["start"],
+        end=spec["end"],
+        t_start=spec["t_start"],
+        duration=spec["duration"],
+        direction_start=spec["direction_start"],
+        direction_end=spec["direction_end"],
+        order=spec["order"],
+    )
+
+
+def pose_state(params: SystemParams, spec: Mapping[str, Any]) -> NDArray[np.float64]:
+    """``zbar`` (30,) of a resolved ``[initial]`` table of kind ``pose``, made admissible by
+    :func:`tetherbar.transforms.admissible_state` (directions normalised)."""
+    from ..transforms import admissible_state
+
+    def unit(name: str) -> NDArray[np.float64]:
+        v = np.asarray(spec[name], dtype=float)
+        return v / np.linalg.norm(v)
+
+    return admissible_state(
+        params, spec["p"], unit("n"), unit("n1"), unit("n2"), spec["v"], spec["omega"],
+        spec["omega1"], spec["omega2"], r=[unit("r1"), unit("r2")],
+    )  # fmt: skip
+
+
+def paper_state(params: SystemParams) -> NDArray[np.float64]:
+    """The paper's initial state on the manifold (theory §10.3): the pose keys' defaults,
+    ``p = 0``, ``n = e1``, cables vertical (``p_i = d_i e1 + l_i e3``), at rest,
+    ``r1 = r2 = e3``."""
+    pose = {k.partition(".")[2]: SCHEMA[k].default for k in SCHEMA if k.startswith("initial.")}
+    pose["r1"], pose["r2"] = pose["n1"], pose["n2"]  # their defaults: along the cables
+    return pose_state(params, pose)
+
+
+_WP_CACHE: dict[tuple[Any, ...], WellPosedness] = {}
+
+
+def _well_posedness(
+    params: SystemParams, gains: Gains, reference: Mapping[str, Any], duration: float
+) -> WellPosedness:
+    """The well-posedness report (theory §7) on 601 samples of ``[0, duration]`` (as the
+    controller's own), remembered: the suprema over the reference cost about 0.1 s."""
+    key = (params, gains, tuple((k, value_text(v)) for k, v in reference.items()), duration)
+    if key not in _WP_CACHE:
+        if len(_WP_CACHE) > 64:
+            _WP_CACHE.clear()
+        ref = build_reference(reference)
+        _WP_CACHE[key] = well_posedness(params, gains, ref, horizon=duration, samples=601)
+    return _WP_CACHE[key]
+
+
+# --- loading ---------------------------------------------------------------------------------
+
+
+def load_scenario(
+    path_or_preset: str | Path,
+    overrides: Sequence[str] = (),
+    *,
+    check_well_posedness: bool = True,
+) -> Scenario:
+    """Read a scenario file or a preset, apply ``key.path=value`` overrides, validate.
+
+    Parameters
+    ----------
+    path_or_preset : str or Path
+        A TOML file, or the name of a preset (:func:`preset_names`).
+    overrides : sequence of str
+        ``"key.path=value"``, the value read as a TOML value (``gains.kp=2.0``,
+        ``reference.end=[1, 0, 1]``) or, when it is not one, as a string (``mode=paper``).
+    check_well_posedness : bool
+        Reject gains that violate the well-posedness condition badly (even the authors'
+        bookkeeping leaves no slack). ``tetherbar check`` turns this off to print the table.
+
+    Raises
+    ------
+    ScenarioError
+        The file cannot be read (missing, a directory, larger than :data:`MAX_FILE_BYTES`, not
+        UTF-8: the message gives the byte offset) or parsed (not TOML, arrays nested too deeply,
+        an integer too long), or a key is unknown, of the wrong type, out of its bounds, or
+        rejected by the model (the message names the key's dotted path). A UTF-8 byte order
+        mark is accepted.
+    """
+    path = Path(path_or_preset)
+    shown = show_name(str(path_or_preset))
+    if _safely(path.is_file):
+        text = read_text(path, shown)
+        source, name = shown, path.stem
+    elif str(path_or_preset) in preset_names():
+        name = str(path_or_preset)
+        text, source = preset_text(name), f"preset {name}"
+    elif _safely(path.exists):
+        raise ScenarioError(f"{shown}: is not a file (expected a scenario .toml file or a preset)")
+    else:
+        raise ScenarioError(not_found(str(path_or_preset)))
+    data = loads(text, source)
+    return parse_scenario(
+        data, overrides, source=source, name=name, check_well_posedness=check_well_posedness
+    )
+
+
+def _safely(test: Callable[[], bool]) -> bool:
+    """``path.is_file()`` or ``path.exists()``, False for a name the system refuses (too long,
+    a NUL byte)."""
+    try:
+        return test()
+    except (OSError, ValueError):
+        return False
+
+
+def parse_scenario(
+    data: Mapping[str, Any],
+    overrides: Sequence[str] = (),
+    *,
+    source: str = "scenario",
+    name: str = "scenario",
+    check_well_posedness: bool = True,
+) -> Scenario:
+    """Validate a scenario given as nested tables (what ``tomllib`` returns); see
+    :func:`load_scenario`. ``name`` is the default of the ``name`` key."""
+    try:
+        return _parse(data, overrides, name, check_well_posedness, source)
+    except ScenarioError as exc:
+        if str(exc).startswith(source + ":"):
+            raise
+        raise ScenarioError(f"{source}: {exc}", exc.key) from None
+
+
+def _parse(
+    data: Mapping[str, Any],
+    overrides: Sequence[str],
+    default_name: str,
+    check_wp: bool,
+    source: str,
+) -> Scenario:
+    raw: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    overridden: dict[str, str] = {}
+    for text in overrides:
+        key, value = parse_override(text)
+        if key in SELECTORS and isinstance(raw.get(key.partition(".")[0]), dict):
+            drop_other_kind(raw, key, value, overridden)
+        apply_override(raw, key, value)
+        overridden[key] = text
+    flat = flatten(raw)
+    given = {**{k: 1 for k in flat}, **{k: 2 for k in overridden}}
+
+    def note(key: str) -> str:
+        return " (from --set)" if key in overridden else ""
+
+    resolved: dict[str, Any] = {}
+    params: SystemParams | None = None
+    gains: Gains | None = None
+    for key, spec in SCHEMA.items():
+        if key.startswith("gains.") and params is None:
+            params = _make(SystemParams, "params", resolved, given)
+        if key.startswith("reference.") and gains is None:
+            gains = _make(Gains, "gains", resolved, given)
+            check_step4(params, gains, resolved, given, note)
+        if spec.only_for is not None and resolved[spec.only_for[0]] not in spec.only_for[1]:
+            if key in flat:
+                raise ScenarioError(not_for(key, spec.only_for[0], resolved, note(key)), key)
+            continue
+        if key in flat:
+            resolved[key] = check_value(key, spec, flat[key], note(key))
+        elif key == "name":
+            resolved[key] = default_name
+        else:
+            default = spec.default(resolved) if callable(spec.default) else spec.default
+            resolved[key] = list(default) if isinstance(default, list) else default
+    assert params is not None and gains is not None
+
+    def table(prefix: str) -> dict[str, Any]:
+        return {k[len(prefix) + 1 :]: v for k, v in resolved.items() if k.startswith(prefix + ".")}
+
+    reference = table("reference")
+    try:
+        build_reference(reference)
+    except ReferenceError_ as exc:
+        # The schema has checked each key on its own; what a reference can still refuse is a
+        # combination: a point-to-point move between opposite directions.
+        key = (
+            "reference.direction_end" if reference["kind"] == "point-to-point" else "reference.kind"
+        )
+        raise ScenarioError(f"{key} = {show(resolved[key])}{note(key)}: {exc}", key) from None
+    initial = table("initial")
+    if initial["kind"] == "pose":
+        check_pose(initial)
+    if check_wp:
+        wp = _well_posedness(params, gains, reference, resolved["duration"])
+        check_well_posed(wp, params, gains, resolved, note)
+    scenario = Scenario(
+        name=resolved["name"],
+        description=resolved["description"],
+        mode=resolved["mode"],
+        duration=resolved["duration"],
+        throttle=resolved["throttle"],
+        compiled=resolved["compiled"],
+        params=params,
+        gains=gains,
+        reference=reference,
+        initial=initial,
+        integrator=table("integrator"),
+        plant=table("plant"),
+        source=source,
+    )
+    check_run_size(scenario, given, note)
+    return scenario
+
+
+def _make(cls: Any, table: str, resolved: Mapping[str, Any], given: Mapping[str, int]) -> Any:
+    """``SystemParams`` or ``Gains`` from the table, their own checks naming the key (the one
+    given in the file or with --set, of those the message names)."""
+    names = PARAM_NAMES if cls is SystemParams else GAIN_NAMES
+    try:
+        return cls(**{n: resolved[f"{table}.{n}"] for n in names})
+    except ParamsError as exc:
+        named = [f"{table}.{n}" for n in exc.fields]
+        key = given_key(named, given, named[-1] if named else f"{table}.{names[0]}")
+        how = " (from --set)" if given.get(key) == 2 else ""
+        if key not in given:
+            how = f" (the default, {SCHEMA[key].default_doc or 'the paper'})"
+        raise ScenarioError(f"{key} = {show(resolved[key])}{how}: {exc}", key) from None
