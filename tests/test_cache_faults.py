@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from tetherbar.symbolic import backend as _backend
+from tetherbar.symbolic import backend
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
@@ -100,8 +100,8 @@ def assert_cache_consistent(cache: Path, count: int = 1) -> None:
     libs = libraries(cache)
     assert len(libs) == count, sorted(p.name for p in cache.iterdir())
     for lib in libs:
-        recorded = Path(str(lib) + _backend.CHECKSUM_SUFFIX).read_text().strip()
-        assert recorded == _backend._sha256_file(lib)
+        recorded = Path(str(lib) + backend.CHECKSUM_SUFFIX).read_text().strip()
+        assert recorded == backend._sha256_file(lib)
     leftovers = [p.name for p in cache.iterdir() if p.name.startswith(".")]
     assert leftovers == []
 
@@ -148,7 +148,7 @@ def test_rename_across_devices_is_never_attempted(
     monkeypatch.setattr(os, "rename", replace)
     monkeypatch.setattr("tempfile.tempdir", None)
     x = ca.SX.sym("x", 3)
-    g = _backend.compile_function(ca.Function("tb_xdev", [x], [ca.sin(x) * 2 + x**2]))
+    g = backend.compile_function(ca.Function("tb_xdev", [x], [ca.sin(x) * 2 + x**2]))
     assert g.class_name() == "External"
     np.testing.assert_allclose(np.asarray(g(POINT)).ravel(), expected(), rtol=1e-14)
     assert_cache_consistent(cache)
@@ -256,7 +256,7 @@ def test_damaged_library_is_compiled_again(tmp_path: Path, fault: str) -> None:
         lib.write_bytes(good[:middle] + bytes(b ^ 0xFF for b in good[middle : middle + 64])
                         + good[middle + 64 :])  # fmt: skip
     elif fault == "checksum missing":
-        Path(str(lib) + _backend.CHECKSUM_SUFFIX).unlink()
+        Path(str(lib) + backend.CHECKSUM_SUFFIX).unlink()
     else:
         lib.write_bytes(b"")
     assert lib.read_bytes() != good or fault == "checksum missing"
@@ -298,12 +298,12 @@ def test_concurrent_compiles_of_one_graph(tmp_path: Path) -> None:
 def test_key_is_the_graph_not_the_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path))
     x = ca.SX.sym("x", 3)
-    one = _backend.compile_function(ca.Function("tb_same", [x], [x * 2]))
-    two = _backend.compile_function(ca.Function("tb_same", [x], [x * 3]))
+    one = backend.compile_function(ca.Function("tb_same", [x], [x * 2]))
+    two = backend.compile_function(ca.Function("tb_same", [x], [x * 3]))
     np.testing.assert_array_equal(np.asarray(one(POINT)).ravel(), np.multiply(POINT, 2))
     np.testing.assert_array_equal(np.asarray(two(POINT)).ravel(), np.multiply(POINT, 3))
     assert len(libraries(tmp_path)) == 2
-    _backend.compile_function(ca.Function("tb_same", [x], [x * 3]), flags=("-O1",))
+    backend.compile_function(ca.Function("tb_same", [x], [x * 3]), flags=("-O1",))
     assert len(libraries(tmp_path)) == 3  # the flags are part of the key
 
 
@@ -333,14 +333,14 @@ def test_cc_that_cannot_be_split_falls_back_to_the_interpreter(tmp_path: Path) -
 def test_cache_problem_says_why(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """What a sweep's main process reports once (its workers' warnings are silenced)."""
     monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path / "good"))
-    assert _backend.cache_problem() is None
+    assert backend.cache_problem() is None
     assert list((tmp_path / "good").iterdir()) == []  # the probe is removed
     (tmp_path / "file").write_text("")
     monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path / "file" / "cache"))
-    problem = _backend.cache_problem()
+    problem = backend.cache_problem()
     assert problem is not None and "file/cache" in problem and "Not a directory" in problem
     (tmp_path / "open").mkdir(mode=0o777)
     (tmp_path / "open").chmod(0o777)
     monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path / "open"))
-    problem = _backend.cache_problem()
+    problem = backend.cache_problem()
     assert problem is not None and "writable by every user" in problem

@@ -7,11 +7,14 @@ difference must fall by about 4 when h halves (the expected order), and be small
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 import tetherbar as tb
+from tetherbar.control.graphs import DIAGNOSTIC_NAMES, ControllerGraphs
 from tetherbar.sim.loops import closed_loop
 from tetherbar.state import X, z_of
 from tetherbar.symbolic.backend import FastFunction
@@ -103,3 +106,27 @@ def test_ucl_dot_along_vehicle_loop(ctrl, vehicle_path):
     exact = np.asarray(diag(t=T0, zbar=zbar0)["ucl_dot"]).ravel()
     fds = _differences(vehicle_path, lambda t, s: ucl(t, z_of(s))[0], 1)
     _assert_converges(exact, fds, "ucl'")
+
+
+def test_graphs_record(ctrl):
+    """The graphs are a frozen record with one field per graph, each named as its field (the
+    compiled-mode cache and the C export name libraries and symbols after the graph)."""
+    graphs = ctrl.graphs
+    assert isinstance(graphs, ControllerGraphs)
+    names = [f.name for f in dataclasses.fields(graphs)]
+    assert names == [
+        "step1", "cascade", "ucl", "ucl_checked", "fully_actuated_loop", "vehicle",
+        "lyapunov", "equilibrium", "diagnostics",
+    ]  # fmt: skip
+    assert [name for name, _ in graphs.items()] == names
+    for name, fn in graphs.items():
+        assert fn.name() == name
+    assert tuple(graphs.diagnostics.name_out()) == DIAGNOSTIC_NAMES
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        graphs.vehicle = graphs.ucl  # type: ignore[misc]
+    # the record is what the controller evaluates: the same numbers through either path
+    zbar = ctrl.equilibrium(0.4)
+    U, w = ctrl.vehicle_command(0.4, zbar)
+    U_g, w_g, _ = (np.asarray(v, dtype=float).ravel() for v in graphs.vehicle(0.4, zbar))
+    np.testing.assert_array_equal(U, U_g)
+    np.testing.assert_array_equal(w.ravel(), w_g)
