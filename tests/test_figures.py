@@ -316,3 +316,24 @@ def test_simulate_writes_the_formats_asked_for(
     names = {p.name for p in out.iterdir()}
     assert not any(n.endswith((".svg", ".png")) for n in names)
     assert {f"{s}.pdf" for s in stems} <= names
+
+
+def test_viz_never_imports_pyplot(runs: dict[str, tb.SimulationResult]) -> None:
+    """No module of tetherbar.viz imports pyplot; a panel drawn without ``ax`` gets a new
+    Figure's axes and leaves pyplot's figure list alone."""
+    import ast
+
+    import matplotlib.pyplot as plt
+
+    folder = Path(figures.__file__).parent
+    for source in folder.glob("*.py"):
+        tree = ast.parse(source.read_text(encoding="utf-8"))
+        names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+        names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+        assert not [m for m in names if "pyplot" in m], source.name
+    before = plt.get_fignums()
+    res = runs["exact mode"]
+    for _, fn, _ in figures.PANELS:
+        ax = fn(res)
+        assert isinstance(ax.figure, Figure), fn.__name__
+    assert plt.get_fignums() == before

@@ -2,8 +2,8 @@
 
 Importing :mod:`tetherbar` does not import this package (nor matplotlib); import it explicitly,
 ``from tetherbar.viz import fig4``. Every figure is written by :func:`save_figure` (PNG, PDF,
-SVG) in the house style of :mod:`tetherbar.viz.style`; no module here imports pyplot except to
-create axes when the caller gave none.
+SVG) in the house style of :mod:`tetherbar.viz.style`. No module here imports pyplot: a drawing
+function called without ``ax`` draws on a new :class:`~matplotlib.figure.Figure`.
 """
 
 from .figures import *  # noqa: F403 - the panels are this package's public names

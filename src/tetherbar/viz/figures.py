@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 from ..params import SystemParams
 from ..sim.result import SimulationResult
 from .legend import AUTHORS_LABEL, AUTHORS_STYLE, RUN_STYLES, legend, next_style, run_label
-from .style import COLUMN_WIDTH_IN, DEFAULT_DPI, PAGE_WIDTH_IN, save_figure, style
+from .style import COLUMN_WIDTH_IN, DEFAULT_DPI, PAGE_WIDTH_IN, new_axes, save_figure, style
 from .trajectory import figure_3d, plot_trajectory, plot_trajectory_top
 
 __all__ = [
@@ -180,14 +180,6 @@ SERIES_PANELS: tuple[SeriesPanel, ...] = (
 SERIES_BY_STEM = {row.stem: row for row in SERIES_PANELS}
 
 
-def _new_axes() -> Axes:
-    # pyplot only when the caller gave no axes (interactive use); fig4 never goes through here.
-    import matplotlib.pyplot as plt
-
-    ax: Axes = plt.figure(figsize=(6.4, 4.0)).add_subplot()
-    return ax
-
-
 def draw_panel(
     row: SeriesPanel, result: SimulationResult, ax: Axes | None = None, **run: Unpack[RunOptions]
 ) -> Axes:
@@ -197,7 +189,7 @@ def draw_panel(
     :class:`RunOptions`), then the authors' columns dashed when ``authors`` is given and the
     row has them. NaN in the authors' run marks samples their plots clipped: gaps.
     """
-    ax = _new_axes() if ax is None else ax
+    ax = new_axes() if ax is None else ax
     values = row.data(result)
     names = row.legend[: values.shape[1]]
     linestyle = next_style(ax, run.get("linestyle"))
@@ -295,7 +287,7 @@ def plot_margins(
     Returns the left axes.
     """
     del authors
-    ax = _new_axes() if ax is None else ax
+    ax = new_axes() if ax is None else ax
     style_ = next_style(ax, linestyle)
     run = run_label(label)
     ax.plot(result.t, np.min(result.tensions, axis=1), color="C0", linestyle=style_,

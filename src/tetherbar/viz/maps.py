@@ -29,7 +29,7 @@ from ..analysis.maps import (
     outcome,
     select_rows,
 )
-from .style import PAGE_WIDTH_IN
+from .style import PAGE_WIDTH_IN, new_axes
 
 __all__ = ["OUTCOME_COLORS", "outcome_map", "quantity_map", "sweep_figure"]
 
@@ -48,8 +48,7 @@ def _start(
     ax: Axes | None, rows: Sequence[Row], x: str, y: str, where: Mapping[str, float] | None
 ) -> tuple[Axes, str, str, list[Row]]:
     """The axes (a new figure's if None), the two columns and the rows to draw."""
-    if ax is None:
-        ax = Figure(figsize=(4.5, 3.4), layout="constrained").add_subplot()
+    ax = new_axes() if ax is None else ax
     return ax, column_name(x), column_name(y), select_rows(rows, x, y, where)
 
 

@@ -12,7 +12,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from .style import PAGE_WIDTH_IN
+from .style import PAGE_WIDTH_IN, new_axes
 
 __all__ = ["STATUS_COLORS", "plot_robustness", "robustness_figure"]
 
@@ -33,8 +33,7 @@ def plot_robustness(rows: Sequence[Mapping[str, Any]], ax: Axes | None = None) -
 
     Each row needs ``group``, ``level``, ``status`` and ``final_position_error_m``.
     """
-    if ax is None:
-        ax = Figure(figsize=(PAGE_WIDTH_IN, 3.6), layout="constrained").add_subplot()
+    ax = new_axes() if ax is None else ax
     labels = [f"{r['group']}\n{r['level']}" for r in rows]
     values = [max(float(r["final_position_error_m"]), FLOOR_M) for r in rows]
     ax.bar(range(len(rows)), values, color=[STATUS_COLORS.get(r["status"], "grey") for r in rows])

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 __all__ = [
@@ -35,6 +36,7 @@ __all__ = [
     "RC",
     "check_dpi",
     "check_formats",
+    "new_axes",
     "outside_legend",
     "save_figure",
     "style",
@@ -135,6 +137,15 @@ def save_figure(
         fig.savefig(target, dpi=resolution, format=ext)
         written.append(target)
     return written
+
+
+def new_axes(projection: str | None = None) -> Axes:
+    """The axes of a new :class:`~matplotlib.figure.Figure` (not pyplot: nothing global is
+    created), for a drawing function called without ``ax``; ``ax.figure`` is the figure (a
+    notebook shows it, ``ax.figure.savefig`` writes it)."""
+    size = (6.4, 4.0) if projection is None else (COLUMN_WIDTH_IN, 3.9)
+    ax: Axes = Figure(figsize=size, layout="constrained").add_subplot(projection=projection)
+    return ax
 
 
 def outside_legend(ax: Any, handles: Sequence[Any], host: Any | None = None) -> None:

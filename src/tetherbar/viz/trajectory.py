@@ -20,6 +20,7 @@ from .. import state
 from ..params import SystemParams
 from ..sim.result import SimulationResult
 from .legend import legend, next_style, run_label
+from .style import new_axes
 
 __all__ = [
     "TrajectoryOptions",
@@ -48,15 +49,6 @@ class TrajectoryOptions(TypedDict, total=False):
 
 # Colours of the trajectory panels: quantity -> colour.
 _TRAJ = {"bar centre p": "C0", "vehicle 1": "C1", "vehicle 2": "C2", "reference p*": "0.55"}
-
-
-def _new_axes(projection: str | None = None) -> Axes:
-    # pyplot only when the caller gave no axes (interactive use); fig4 never goes through here.
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(6.4, 4.0) if projection is None else (7.0, 6.0))
-    ax: Axes = fig.add_subplot(projection=projection)
-    return ax
 
 
 def figure_3d(size_in: tuple[float, float], cols: int = 1) -> tuple[Figure, list[Axes]]:
@@ -182,7 +174,7 @@ def plot_trajectory(
     Axes
     """
     if ax is None:
-        ax = _new_axes("3d")
+        ax = new_axes("3d")
     if ax.name != "3d":
         raise ValueError(
             f"plot_trajectory needs a 3-D axes, got a {ax.name!r} axes; create it with "
@@ -221,7 +213,7 @@ def plot_trajectory_top(
 ) -> Axes:
     """Fig. 4(b): the trajectory seen from above (x-y plane); see :func:`plot_trajectory`."""
     if ax is None:
-        ax = _new_axes()
+        ax = new_axes()
     _trajectory(ax, result, options, 2)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title("(b) Trajectory (top view)")
