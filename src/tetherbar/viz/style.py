@@ -62,8 +62,7 @@ RC: dict[str, Any] = {
     "ytick.labelsize": 7.0,
     "figure.titlesize": 11.0,
     "lines.linewidth": 1.2,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
+    "grid.alpha": 0.3,  # the panels turn their grid on; the maps keep theirs off
     "legend.framealpha": 0.9,
     "svg.fonttype": "none",  # SVG text stays text
     "pdf.fonttype": 42,  # TrueType in PDF, editable
