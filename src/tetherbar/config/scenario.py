@@ -85,6 +85,12 @@ __all__ = [
 ]
 
 
+#: The keys outside the tables (``name``, ``mode``, ``duration``...): fields of :class:`Scenario`.
+TOP_KEYS = tuple(k for k in SCHEMA if "." not in k)
+#: The measured quantities of the ``plant.noise_*`` keys (fields of ``sim.plant.Noise``).
+_NOISE = ("position", "direction", "velocity", "angular_velocity")
+
+
 @dataclass(frozen=True)
 class Setup:
     """A scenario's objects, built: what ``tb.simulate`` and the figures take.
@@ -145,14 +151,7 @@ class Scenario:
 
     def values(self) -> dict[str, Any]:
         """Every key by dotted path (the resolved file, flat)."""
-        out: dict[str, Any] = {
-            "name": self.name,
-            "description": self.description,
-            "mode": self.mode,
-            "duration": self.duration,
-            "throttle": self.throttle,
-            "compiled": self.compiled,
-        }
+        out: dict[str, Any] = {k: getattr(self, k) for k in TOP_KEYS}
         out.update({f"params.{k}": getattr(self.params, k) for k in PARAM_NAMES})
         out.update({f"gains.{k}": getattr(self.gains, k) for k in GAIN_NAMES})
         for table in ("reference", "initial", "integrator", "plant"):
@@ -230,15 +229,8 @@ class Scenario:
 
         p = self.plant
         noise = None
-        if any(p[f"noise_{k}"] > 0 for k in ("position", "direction", "velocity",
-                                             "angular_velocity")):  # fmt: skip
-            noise = Noise(
-                position=p["noise_position"],
-                direction=p["noise_direction"],
-                velocity=p["noise_velocity"],
-                angular_velocity=p["noise_angular_velocity"],
-                seed=p["noise_seed"],
-            )
+        if any(p[f"noise_{k}"] > 0 for k in _NOISE):
+            noise = Noise(**{k: p[f"noise_{k}"] for k in _NOISE}, seed=p["noise_seed"])
         wind = None
         forces = [tuple(float(x) for x in p[f"wind_{b}"]) for b in ("bar", "vehicle1", "vehicle2")]
         if p["gust"] > 0 or any(any(f) for f in forces):
@@ -526,12 +518,7 @@ def _parse(
         wp = _well_posedness(params, gains, reference, resolved["duration"])
         check_well_posed(wp, params, gains, resolved, note)
     scenario = Scenario(
-        name=resolved["name"],
-        description=resolved["description"],
-        mode=resolved["mode"],
-        duration=resolved["duration"],
-        throttle=resolved["throttle"],
-        compiled=resolved["compiled"],
+        **{k: resolved[k] for k in TOP_KEYS},
         params=params,
         gains=gains,
         reference=reference,
