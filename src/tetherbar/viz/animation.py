@@ -42,6 +42,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
+from .. import state
 from ..params import SystemParams
 from ..reference import PoseReference
 from ..sim.result import SimulationResult
@@ -109,10 +110,11 @@ def attachment_distances(
         return float(params.d1), float(params.d2)
     paper = SystemParams.paper()
     z = np.asarray(result.state, dtype=float)
-    p, n = z[:, 0:3], z[:, 3:6]
+    p, n = state.bar_position(z), state.bar_direction(z)
+    p_veh = state.vehicle_positions(z)
     out = []
     for i, fallback in ((1, paper.d1), (2, paper.d2)):
-        q = z[:, 3 + 3 * i : 6 + 3 * i] - p
+        q = p_veh[:, i - 1] - p
         a = np.einsum("ij,ij->i", n, q)
         b = np.einsum("ij,ij->i", q, q)
         if a.size < 2 or np.ptp(a) < 1e-6:
@@ -152,22 +154,24 @@ def _scene(
     """Everything drawn, at the frame times: positions, directions, segments (frames, 2, 3)."""
     t = np.asarray(result.t, dtype=float)
     z = _interp(times, t, np.asarray(result.state, dtype=float))
-    p, n = z[:, 0:3], _unit(z[:, 3:6])
-    vehicles = [z[:, 6:9], z[:, 9:12]]
+    p, n = state.bar_position(z), _unit(state.bar_direction(z))
+    vehicles = list(state.vehicle_positions(z).transpose(1, 0, 2))
     d = attachment_distances(result, params)
     half = max(abs(d[0]), abs(d[1])) + 0.05
     p_ref = p - _interp(times, t, np.asarray(result.e_p, dtype=float))
-    full_ref = np.asarray(result.state, dtype=float)[:, 0:3] - np.asarray(result.e_p, dtype=float)
+    full_ref = state.bar_position(np.asarray(result.state, dtype=float)) - np.asarray(
+        result.e_p, dtype=float
+    )
     n_ref = None
     if reference is not None:
         n_ref = np.array([reference.evaluate(float(tk), order=0)["n"][0] for tk in times])
-    if z.shape[1] >= 30 and result.U is not None:
-        r = [_unit(z[:, 24:27]), _unit(z[:, 27:30])]
+    if z.shape[1] >= state.ZBAR_SIZE and result.U is not None:
+        r = [_unit(d) for d in state.thrust_directions(z).transpose(1, 0, 2)]
         U = _interp(times, t, np.asarray(result.U, dtype=float))
         forces = [U[:, [i]] * r[i] for i in range(2)]
     else:  # the fully actuated loop: the forces are ucl, no thrust directions in the state
         u = _interp(times, t, np.asarray(result.u, dtype=float))
-        forces = [u[:, 0:3], u[:, 3:6]]
+        forces = list(state.pair(u))
         r = [_unit(f) for f in forces]
     bar_length = max(abs(d[0] - d[1]), 2 * half, 0.3)
     arm = 0.12 * bar_length

@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import __version__
+from .. import __version__, state
 from ..params import SystemParams
 from ..reference import PoseReference
 from ..sim.result import SimulationResult
@@ -186,15 +186,15 @@ def _scene(
     """Positions and directions for the 3-D view, flat (x0, y0, z0, x1, ...)."""
     z = np.asarray(r.state, dtype=float)[idx]
     t = np.asarray(r.t, dtype=float)[idx]
-    p = z[:, 0:3]
+    p = state.bar_position(z)
     p_ref = p - np.asarray(r.e_p, dtype=float)[idx]
     d1, d2 = attachment_distances(r, params)
-    if z.shape[1] >= 30 and r.U is not None:
+    if z.shape[1] >= state.ZBAR_SIZE and r.U is not None:
         U = np.asarray(r.U, dtype=float)[idx]
-        forces = [U[:, [0]] * z[:, 24:27], U[:, [1]] * z[:, 27:30]]
+        rr = state.thrust_directions(z)
+        forces = [U[:, [0]] * rr[:, 0], U[:, [1]] * rr[:, 1]]
     else:
-        u = np.asarray(r.u, dtype=float)[idx]
-        forces = [u[:, 0:3], u[:, 3:6]]
+        forces = list(state.pair(np.asarray(r.u, dtype=float)[idx]))
     typical = float(np.median(np.linalg.norm(np.concatenate(forces), axis=1)))
     bar_length = max(abs(d1 - d2), 2 * (max(abs(d1), abs(d2)) + 0.05), 0.3)
     n_ref = None
@@ -202,9 +202,9 @@ def _scene(
         n_ref = np.array([reference.evaluate(float(tk), order=0)["n"][0] for tk in t])
     return {
         "p": _numbers(p),
-        "n": _numbers(z[:, 3:6]),
-        "p1": _numbers(z[:, 6:9]),
-        "p2": _numbers(z[:, 9:12]),
+        "n": _numbers(state.bar_direction(z)),
+        "p1": _numbers(state.vehicle_positions(z)[:, 0]),
+        "p2": _numbers(state.vehicle_positions(z)[:, 1]),
         "f1": _numbers(forces[0]),
         "f2": _numbers(forces[1]),
         "p_ref": _numbers(p_ref),
