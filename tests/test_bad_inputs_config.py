@@ -113,7 +113,13 @@ CASES: list[Case] = [
     Case("default-k-out-of-bounds", file=b"[params]\nm = 1000\nJ = 1e-7\nd1 = 100\ng = 100\n",
          key="gains.k", says="(the default, 0.25 m g d1 / J)"),
     Case("plant-mismatch-beyond-the-mass-bound", _sets("params.m=500", "plant.mismatch_m=5"),
-         key="plant.mismatch_m", says="the plant's parameters are out of bounds"),
+         key="plant.mismatch_m", says="in the plant, SystemParams.m must be in"),
+    # the key comes from the exception's fields (ParamsError.fields): the last one it names
+    Case("plant-mismatch-cable-too-short", _sets("plant.mismatch_l2=-0.99"),
+         key="plant.mismatch_l2", says="in the plant, SystemParams.l2 must be in [0.01, 100] m"),
+    Case("plant-mismatch-attachments-meet",
+         _sets("plant.mismatch_d1=-0.995", "plant.mismatch_d2=-0.995"),
+         key="plant.mismatch_d2", says="must differ by at least 0.01 m"),
     # --- what a run allocates and how long it takes -------------------------------------------
     Case("duration-1e9", _sets("duration=1e9"), key="duration", says="<= 10000"),
     Case("samples-1e7", _sets("duration=1e4", "integrator.sample_dt=1e-3"),

@@ -27,8 +27,9 @@ __all__ = ["given_key", "check_step4", "check_run_size", "check_pose", "check_we
 
 
 def given_key(keys: Sequence[str], given: Mapping[str, int], default: str) -> str:
-    """The key to name of ``keys``: the last one given with --set, else the last one the file
-    gives, else ``default`` (``given``: 2 for a key from --set, 1 for one from the file)."""
+    """The key to name of ``keys``: the last of them (in their order) given with --set, else
+    the last of them the file gives, else ``default`` (``given``: 2 for a key from --set, 1 for
+    one from the file)."""
     rank = max((given.get(k, 0) for k in keys), default=0)
     if rank == 0:
         return default
@@ -76,7 +77,7 @@ def check_run_size(
         key = given_key(keys, given, keys[-1] if keys else "plant.mismatch_m")
         value = scenario.plant.get(key.partition(".")[2], 0.0)
         raise ScenarioError(
-            f"{key} = {show(value)}{note(key)}: the plant's parameters are out of bounds: {exc}",
+            f"{key} = {show(value)}{note(key)}: in the plant, {exc}",
             key,
         ) from None
     duration, opts = scenario.duration, scenario.integrator
