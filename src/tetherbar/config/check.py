@@ -38,8 +38,14 @@ __all__ = [
     "not_for",
 ]
 
-_TYPE_NAMES = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-               list: "an array", dict: "a table"}  # fmt: skip
+_TYPE_NAMES = {
+    bool: "a boolean",
+    int: "an integer",
+    float: "a number",
+    str: "a string",
+    list: "an array",
+    dict: "a table",
+}
 
 
 def _type_name(value: Any) -> str:
@@ -206,8 +212,11 @@ def drop_other_kind(
 
 def not_for(key: str, selector: str, resolved: Mapping[str, Any], note: str) -> str:
     value = resolved[selector]
-    takes = [k for k, s in SCHEMA.items() if s.only_for is not None
-             and s.only_for[0] == selector and value in s.only_for[1]]  # fmt: skip
+    takes = [
+        k
+        for k, s in SCHEMA.items()
+        if s.only_for is not None and s.only_for[0] == selector and value in s.only_for[1]
+    ]
     return (
         f"{key}{note}: not a key of {selector} = {show(value)} (that one takes "
         f"{', '.join(takes) if takes else 'no further keys'})"

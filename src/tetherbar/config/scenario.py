@@ -232,22 +232,36 @@ class Scenario:
         if any(p[f"noise_{k}"] > 0 for k in _NOISE):
             noise = Noise(**{k: p[f"noise_{k}"] for k in _NOISE}, seed=p["noise_seed"])
         wind = None
-        forces = [tuple(float(x) for x in p[f"wind_{b}"]) for b in ("bar", "vehicle1", "vehicle2")]
-        if p["gust"] > 0 or any(any(f) for f in forces):
-            wind = Wind(bar=forces[0], vehicle1=forces[1], vehicle2=forces[2], gust=p["gust"],  # type: ignore[arg-type]
-                        bandwidth=p["gust_bandwidth"], seed=p["wind_seed"])  # fmt: skip
+        bar, vehicle1, vehicle2 = (
+            (float(x), float(y), float(z))
+            for x, y, z in (p["wind_bar"], p["wind_vehicle1"], p["wind_vehicle2"])
+        )
+        if p["gust"] > 0 or any(bar + vehicle1 + vehicle2):
+            wind = Wind(
+                bar=bar,
+                vehicle1=vehicle1,
+                vehicle2=vehicle2,
+                gust=p["gust"],
+                bandwidth=p["gust_bandwidth"],
+                seed=p["wind_seed"],
+            )
         control_rate = p["control_rate"] or None
         if noise is not None and control_rate is None:
             raise ScenarioError(
                 "plant.control_rate = 0: measurement noise is sampled at the control rate; "
-                "expected a number > 0 (Hz) with plant.noise_*", "plant.control_rate",
-            )  # fmt: skip
+                "expected a number > 0 (Hz) with plant.noise_*",
+                "plant.control_rate",
+            )
         try:
             options = PlantOptions(
                 thrust_max=None if math.isinf(p["thrust_max"]) else p["thrust_max"],
-                tau_att=p["tau_att"] or None, tau_thrust=p["tau_thrust"] or None,
-                control_rate=control_rate, noise=noise, wind=wind, slack=p["slack"],
-            )  # fmt: skip
+                tau_att=p["tau_att"] or None,
+                tau_thrust=p["tau_thrust"] or None,
+                control_rate=control_rate,
+                noise=noise,
+                wind=wind,
+                slack=p["slack"],
+            )
         except ValueError as exc:
             raise ScenarioError(f"plant: {exc}", "plant.slack") from None
         return None if options.ideal else options
@@ -256,8 +270,11 @@ class Scenario:
         """The plant's parameters: ``params`` with the ``plant.mismatch_*`` fractions applied."""
         from ..sim.plant import mismatched
 
-        fractions = {k[len("mismatch_"):]: v for k, v in self.plant.items()
-                     if k.startswith("mismatch_") and v != 0.0}  # fmt: skip
+        fractions = {
+            k[len("mismatch_") :]: v
+            for k, v in self.plant.items()
+            if k.startswith("mismatch_") and v != 0.0
+        }
         return mismatched(self.params, **fractions) if fractions else self.params
 
     def simulate_options(self) -> dict[str, Any]:
@@ -348,9 +365,17 @@ def pose_state(params: SystemParams, spec: Mapping[str, Any]) -> NDArray[np.floa
         return v / np.linalg.norm(v)
 
     return admissible_state(
-        params, spec["p"], unit("n"), unit("n1"), unit("n2"), spec["v"], spec["omega"],
-        spec["omega1"], spec["omega2"], r=[unit("r1"), unit("r2")],
-    )  # fmt: skip
+        params,
+        spec["p"],
+        unit("n"),
+        unit("n1"),
+        unit("n2"),
+        spec["v"],
+        spec["omega"],
+        spec["omega1"],
+        spec["omega2"],
+        r=[unit("r1"), unit("r2")],
+    )
 
 
 def paper_state(params: SystemParams) -> NDArray[np.float64]:

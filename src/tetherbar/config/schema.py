@@ -207,8 +207,16 @@ def _field_key(cls: type, name: str, default: Any, default_doc: str | None = Non
     and their reason are the field's metadata (``> 0`` where the lower bound is positive)."""
     md = {f.name: f for f in dataclasses.fields(cls)}[name].metadata
     lo = md["bounds"][0]
-    return Key("float", md["doc"], default=default, default_doc=default_doc, unit=md["unit"],
-               gt=0.0 if lo > 0 else None, bounds=md["bounds"], why=md["why"])  # fmt: skip
+    return Key(
+        "float",
+        md["doc"],
+        default=default,
+        default_doc=default_doc,
+        unit=md["unit"],
+        gt=0.0 if lo > 0 else None,
+        bounds=md["bounds"],
+        why=md["why"],
+    )
 
 
 _CIRCLE, _EIGHT, _HOVER, _P2P = ({"circle"}, {"figure-eight"}, {"hover"}, {"point-to-point"})
