@@ -23,9 +23,9 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..cli import UsageError, output_dir, shorten
+from ..config import load_scenario
 from ..control import Controller
 from ..export import export_c
-from ..config import load_scenario
 
 __all__ = ["register", "run"]
 

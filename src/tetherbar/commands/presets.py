@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import tomllib
 from typing import Any
 
 from ..cli import EXIT_OK
-from ..config import preset_names, preset_text
+from ..config import load_scenario, preset_names
 
 __all__ = ["register", "run", "preset_lines"]
 
@@ -28,10 +27,8 @@ def preset_lines() -> list[str]:
     """``name  mode  duration  description`` for each preset."""
     rows = []
     for name in preset_names():
-        data = tomllib.loads(preset_text(name))
-        mode = str(data.get("mode", "exact"))
-        duration = f"{float(data.get('duration', 30.0)):g} s"
-        rows.append((name, mode, duration, str(data.get("description", ""))))
+        s = load_scenario(name, check_well_posedness=False)
+        rows.append((name, s.mode, f"{s.duration:g} s", s.description))
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     return [
         f"{n.ljust(widths[0])}  {m.ljust(widths[1])}  {d.rjust(widths[2])}  {text}"

@@ -29,9 +29,9 @@ from typing import Any
 
 from ..analysis.compare import comparison, comparison_markdown, deviation_from_authors
 from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, clear_outputs, output_dir, shorten
+from ..config import load_scenario
 from ..paper import load_authors_run
 from ..results import save_result
-from ..config import load_scenario
 from ..sim.result import SimulationResult
 from ._shared import (
     ProgressBar,

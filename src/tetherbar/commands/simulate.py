@@ -37,9 +37,9 @@ import numpy as np
 from .. import __version__
 from ..analysis.trajectory import trajectory_columns, write_csv
 from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, clear_outputs, one_line, output_dir, shorten
+from ..config import Scenario
 from ..control import ControlDomainError
 from ..results import save_result
-from ..config import Scenario
 from ..sim.result import SimulationResult
 from ._shared import (
     FIGURE_DPI,

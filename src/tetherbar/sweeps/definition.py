@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..params import Gains, SystemParams
 from ..config import value_text
+from ..params import Gains, SystemParams
 from ..state import shorten
 from .axes import Axis, flatten_axes, parse_axis
 from .errors import SweepError, check_keys, fail, finite, number

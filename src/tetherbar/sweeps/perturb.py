@@ -7,7 +7,6 @@ axes move the initial state (:func:`initial_state`).
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,9 +15,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..config import Scenario, load_scenario, parse_scenario
+from ..config.toml import loads
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
-from ..config import Scenario, load_scenario, parse_scenario
 from ..state import ZBAR, X, thrust_directions
 from ..transforms import admissible_state, to_cascade
 from .axes import Axis
@@ -55,7 +55,7 @@ def load_base(
     try:
         if scenario_text is not None and not Path(scenario).is_file():
             name = Path(scenario).name
-            doc = tomllib.loads(scenario_text)
+            doc = loads(scenario_text, name)
             sc = parse_scenario(doc, list(overrides), source=name, name=Path(name).stem)
         else:
             sc = load_scenario(scenario, list(overrides))
