@@ -19,7 +19,6 @@ from numpy.typing import ArrayLike, NDArray
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR_SIZE, check_number, check_vector, pair
-from ..symbolic.backend import FastFunction, compile_function
 from .errors import IllPosedError, NonFiniteError, ThrottleUndefinedError
 from .graphs import ControllerGraphs, build_graphs
 from .wellposedness import WellPosedness, well_posedness
@@ -143,10 +142,7 @@ class Controller:
             backstepping_zeta=self.backstepping_zeta,
         )
         self.compiled = bool(compiled)
-        self._fast = {name: FastFunction(f) for name, f in self.graphs.items()}
-        if self.compiled:
-            for name in ("vehicle", "ucl_checked"):
-                self._fast[name] = FastFunction(compile_function(getattr(self.graphs, name)))
+        self._fast = self.graphs.fast_functions(("vehicle", "ucl_checked") if self.compiled else ())
 
     # ------------------------------------------------------------------------------------
     # evaluation

@@ -17,7 +17,7 @@ differences are taken the same way (theory §8.1-§8.2), and everything else is 
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -28,10 +28,12 @@ from ..reference import PoseReference
 from ..state import X_SIZE, Z_SIZE, ZBAR, ZBAR_SIZE, X, pair
 from ..symbolic import cascade as cascade_sym
 from ..symbolic import dynamics as dyn
+from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.geometry import cross, dot, norm, nrm, proj, sqnorm
 from . import bounded, cable, vehicle
 
 __all__ = [
+    "GraphRecord",
     "ControllerGraphs",
     "DIAGNOSTIC_NAMES",
     "Step4Expressions",
@@ -53,8 +55,26 @@ DIAGNOSTIC_NAMES = (
 )  # fmt: skip
 
 
+class GraphRecord:
+    """What a frozen record of CasADi graphs (one dataclass field per graph) offers."""
+
+    def items(self) -> Iterator[tuple[str, ca.Function]]:
+        """``(name, function)`` for every graph, in field order."""
+        for f in fields(self):  # type: ignore[arg-type]
+            yield f.name, getattr(self, f.name)
+
+    def fast_functions(self, compiled: Iterable[str] = ()) -> dict[str, FastFunction]:
+        """A :class:`FastFunction` of every graph by name; those named in ``compiled`` are
+        first compiled to C (:func:`~tetherbar.symbolic.backend.compile_function`)."""
+        chosen = set(compiled)
+        return {
+            name: FastFunction(compile_function(f) if name in chosen else f)
+            for name, f in self.items()
+        }
+
+
 @dataclass(frozen=True)
-class ControllerGraphs:
+class ControllerGraphs(GraphRecord):
     """The controller's CasADi functions, one field per graph (inputs -> named outputs).
 
     Attributes
@@ -91,11 +111,6 @@ class ControllerGraphs:
     lyapunov: ca.Function
     equilibrium: ca.Function
     diagnostics: ca.Function
-
-    def items(self) -> Iterator[tuple[str, ca.Function]]:
-        """``(name, function)`` for every graph, in field order."""
-        for f in fields(self):
-            yield f.name, getattr(self, f.name)
 
 
 @dataclass(frozen=True)

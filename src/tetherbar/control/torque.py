@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -24,7 +24,6 @@ from ..reference import PoseReference
 from ..rigid import VehicleParams
 from ..state import X_RIGID_SIZE, XR, ZBAR, check_number, check_vector, pair, shorten
 from ..symbolic import dynamics as dyn
-from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.geometry import cross, dot, norm, nrm, proj, row_major, skew, sqnorm
 from .controller import (
     DOMAIN_TOLERANCE,
@@ -33,6 +32,7 @@ from .controller import (
     Controller,
 )
 from .errors import IllPosedError, NonFiniteError
+from .graphs import GraphRecord
 
 __all__ = ["RateGains", "TorqueController", "TorqueGraphs", "HEADING_CHECK_ORDER"]
 
@@ -132,7 +132,7 @@ def _heading_column(heading: HeadingFunction | None, t: Sym) -> Sym:
 
 
 @dataclass(frozen=True)
-class TorqueGraphs:
+class TorqueGraphs(GraphRecord):
     """The CasADi functions of step 5 and the yaw law, one field per graph.
 
     Attributes
@@ -161,11 +161,6 @@ class TorqueGraphs:
     desired_rate: ca.Function
     diagnostics: ca.Function
     equilibrium: ca.Function
-
-    def items(self) -> Iterator[tuple[str, ca.Function]]:
-        """``(name, function)`` for every graph, in field order."""
-        for f in fields(self):
-            yield f.name, getattr(self, f.name)
 
 
 class TorqueController:
@@ -262,10 +257,7 @@ class TorqueController:
         self.graphs: TorqueGraphs = self._build()
         self._check_heading(np.linspace(0.0, 30.0, 41))
         self.compiled = bool(compiled)
-        self._fast = {name: FastFunction(f) for name, f in self.graphs.items()}
-        if self.compiled:
-            for name in ("torque", "closed_loop"):
-                self._fast[name] = FastFunction(compile_function(getattr(self.graphs, name)))
+        self._fast = self.graphs.fast_functions(("torque", "closed_loop") if self.compiled else ())
 
     # ------------------------------------------------------------------------------------
     # graph construction
