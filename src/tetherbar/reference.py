@@ -250,15 +250,8 @@ class Circle(PoseReference):
     """
 
     def __init__(self, radius: float = 2.0, rate: float = 2 * math.pi / 15, height: float = 0.5):
-        radius = _real("Circle radius", radius)
-        rate, height = _real("Circle rate", rate), _real("Circle height", height)
-        if not (math.isfinite(radius) and radius > 0):
-            raise ReferenceError_(f"Circle radius must be finite and > 0 m, got {radius!r}")
-        if not (math.isfinite(rate) and rate != 0):
-            raise ReferenceError_(f"Circle rate must be finite and non-zero rad/s, got {rate!r}")
-        if not math.isfinite(height):
-            raise ReferenceError_(f"Circle height must be finite, got {height!r}")
-        self.radius, self.rate, self.height = float(radius), float(rate), float(height)
+        radius, rate, height = _path_arguments("Circle", "radius", radius, rate, height)
+        self.radius, self.rate, self.height = radius, rate, height
         s = -1.0 if rate > 0 else 1.0
         super().__init__(
             position=lambda t: [radius * np.cos(rate * t), radius * np.sin(rate * t), height],
@@ -287,15 +280,8 @@ class FigureEight(PoseReference):
     """
 
     def __init__(self, size: float = 1.5, rate: float = 2 * math.pi / 20, height: float = 0.5):
-        size = _real("FigureEight size", size)
-        rate, height = _real("FigureEight rate", rate), _real("FigureEight height", height)
-        if not (math.isfinite(size) and size > 0):
-            raise ReferenceError_(f"FigureEight size must be finite and > 0 m, got {size!r}")
-        if not (math.isfinite(rate) and rate != 0):
-            raise ReferenceError_(f"FigureEight rate must be finite and non-zero, got {rate!r}")
-        if not math.isfinite(height):
-            raise ReferenceError_(f"FigureEight height must be finite, got {height!r}")
-        self.size, self.rate, self.height = float(size), float(rate), float(height)
+        size, rate, height = _path_arguments("FigureEight", "size", size, rate, height)
+        self.size, self.rate, self.height = size, rate, height
         s = 1.0 if rate > 0 else -1.0
 
         def direction(t: Any) -> list[Any]:
@@ -344,6 +330,22 @@ def _real(name: str, value: Any) -> float:
             f"{name} must be a real number, got {shorten(value)} of type {type(value).__name__}"
         )
     return float(value)
+
+
+def _path_arguments(
+    kind: str, size_name: str, size: Any, rate: Any, height: Any
+) -> tuple[float, float, float]:
+    """The size (m, > 0), rate (rad/s, non-zero) and height (m) of a periodic path ``kind``,
+    checked; the messages name ``kind`` and the argument."""
+    size = _real(f"{kind} {size_name}", size)
+    rate, height = _real(f"{kind} rate", rate), _real(f"{kind} height", height)
+    if not (math.isfinite(size) and size > 0):
+        raise ReferenceError_(f"{kind} {size_name} must be finite and > 0 m, got {size!r}")
+    if not (math.isfinite(rate) and rate != 0):
+        raise ReferenceError_(f"{kind} rate must be finite and non-zero rad/s, got {rate!r}")
+    if not math.isfinite(height):
+        raise ReferenceError_(f"{kind} height must be finite, got {height!r}")
+    return size, rate, height
 
 
 class Hover(PoseReference):
