@@ -231,6 +231,15 @@ class Watch:
         if self.t is None or t < self.t:
             self.t, self.y = float(t), np.array(y, dtype=float)
 
+    def step(self, solver: Any) -> tuple[str | None, bool]:
+        """Reset, then take one step of the SciPy ``solver``: ``(its message, broken)``, broken
+        when the step reached a non-finite time (:class:`NonFiniteTime`)."""
+        self.reset()
+        try:
+            return solver.step(), False
+        except NonFiniteTime as exc:
+            return str(exc), True
+
 
 Stage = tuple[str, Callable[[float, NDArray[np.float64]], Any]]
 

@@ -223,12 +223,7 @@ def _run(
         switched = False
         while solver.status == "running":
             t_old, y_old = solver.t, solver.y.copy()
-            watch.reset()
-            try:
-                msg = solver.step()
-                broken = False
-            except NonFiniteTime as exc:
-                msg, broken = str(exc), True
+            msg, broken = watch.step(solver)
             steps += 1
             if broken or solver.status == "failed":
                 if run.t[-1] < t_old:

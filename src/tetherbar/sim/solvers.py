@@ -212,12 +212,7 @@ def _adaptive(
     status, message, t_event = Status.SUCCESS, "reached t_final", None
     while solver.status == "running":
         t_old, y_old = solver.t, solver.y.copy()
-        watch.reset()
-        try:
-            msg = solver.step()
-            broken = False
-        except NonFiniteTime as exc:
-            msg, broken = str(exc), True
+        msg, broken = watch.step(solver)
         stats["steps"] += 1
         if broken or solver.status == "failed" or not np.all(np.isfinite(solver.y)):
             # the last accepted state is kept; a failure next to a domain edge is that edge
