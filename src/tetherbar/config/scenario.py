@@ -93,9 +93,12 @@ _NOISE = ("position", "direction", "velocity", "angular_velocity")
 
 @dataclass(frozen=True)
 class Setup:
-    """A scenario's objects, built: what ``tb.simulate`` and the figures take.
+    """A scenario's objects, built: what ``tb.simulate``, the sweeps and the figures take.
 
     :meth:`Scenario.setup` builds it; :func:`tetherbar.paper.setup` is that of a paper preset.
+    ``initial_kind`` is the ``[initial]`` table's kind (``"equilibrium"``: ``zbar0`` is the
+    controller's equilibrium, so it depends on the gains); ``options`` are the keyword
+    arguments of :func:`tetherbar.simulate` from the ``[integrator]`` table.
     """
 
     params: SystemParams
@@ -104,6 +107,9 @@ class Setup:
     zbar0: NDArray[np.float64]
     t_final: float
     mode: Literal["exact", "paper"]
+    throttle: Literal["cascade", "naive"] = "cascade"
+    initial_kind: str = "paper"
+    options: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -220,6 +226,9 @@ class Scenario:
             zbar0=self.initial_state(),
             t_final=self.duration,
             mode=self.mode,
+            throttle=self.throttle,
+            initial_kind=self.initial["kind"],
+            options=self.simulate_options(),
         )
 
     def plant_options(self) -> PlantOptions | None:

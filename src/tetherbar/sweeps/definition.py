@@ -23,12 +23,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..config import value_text
+from ..config import Setup, value_text
 from ..params import Gains, SystemParams
 from ..state import shorten
 from .axes import Axis, flatten_axes, parse_axis
 from .errors import SweepError, check_keys, fail, finite, number
-from .perturb import BaseScenario, load_base
+from .perturb import load_base
 
 __all__ = ["COMPILE_THRESHOLD", "SweepDefinition", "load_sweep", "parse_sweep", "presets"]
 
@@ -466,7 +466,7 @@ def _looks_like_file(name: str) -> bool:
     return name.endswith((".toml", ".json")) or os.sep in name or "/" in name
 
 
-def _check_axis_values(source: str, base: BaseScenario, axes: Sequence[Axis]) -> None:
+def _check_axis_values(source: str, base: Setup, axes: Sequence[Axis]) -> None:
     """Gains and parameters are validated on construction: try every grid value (and the
     bounds of a uniform axis) once here, so that a bad value is a usage error, not a row."""
     for a in axes:

@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..config import Scenario, load_scenario, parse_scenario
+from ..config import Setup, load_scenario, parse_scenario
 from ..config.toml import loads
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
@@ -24,30 +23,13 @@ from ..transforms import admissible_state, to_cascade
 from .axes import Axis
 from .errors import fail
 
-__all__ = ["BaseScenario", "load_base", "structure", "initial_state"]
-
-
-@dataclass(frozen=True)
-class BaseScenario:
-    """What a sweep needs of its base scenario."""
-
-    params: SystemParams
-    gains: Gains
-    reference: PoseReference
-    zbar0: NDArray[np.float64]
-    t_final: float
-    mode: str
-    throttle: str = "cascade"
-    #: ``simulate`` options of the scenario that the sweep keeps (method, dt, max_step).
-    sim_options: Mapping[str, Any] = field(default_factory=dict)
-    #: The initial state is the controller's equilibrium: it depends on the gains.
-    equilibrium_start: bool = False
+__all__ = ["load_base", "structure", "initial_state"]
 
 
 def load_base(
     scenario: str, overrides: Sequence[str], scenario_text: str | None, source: str
-) -> BaseScenario:
-    """The base scenario, through :func:`tetherbar.config.load_scenario`.
+) -> Setup:
+    """The base scenario, through :func:`tetherbar.config.load_scenario`, built.
 
     A worker on another machine cannot read the scenario's path: the file's text travels with
     the sweep (``scenario_text``) and is parsed from memory (nothing is written to disk).
@@ -61,28 +43,11 @@ def load_base(
             sc = load_scenario(scenario, list(overrides))
     except (OSError, ValueError) as exc:
         raise fail(source, f"[sweep] scenario {scenario!r}: {exc}") from exc
-    return _adapt(sc)
-
-
-def _adapt(sc: Scenario) -> BaseScenario:
-    """A :class:`tetherbar.config.Scenario` as a :class:`BaseScenario`."""
-    equilibrium = sc.initial.get("kind") == "equilibrium"
-    opts = sc.simulate_options()
-    return BaseScenario(
-        params=sc.params,
-        gains=sc.gains,
-        reference=sc.build_reference(),
-        zbar0=np.asarray(sc.initial_state(), dtype=float),
-        t_final=float(sc.duration),
-        mode=sc.mode,
-        throttle=sc.throttle,
-        sim_options={k: opts[k] for k in ("method", "dt", "max_step") if k in opts},
-        equilibrium_start=equilibrium,
-    )
+    return sc.setup()
 
 
 def structure(
-    base: BaseScenario, axes: Sequence[Axis], inputs: Mapping[str, float]
+    base: Setup, axes: Sequence[Axis], inputs: Mapping[str, float]
 ) -> tuple[SystemParams, Gains, SystemParams]:
     """``(params, gains, plant)`` of one run: the base scenario's, changed by its structure axes.
 

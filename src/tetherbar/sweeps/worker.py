@@ -165,8 +165,8 @@ class Worker:
                     params,
                     gains,
                     b.reference,
-                    mode=b.mode,  # type: ignore[arg-type]
-                    throttle=b.throttle,  # type: ignore[arg-type]
+                    mode=b.mode,
+                    throttle=b.throttle,
                     compiled=compiled,
                 )
                 closed_loop(ctrl, plant, "vehicle")  # compile (or load) now, under the lock
@@ -183,7 +183,7 @@ class Worker:
         try:
             params, gains, plant = structure(b, self.axes, inputs)
             ctrl = self.controller(params, gains, plant)
-            if b.equilibrium_start:
+            if b.initial_kind == "equilibrium":
                 start, start_params = np.asarray(ctrl.equilibrium(0.0), dtype=float), params
             else:
                 start, start_params = b.zbar0, b.params
@@ -199,7 +199,7 @@ class Worker:
                     rtol=sim["rtol"],
                     atol=sim["atol"],
                     sample_dt=sim["sample_dt"],
-                    **b.sim_options,
+                    **{k: b.options[k] for k in ("method", "dt", "max_step")},
                 )
             row.update(result_row(res, ctrl.well_posedness.rigorous_slack))
         except Exception as exc:  # noqa: BLE001 - a run's failure is data, kept in its row
