@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .state import shorten
+from .state import as_float_array, shorten
 
 __all__ = [
     "ReferenceError_",
@@ -145,12 +145,9 @@ class PoseReference:
         if check_times is None:
             times = np.linspace(0.0, 30.0, 41)
         else:
-            try:
-                times = np.asarray(check_times, dtype=float)
-            except (TypeError, ValueError) as exc:
-                raise ReferenceError_(
-                    f"check_times must be a sequence of times (s), got {shorten(check_times)}"
-                ) from exc
+            times = as_float_array(
+                "check_times", check_times, "a sequence of times (s)", ReferenceError_
+            )
             if times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times)):
                 raise ReferenceError_(
                     f"check_times must be a non-empty sequence of finite times (s), got "

@@ -41,6 +41,7 @@ __all__ = [
     "NU",
     "PAIR",
     "pair",
+    "as_float_array",
     "check_vector",
     "check_number",
     "shorten",
@@ -166,6 +167,19 @@ def shorten(value: Any, limit: int = ECHO_LIMIT) -> str:
     return text
 
 
+def as_float_array(
+    name: str, value: Any, expected: str, error: type[Exception] = ValueError
+) -> NDArray[np.float64]:
+    """``value`` as a float array, else ``error``: "``name`` must be ``expected``, got ...".
+
+    Only the conversion is checked; the shape and the values are the caller's.
+    """
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise error(f"{name} must be {expected}, got {shorten(value)}") from exc
+
+
 def check_vector(name: str, value: ArrayLike, sizes: int | tuple[int, ...]) -> NDArray[np.float64]:
     """Return ``value`` as a finite float array of one of the expected lengths, or raise.
 
@@ -189,12 +203,7 @@ def check_vector(name: str, value: ArrayLike, sizes: int | tuple[int, ...]) -> N
         raise ValueError(
             f"{name} must be a numeric array of shape {expected}, got {shorten(value)}"
         )
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError, OverflowError) as exc:
-        raise ValueError(
-            f"{name} must be a numeric array of shape {expected}, got {shorten(value)}"
-        ) from exc
+    arr = as_float_array(name, value, f"a numeric array of shape {expected}")
     if arr.ndim != 1 or arr.shape[0] not in accepted:
         raise ValueError(f"{name} must have shape {expected}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

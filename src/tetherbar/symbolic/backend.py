@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ..state import check_vector, shorten
+from ..state import as_float_array, check_vector
 
 __all__ = [
     "is_symbolic",
@@ -97,12 +97,7 @@ def stack_pairs(name: str, value: Any, *, check: bool = False) -> Any:
     if not check:
         arr = np.asarray(value, dtype=float)
     else:
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(
-                f"{name} must be a numeric array of shape (2, 3), got {shorten(value)}"
-            ) from exc
+        arr = as_float_array(name, value, "a numeric array of shape (2, 3)")
     if arr.shape not in ((2, 3), (6,)):
         raise ValueError(f"{name} must have shape (2, 3) or (6,), got shape {arr.shape}")
     return check_vector(name, arr.reshape(6), 6) if check else arr.reshape(6)
