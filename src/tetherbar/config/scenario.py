@@ -483,9 +483,7 @@ def parse_scenario(
     :func:`load_scenario`. ``name`` is the default of the ``name`` key."""
     try:
         return _parse(data, overrides, name, check_well_posedness, source)
-    except ScenarioError as exc:
-        if str(exc).startswith(source + ":"):
-            raise
+    except ScenarioError as exc:  # the checks name the key; the message starts with the source
         raise ScenarioError(f"{source}: {exc}", exc.key) from None
 
 
