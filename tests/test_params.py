@@ -5,11 +5,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from typing import Any
 
 import pytest
 
 import tetherbar as tb
-from tetherbar.params import bounds
+from tetherbar.params import ParamsError, bounds, describe
 
 PAPER = {
     "m": 0.5,
@@ -327,3 +328,35 @@ def test_gains_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         g.k = 1.0  # type: ignore[misc]
     assert g.k == pytest.approx(13.7953125, rel=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("cls", "changes", "fields", "kind"),
+    [
+        (tb.SystemParams, {"l1": -1.0}, ("l1",), ValueError),
+        (tb.SystemParams, {"g": 1e3}, ("g",), ValueError),
+        (tb.SystemParams, {"J": math.nan}, ("J",), ValueError),
+        (tb.SystemParams, {"m2": "1"}, ("m2",), TypeError),
+        (tb.SystemParams, {"d1": 0.3, "d2": 0.295}, ("d1", "d2"), ValueError),
+        (tb.Gains, {"kd_n": 1e6}, ("kd_n", "sd"), ValueError),
+        (tb.Gains, {"k_r": True}, ("k_r",), TypeError),
+    ],
+)
+def test_refusals_name_their_fields(
+    cls: type, changes: dict[str, Any], fields: tuple[str, ...], kind: type
+) -> None:
+    """The refused fields are an attribute (the scenario loader names its key from it, never
+    from the message), and the message names each of them as Class.field."""
+    with pytest.raises(ParamsError) as info:
+        cls.paper().replace(**changes)  # type: ignore[attr-defined]
+    assert info.value.fields == fields
+    assert isinstance(info.value, kind)
+    assert all(f"{cls.__name__}.{f}" in str(info.value) for f in fields)
+
+
+def test_describe_is_the_fields_meaning_and_unit() -> None:
+    for cls in (tb.SystemParams, tb.Gains):
+        for f in dataclasses.fields(cls):
+            unit = f.metadata["unit"]
+            assert describe(cls, f.name) == f.metadata["doc"] + (f", {unit}" if unit else "")
+    assert describe(tb.Gains, "kp") == "position law, proportional gain, 1/s^2"
