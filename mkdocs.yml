@@ -107,7 +107,7 @@ nav:
       - tetherbar.reference: api/reference.md
       - tetherbar.control: api/control.md
       - tetherbar.sim: api/sim.md
-      - tetherbar.scenario: api/scenario.md
+      - tetherbar.config: api/scenario.md
       - tetherbar.results: api/results.md
       - tetherbar.paper: api/paper.md
       - tetherbar.analysis: api/analysis.md

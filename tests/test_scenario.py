@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 import tetherbar as tb
 from tetherbar import config as sc
+from tetherbar import state
 from tetherbar.commands._shared import ProgressBar
 from tetherbar.config import ScenarioError, load_scenario, parse_scenario, value_text
 
@@ -53,17 +54,60 @@ def test_preset_round_trips_through_to_toml(name: str) -> None:
 
 
 @pytest.mark.parametrize(("preset", "mode"), [("paper-fig4", "paper"), ("paper-circle", "exact")])
-def test_paper_presets_are_the_paper_setup(preset: str, mode: Any) -> None:
+def test_paper_presets_are_the_papers_scenario(preset: str, mode: Any) -> None:
+    """The two presets are the paper's section VII: its system and the authors' gains, the
+    circle of radius 2 m at 0.5 m at the authors' rate (paper mode, 12.99 s) or the text's
+    (exact mode, 30 s), from the paper's initial state; tb.paper.setup(mode) is that preset."""
     s = load_scenario(preset)
-    setup = tb.paper.setup(mode)
-    assert s.mode == setup.mode
-    assert s.duration == setup.t_final
-    assert s.params == setup.params
-    assert s.gains == setup.gains
-    assert s.build_reference().describe() == setup.reference.describe()
-    np.testing.assert_array_equal(s.initial_state(), setup.zbar0)
+    assert (s.mode, s.duration) == (mode, 12.99 if mode == "paper" else 30.0)
+    assert s.params == tb.SystemParams.paper()
+    assert s.gains == tb.Gains.paper()
+    rate = tb.paper.AUTHORS_RATE if mode == "paper" else tb.paper.PAPER_RATE
+    assert s.reference == {"kind": "circle", "radius": 2.0, "rate": rate, "height": 0.5}
+    assert s.initial == {"kind": "paper"}
     assert s.integrator["method"] == ("euler" if mode == "paper" else "DOP853")
     assert s.integrator["dt"] == tb.sim.PAPER_DT
+    setup = tb.paper.setup(mode)
+    assert (setup.params, setup.gains, setup.t_final, setup.mode) == (
+        s.params, s.gains, s.duration, mode,
+    )  # fmt: skip
+    assert setup.reference.describe() == s.build_reference().describe()
+    np.testing.assert_array_equal(setup.zbar0, s.initial_state())
+    assert tb.paper.setup(mode, t_final=0.25).t_final == 0.25
+
+
+def test_paper_initial_state() -> None:
+    """The paper's start (theory §10.3): bar at the origin along e1, cables vertical, at rest,
+    thrust along e3; for other parameters too (the attachments and lengths follow)."""
+    p = tb.SystemParams.paper().replace(d1=0.3, l2=1.1)
+    z = tb.paper.initial_state(p)
+    np.testing.assert_array_equal(state.bar_position(z), [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(state.bar_direction(z), [1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(state.vehicle_positions(z), [[0.3, 0.0, 0.5], [-0.55, 0.0, 1.1]])
+    np.testing.assert_array_equal(state.vehicle_velocities(z), np.zeros((2, 3)))
+    np.testing.assert_array_equal(state.bar_velocity(z), [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(state.bar_angular_velocity(z), [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(state.thrust_directions(z), [[0.0, 0.0, 1.0]] * 2)
+
+
+def test_mismatched_plant_starts_on_its_own_manifold() -> None:
+    """With plant.mismatch_l1/l2/d1/d2 the nominal initial state is not on the plant's manifold
+    (tb.simulate refuses it); Scenario.simulate starts the plant from its projection."""
+    s = load_scenario("paper-circle", ["duration=0.05", "plant.mismatch_l1=0.1",
+                                       "plant.mismatch_l2=-0.1", "plant.mismatch_d1=0.05",
+                                       "plant.mismatch_d2=-0.05"])  # fmt: skip
+    plant, zbar0 = s.plant_params(), s.initial_state()
+    with pytest.raises(ValueError, match="manifold"):
+        tb.model.check_admissible(plant, "zbar0", zbar0)
+    res = s.simulate()
+    assert res.success, res.status
+    projected = tb.model.project(plant, zbar0)
+    tb.model.check_admissible(plant, "zbar0", projected)
+    np.testing.assert_allclose(res.state[0], projected, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(state.bar_position(res.state[0]), state.bar_position(zbar0))
+    # the nominal plant starts from the nominal state itself
+    nominal = s.with_overrides([f"plant.mismatch_{n}=0.0" for n in ("l1", "l2", "d1", "d2")])
+    np.testing.assert_array_equal(nominal.simulate().state[0], zbar0)
 
 
 # --- defaults and objects ---------------------------------------------------------------------
@@ -124,11 +168,13 @@ def test_pose_initial_state_is_admissible() -> None:
     )  # fmt: skip
     z = s.initial_state()
     p = s.params
-    assert float(np.abs(tb.model.constraint_residual(p, z[:24])).max()) < 1e-12
-    n1 = (z[6:9] - z[0:3] - p.d1 * z[3:6]) / p.l1
+    assert float(np.abs(tb.model.constraint_residual(p, state.z_of(z))).max()) < 1e-12
+    p1 = state.vehicle_positions(z)[0]
+    n1 = (p1 - state.bar_position(z) - p.d1 * state.bar_direction(z)) / p.l1
     np.testing.assert_allclose(n1, np.array([1.0, 0.0, 1.0]) / math.sqrt(2), atol=1e-15)
-    np.testing.assert_allclose(z[24:27], n1, atol=1e-15)  # r1 = n1
-    np.testing.assert_allclose(z[27:30], [0.0, 0.0, 1.0])  # r2 = n2 = e3
+    r1, r2 = state.thrust_directions(z)
+    np.testing.assert_allclose(r1, n1, atol=1e-15)  # r1 = n1
+    np.testing.assert_allclose(r2, [0.0, 0.0, 1.0])  # r2 = n2 = e3
 
 
 def test_equilibrium_initial_state_is_the_controllers() -> None:
@@ -365,22 +411,30 @@ def test_progress_bar_off_when_quiet_or_not_a_terminal() -> None:
     assert not ProgressBar.for_terminal(1.0, quiet=True).enabled
 
 
-def test_the_reference_documents_every_key() -> None:
-    """docs/scenario-files.md has a row for every key of the schema, in its table."""
+@pytest.mark.parametrize("table", ("", *sc.TABLES))
+def test_the_docs_key_tables_are_the_schemas(table: str) -> None:
+    """docs/scenario-files.md lists each table's keys exactly as the schema renders them (value
+    with bounds, default, meaning, why): the schema is the one source, the docs follow it.
+    Regenerate a table with ``tetherbar.config.markdown_table(table)``."""
     doc = (Path(__file__).parents[1] / "docs" / "scenario-files.md").read_text()
-    for key, spec in sc.SCHEMA.items():
-        table, _, name = key.rpartition(".")
-        section = doc.split(f"### `[{table}]`" if table else "### Top level")[1].split("###")[0]
-        assert f"| `{name}` | {spec.type_text()} |" in section, key
+    keys = doc.split("## Keys\n")[1].split("## The presets\n")[0]
+    section = keys.split(f"### `[{table}]`\n" if table else "### Top level\n")[1].split("###")[0]
+    rows = "".join(line + "\n" for line in section.splitlines() if line.startswith("|"))
+    assert rows == sc.markdown_table(table)
+    names = [k.rpartition(".")[2] for k in sc.SCHEMA if k.rpartition(".")[0] == table]
+    assert [line.split(" | ")[0][3:-1] for line in rows.splitlines()[2:]] == names
 
 
-def test_setup_is_a_paper_setup() -> None:
-    """Scenario.setup() stands in for tb.paper.setup (the robustness command uses it)."""
-    s = load_scenario("paper-circle").setup()
-    ref = tb.paper.setup("exact")
-    assert (s.params, s.gains, s.t_final, s.mode) == (ref.params, ref.gains, ref.t_final, "exact")
-    assert s.reference.describe() == ref.reference.describe()
-    np.testing.assert_array_equal(s.zbar0, ref.zbar0)
+def test_setup_builds_the_scenarios_objects() -> None:
+    """Scenario.setup() builds what tb.simulate takes (the robustness command uses it)."""
+    s = load_scenario("hover-step")
+    setup = s.setup()
+    assert (setup.params, setup.gains, setup.t_final, setup.mode) == (
+        s.params, s.gains, s.duration, s.mode,
+    )  # fmt: skip
+    assert isinstance(setup.reference, tb.reference.Hover)
+    assert setup.reference.describe() == s.build_reference().describe()
+    np.testing.assert_array_equal(setup.zbar0, s.initial_state())
 
 
 def test_plant_table_reaches_the_simulation(tmp_path: Path) -> None:
@@ -393,7 +447,7 @@ def test_plant_table_reaches_the_simulation(tmp_path: Path) -> None:
     assert windy.plant_params().m == pytest.approx(1.2 * s.params.m)
     calm, blown = s.simulate(), windy.simulate()
     assert calm.success and blown.success
-    assert blown.state[-1, 2] < calm.state[-1, 2] - 0.01  # pushed down and heavier: lower
+    assert blown.p[-1, 2] < calm.p[-1, 2] - 0.01  # pushed down and heavier: lower
     path = tmp_path / "windy.toml"
     path.write_text(windy.to_toml())
     assert load_scenario(str(path)).plant == windy.plant
