@@ -19,6 +19,7 @@ import functools
 import math
 import time
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import numpy as np
@@ -39,6 +40,7 @@ __all__ = [
     "Budget",
     "Watch",
     "Probe",
+    "Supervision",
 ]
 
 #: A tension reaching zero with ``|T_icl|`` below this (N) is reported as ``ILL_POSED``.
@@ -406,3 +408,13 @@ class Budget:
                 f"{self._what(t_final)}: pass max_steps={steps} to allow them, or take "
                 "fewer, longer steps"
             )
+
+
+@dataclass(frozen=True)
+class Supervision:
+    """What watches an integration besides its vector field: the ``budget`` of steps and wall
+    time, the ``probe`` that explains a non-finite value, and ``progress(t)``, if any."""
+
+    budget: Budget
+    probe: Probe
+    progress: Callable[[float], None] | None = None

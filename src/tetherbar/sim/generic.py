@@ -25,7 +25,7 @@ from ..state import ZBAR, ZBAR_SIZE, bar_direction, bar_position
 from ..symbolic.backend import FastFunction
 from ..symbolic.dynamics import cable_directions_flat, constraint_residual, tensions, vector_field
 from ..symbolic.geometry import cross, dot
-from .events import Probe
+from .events import Probe, Supervision
 from .margins import MARGINS
 from .result import Integration, SimulationResult, assemble
 
@@ -121,7 +121,7 @@ class CallablePlant:
         ]  # fmt: skip
         probe = Probe(reference or _NoReference(), stages, ZBAR_SIZE)
         run = args.adaptive().integrate(
-            rhs, monitor, zbar0, args.t_final, args.progress, args.budget(), probe
+            rhs, monitor, zbar0, args.t_final, Supervision(args.budget(), probe, args.progress)
         )
         if command.error is not None and not run.status.ok:
             run.message += f" The {name} raised {type(command.error).__name__}: {command.error}"

@@ -32,7 +32,7 @@ from ..model import check_admissible
 from ..params import SystemParams
 from ..state import Z_SIZE, ZBAR_SIZE, check_number
 from ..symbolic.backend import FastFunction, compile_function
-from .events import MAX_SAMPLES, Budget, Probe, vehicle_stages
+from .events import MAX_SAMPLES, Budget, Probe, Supervision, vehicle_stages
 from .generic import CallablePlant
 from .hybrid import HybridPlant
 from .loops import Loop, LoopKind, closed_loop, sample_outputs
@@ -381,12 +381,12 @@ class IdealPlant:
         wall0 = time.perf_counter()
         loop = closed_loop(controller, self.params, self.kind)
         probe = loop_probe(controller, loop, self.kind)
-        budget = args.budget()
+        supervision = Supervision(args.budget(), probe, args.progress)
         if args.method == "euler":
-            run = Euler(args.dt).integrate(loop, s0, args.t_final, args.progress, budget, probe)
+            run = Euler(args.dt).integrate(loop, s0, args.t_final, supervision)
         else:
             run = args.adaptive().integrate(
-                loop.fast_rhs, loop.fast_monitor, s0, args.t_final, args.progress, budget, probe
+                loop.fast_rhs, loop.fast_monitor, s0, args.t_final, supervision
             )
         outputs = sample_outputs(loop, run.t, run.states)
         return assemble(
@@ -433,8 +433,9 @@ class RealisticPlant:
                                lambda t, s: fns["rhs"](t, s)[0]),
                 ZBAR_SIZE,
             )  # fmt: skip
+            supervision = Supervision(budget, probe, args.progress)
             run = args.adaptive().integrate(
-                fns["rhs"], fns["monitor"], s0, args.t_final, args.progress, budget, probe
+                fns["rhs"], fns["monitor"], s0, args.t_final, supervision
             )
             f = cont_outputs
             if len(run.t):

@@ -31,6 +31,7 @@ from .events import (
     NonFiniteTime,
     Probe,
     Stage,
+    Supervision,
     Watch,
     all_finite,
     controller_stages,
@@ -65,28 +66,17 @@ class Euler:
 
     @quiet
     def integrate(
-        self,
-        loop: Any,
-        s0: NDArray[np.float64],
-        t_final: float,
-        progress: Callable[[float], None] | None,
-        budget: Budget,
-        probe: Probe,
+        self, loop: Any, s0: NDArray[np.float64], t_final: float, supervision: Supervision
     ) -> Integration:
         """Integrate the closed loop ``loop`` (its ``fast_euler(t, s, dt) -> (s_next,
         margins)`` and ``size``) from ``s0`` to ``t_final``."""
-        return _euler(loop, s0, t_final, self.dt, progress, budget, probe)
+        return _euler(loop, s0, t_final, self.dt, supervision)
 
 
 def _euler(
-    loop: Any,
-    s0: NDArray[np.float64],
-    t_final: float,
-    dt: float,
-    progress: Callable[[float], None] | None,
-    budget: Budget,
-    probe: Probe,
+    loop: Any, s0: NDArray[np.float64], t_final: float, dt: float, supervision: Supervision
 ) -> Integration:
+    progress, budget, probe = supervision.progress, supervision.budget, supervision.probe
     n = int(math.floor(t_final / dt + 1e-9)) + 1
     states = np.empty((n, loop.size))
     step = loop.fast_euler
@@ -145,15 +135,13 @@ class Adaptive:
         monitor: Fn,
         s0: NDArray[np.float64],
         t_final: float,
-        progress: Callable[[float], None] | None,
-        budget: Budget,
-        probe: Probe,
+        supervision: Supervision,
     ) -> Integration:
         """Integrate ``s' = rhs(t, s)[0]`` from ``s0``, watching ``monitor(t, s)[0]`` (the
         margins of :data:`tetherbar.sim.margins.MARGINS`, the first ones or all)."""
         run = _adaptive(
             rhs, monitor, s0, t_final, SOLVERS[self.method], self.rtol, self.atol,
-            self.sample_dt, self.max_step, progress, budget, probe,
+            self.sample_dt, self.max_step, supervision,
         )  # fmt: skip
         run.stats.update({"method": self.method, "rtol": self.rtol, "atol": self.atol})
         return run
@@ -169,10 +157,9 @@ def _adaptive(
     atol: float,
     sample_dt: float,
     max_step: float,
-    progress: Callable[[float], None] | None,
-    budget: Budget,
-    probe: Probe,
+    supervision: Supervision,
 ) -> Integration:
+    progress, budget, probe = supervision.progress, supervision.budget, supervision.probe
     n_grid = int(math.floor(t_final / sample_dt + 1e-9)) + 1
     grid = np.arange(n_grid) * sample_dt
     if grid[-1] < t_final - 1e-12:
@@ -331,88 +318,84 @@ class ZeroOrderHold:
     ) -> Integration:
         """Fly the plant functions ``fns`` (:func:`tetherbar.sim.plant.plant_functions`);
         the record's ``applied`` holds what the plant applied."""
-        return _sampled(self, controller, fns, s0, t_final, progress, budget)
+        period = 1.0 / self.control_rate
+        n_steps = int(math.floor(t_final / period + 1e-9))
+        n_sub = max(1, math.ceil(period / self.max_substep - 1e-9))
+        h = period / n_sub
+        rng = np.random.default_rng(self.noise.seed) if self.noise else None
+        command, outputs, rk4, project = fns["command"], fns["outputs"], fns["rk4"], fns["project"]
+        ts: list[float] = []
+        states: list[NDArray[np.float64]] = []
+        rec: dict[str, list[NDArray[np.float64]]] = {
+            "U": [],
+            "omega_r": [],
+            "u": [],
+            "tensions": [],
+        }
+        status, message, t_event = Status.SUCCESS, "reached t_final", None
+        s = s0.copy()
+        held: dict[str, Any] = {}
 
+        def probe(zmeas: NDArray[np.float64]) -> Probe:
+            """The controller's quantities are those of the measured state; the plant's are
+            those of the true state under the held command."""
+            stages: list[Stage] = [("the measured state", lambda t, s: zmeas)]
+            stages += [(label, _at_state(fn, zmeas)) for label, fn in controller_stages(controller)]
+            stages += [
+                (
+                    "the cable tensions (T1, T2)",
+                    lambda t, s: outputs(t, s, held["U"], held["w"])[3],
+                ),
+                ("the RK4 substep", lambda t, s: rk4(t, s, held["U"], held["w"], h)[0]),
+            ]
+            return Probe(controller.reference, stages, ZBAR_SIZE)
 
-def _sampled(
-    options: ZeroOrderHold,
-    controller: Any,
-    fns: dict[str, Any],
-    s0: NDArray[np.float64],
-    t_final: float,
-    progress: Callable[[float], None] | None,
-    budget: Budget,
-) -> Integration:
-    period = 1.0 / options.control_rate
-    n_steps = int(math.floor(t_final / period + 1e-9))
-    n_sub = max(1, math.ceil(period / options.max_substep - 1e-9))
-    h = period / n_sub
-    rng = np.random.default_rng(options.noise.seed) if options.noise else None
-    command, outputs, rk4, project = fns["command"], fns["outputs"], fns["rk4"], fns["project"]
-    ts: list[float] = []
-    states: list[NDArray[np.float64]] = []
-    rec: dict[str, list[NDArray[np.float64]]] = {"U": [], "omega_r": [], "u": [], "tensions": []}
-    status, message, t_event = Status.SUCCESS, "reached t_final", None
-    s = s0.copy()
-    held: dict[str, Any] = {}
-
-    def probe(zmeas: NDArray[np.float64]) -> Probe:
-        """The controller's quantities are those of the measured state; the plant's are
-        those of the true state under the held command."""
-        stages: list[Stage] = [("the measured state", lambda t, s: zmeas)]
-        stages += [(label, _at_state(fn, zmeas)) for label, fn in controller_stages(controller)]
-        stages += [
-            ("the cable tensions (T1, T2)", lambda t, s: outputs(t, s, held["U"], held["w"])[3]),
-            ("the RK4 substep", lambda t, s: rk4(t, s, held["U"], held["w"], h)[0]),
-        ]
-        return Probe(controller.reference, stages, ZBAR_SIZE)
-
-    for k in range(n_steps + 1):
-        t = k * period
-        zmeas = s[:ZBAR_SIZE]
-        if rng is not None and options.noise is not None:
-            zmeas = project(noisy(zmeas, options.noise, rng))[0]
-        U, w, margins = command(t, zmeas)
-        U_app, w_app, u, tensions = outputs(t, s, U, w)
-        held.update(U=U, w=w)
-        ts.append(t)
-        states.append(s.copy())
-        for name, value in zip(rec, (U_app, w_app, u, tensions), strict=True):
-            rec[name].append(value)
-        both = np.concatenate([tensions, margins])
-        j = violation(both)
-        finite = all_finite(both) and all_finite(U) and all_finite(w)
-        if not finite:
-            status, t_event = Status.NON_FINITE, t
-            message = probe(zmeas).message(t, s, ts[max(k - 1, 0)])
-            if k > 0:  # the samples kept have finite outputs (the initial one is always kept)
-                ts.pop()
-                states.pop()
-                for values in rec.values():
-                    values.pop()
-            break
-        if j is not None:
-            status, t_event = MARGIN_STATUS[j], t
-            message = domain_message(j, t, float(both[j]))
-            break
-        if k == n_steps:
-            break
-        over = budget.wall_exceeded(k + 1, t)
-        if over is not None:
-            status, message, t_event = Status.BUDGET_EXCEEDED, over, t
-            break
-        for i in range(n_sub):
-            s_new = rk4(t + i * h, s, U, w, h)[0]
-            if not all_finite(s_new):
-                status, t_event = Status.NON_FINITE, t + i * h
-                message = probe(zmeas).message(t + i * h, s, t)
+        for k in range(n_steps + 1):
+            t = k * period
+            zmeas = s[:ZBAR_SIZE]
+            if rng is not None and self.noise is not None:
+                zmeas = project(noisy(zmeas, self.noise, rng))[0]
+            U, w, margins = command(t, zmeas)
+            U_app, w_app, u, tensions = outputs(t, s, U, w)
+            held.update(U=U, w=w)
+            ts.append(t)
+            states.append(s.copy())
+            for name, value in zip(rec, (U_app, w_app, u, tensions), strict=True):
+                rec[name].append(value)
+            both = np.concatenate([tensions, margins])
+            j = violation(both)
+            finite = all_finite(both) and all_finite(U) and all_finite(w)
+            if not finite:
+                status, t_event = Status.NON_FINITE, t
+                message = probe(zmeas).message(t, s, ts[max(k - 1, 0)])
+                if k > 0:  # the samples kept have finite outputs (the initial one is always kept)
+                    ts.pop()
+                    states.pop()
+                    for values in rec.values():
+                        values.pop()
                 break
-            s = s_new
-        if status is not Status.SUCCESS:
-            break
-        if progress is not None:
-            progress(t + period)
-    applied = {name: np.array(values) for name, values in rec.items()}
-    stats = {"method": "zoh-rk4", "control_rate_hz": options.control_rate, "substeps": n_sub,
-             "steps": len(ts)}  # fmt: skip
-    return Integration(np.array(ts), np.array(states), status, message, t_event, stats, applied)
+            if j is not None:
+                status, t_event = MARGIN_STATUS[j], t
+                message = domain_message(j, t, float(both[j]))
+                break
+            if k == n_steps:
+                break
+            over = budget.wall_exceeded(k + 1, t)
+            if over is not None:
+                status, message, t_event = Status.BUDGET_EXCEEDED, over, t
+                break
+            for i in range(n_sub):
+                s_new = rk4(t + i * h, s, U, w, h)[0]
+                if not all_finite(s_new):
+                    status, t_event = Status.NON_FINITE, t + i * h
+                    message = probe(zmeas).message(t + i * h, s, t)
+                    break
+                s = s_new
+            if status is not Status.SUCCESS:
+                break
+            if progress is not None:
+                progress(t + period)
+        applied = {name: np.array(values) for name, values in rec.items()}
+        stats = {"method": "zoh-rk4", "control_rate_hz": self.control_rate, "substeps": n_sub,
+                 "steps": len(ts)}  # fmt: skip
+        return Integration(np.array(ts), np.array(states), status, message, t_event, stats, applied)
