@@ -1,7 +1,7 @@
-"""The exact-mode controller as self-contained C (CasADi code generation, spec 6 and 8).
+"""The exact-mode controller as self-contained C (CasADi code generation, theory §6 and §8).
 
 :func:`export_c` writes the vehicle command ``(t, zbar) -> (U, omega_r, margins)`` of step 4
-(spec 6) and the fully actuated law ``ucl(t, z)`` (spec 5) as C99 that needs nothing but
+(theory §6) and the fully actuated law ``ucl(t, z)`` (theory §5.4) as C99 that needs nothing but
 ``libm``: CasADi generates the graphs the :class:`~tetherbar.Controller` evaluates, and a small
 hand-written wrapper gives them plain signatures and turns the domain margins into a return
 code. Parameters, gains and the reference trajectory are constants of the generated code.
@@ -42,7 +42,7 @@ C_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-O2")
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,47}")
 
-#: Units of the state blocks (spec 1.1).
+#: Units of the state blocks (theory §2.2).
 _STATE_DOC = {
     "p": ("bar position (centre of mass), world frame", "m"),
     "n": ("bar direction, unit vector (from the centre of mass towards d > 0)", "-"),
@@ -308,11 +308,11 @@ def _constants_comment(info: _Info) -> str:
     lines = [
         "Baked-in constants (a change to any of them needs a new export):",
         "",
-        "System parameters (tetherbar.SystemParams, spec 1):",
+        "System parameters (tetherbar.SystemParams, docs/theory.md section 2.1):",
     ]
     lines += [f"  {f.name:<9} = {_g(getattr(c.params, f.name)):<22}  {_PARAM_DOC.get(f.name, '')}"
               for f in fields(c.params)]  # fmt: skip
-    lines += ["", "Gains (tetherbar.Gains, spec 7):"]
+    lines += ["", "Gains (tetherbar.Gains, docs/theory.md section 10.4):"]
     lines += [f"  {f.name:<9} = {_g(getattr(c.gains, f.name)):<22}  {_GAIN_DOC.get(f.name, '')}"
               for f in fields(c.gains)]  # fmt: skip
     lines += [""]
@@ -329,7 +329,7 @@ def _constants_comment(info: _Info) -> str:
     ]  # fmt: skip
     wp = c.well_posedness
     lines.append(
-        f"Well-posedness (spec 4, eq. 32) for these gains and reference: "
+        f"Well-posedness (docs/theory.md section 7, eq. 32) for these gains and reference: "
         f"{'holds' if wp.ok else 'FAILS'} (rigorous slack {wp.rigorous_slack:.3g} m/s^2)."
     )
     return "\n".join(lines)
@@ -379,15 +379,15 @@ Spec: CONTROLLER.md sections 1.1 (state layout), 5 (ucl), 6 (vehicle laws), 8 (e
 
 Units: SI throughout, world frame with z up, gravity -g e3. Time t in seconds.
 
-STATE zbar (30 doubles, spec 1.1; z = zbar[0..23] is the fully actuated state):
+STATE zbar (30 doubles, docs/theory.md section 2.2; z = zbar[0..23] is the fully actuated state):
 {_layout_comment()}
 The state must lie on the constraint manifold: |n| = 1, p_i = p + d_i n + l_i n_i with
 |n_i| = 1 (taut cables), and velocities tangent to it (as tetherbar.transforms.
-admissible_state builds them; tetherbar's simulator projects onto it, spec 1.2).
+admissible_state builds them; tetherbar's simulator projects onto it, docs/theory.md section 2.3).
 The cable directions are n_i = (p_i - p - d_i n)/l_i. |r_i| = 1.
 
 {n}_vehicle_command(t, zbar, U, omega_r, margins)
-  (tetherbar's Controller.vehicle_command, spec 6; t in s, zbar as above):
+  (tetherbar's Controller.vehicle_command, docs/theory.md section 6; t in s, zbar as above):
   U[2]        thrusts U1, U2 along r1, r2, N (U_i r_i is the force vehicle i produces).
   omega_r[6]  angular velocities of r1, r2 (2x3 row-major: omega_r1 = omega_r[0..2],
               omega_r2 = omega_r[3..5]), rad/s, world frame, without yaw (perpendicular to
@@ -396,7 +396,7 @@ The cable directions are n_i = (p_i - p - d_i n)/l_i. |r_i| = 1.
               cable forces), |ucl1|, |ucl2| (N, the desired vehicle forces). May be NULL.
 
 {n}_fully_actuated(t, z, ucl, margins)
-  (tetherbar's Controller.fully_actuated, spec 5):
+  (tetherbar's Controller.fully_actuated, docs/theory.md section 5.4):
   z[24]       the fully actuated state, zbar[0..23].
   ucl[6]      vehicle forces ucl1 = ucl[0..2], ucl2 = ucl[3..5], N, world frame.
   margins[2]  |T1cl|, |T2cl|, N. May be NULL.
@@ -437,7 +437,7 @@ extern "C" {{
 #define {N}_CASADI_VERSION "{info.casadi_version}"
 #define {N}_GENERATED "{info.date}"
 
-/* Sizes and offsets of the state (spec 1.1). */
+/* Sizes and offsets of the state (docs/theory.md section 2.2). */
 #define {N}_ZBAR_SIZE {ZBAR_SIZE}
 #define {N}_Z_SIZE {Z_SIZE}
 {_index_macros(N)}
@@ -452,11 +452,12 @@ extern "C" {{
 #define {N}_NONFINITE_OUTPUT 128 /* an output is NaN or infinite */
 #define {N}_EVAL_FAILED (-1)    /* CasADi's evaluation reported an error */
 
-/* Thrusts and thrust-direction angular velocities (spec 6). margins may be NULL. */
+/* Thrusts and thrust-direction angular velocities (docs/theory.md section 6).
+   margins may be NULL. */
 int {n}_vehicle_command(double t, const double zbar[{ZBAR_SIZE}], double U[2],
                         double omega_r[6], double margins[6]);
 
-/* The fully actuated law ucl(t, z) (spec 5). margins may be NULL. */
+/* The fully actuated law ucl(t, z) (docs/theory.md section 5.4). margins may be NULL. */
 int {n}_fully_actuated(double t, const double z[{Z_SIZE}], double ucl[6], double margins[2]);
 
 #ifdef __cplusplus

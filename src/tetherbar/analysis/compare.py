@@ -33,7 +33,7 @@ AUTHORS_END_S = 12.99
 def authors_columns(result: SimulationResult) -> dict[str, NDArray[np.float64]]:
     """A vehicle-loop result as the columns of the authors' CSV (``paper_fig4_run.csv``).
 
-    Errors in m and deg (spec 8), throttles and tensions in N, angular velocities in rad/s.
+    Errors in m and deg (theory §10.2), throttles and tensions in N, angular velocities in rad/s.
     """
     if result.gamma is None or result.U is None or result.omega_r is None:
         raise ValueError("authors_columns needs a run of the vehicle loop (tb.simulate)")

@@ -1,6 +1,6 @@
 """``tetherbar check SCENARIO|PRESET [--set KEY=VALUE ...]``: the well-posedness table.
 
-Prints both bookkeepings of the well-posedness condition of spec 4 (companion eq. 32) for the
+Prints both bookkeepings of the well-posedness condition (theory §7, companion eq. 32) for the
 scenario's parameters, gains and reference over ``[0, duration]``: the authors' slack and the
 rigorous one (``g`` minus the bound on the desired accelerations; positive is the margin left).
 
@@ -25,7 +25,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "check",
         help="check gains and reference against the well-posedness condition (both slacks)",
-        description="Print the well-posedness table of a scenario (spec 4, eq. 32): the "
+        description="Print the well-posedness table of a scenario (theory §7, eq. 32): the "
         "authors' bookkeeping and the rigorous one, and the slack each leaves to gravity.",
         epilog="Exit status: 0 the scenario is accepted (a negative rigorous slack is a "
         "warning), 2 the gains violate the condition badly (the authors' slack is negative) "
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     p = scenario.params
     lever = p.J / (p.m * min(abs(p.d1), abs(p.d2)))
     print(
-        f"{scenario.name}: well-posedness (spec 4, eq. 32) over [0, {wp.horizon_s:g}] s, "
+        f"{scenario.name}: well-posedness (theory §7, eq. 32) over [0, {wp.horizon_s:g}] s, "
         f"{scenario.reference['kind']} reference\n"
         f"  g > abar + J/(m min|d_i|) (taubar + |k|),  J/(m min|d_i|) = {lever:.4g} m, "
         f"|k| = {abs(scenario.gains.k):.4g} 1/s^2, sup|p*''| = {wp.sup_p_ref_ddot:.4g} m/s^2\n"
