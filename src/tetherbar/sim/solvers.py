@@ -202,8 +202,17 @@ def _adaptive(
         msg, broken = watch.step(solver)
         stats["steps"] += 1
         if broken or solver.status == "failed" or not np.all(np.isfinite(solver.y)):
-            # the last accepted state is kept; a failure next to a domain edge is that edge
-            status, message, t_event = _failure(monitor, m0, t_old, y_old, msg, watch, probe)
+            # the last accepted state is kept; the cause is a domain edge next to it, else the
+            # first non-finite evaluation, else the integrator's own failure
+            edge = failure(monitor, m0, t_old, y_old, msg)
+            if edge is not None:
+                status, message, t_event = edge[0], edge[1], t_old
+            elif watch.t is not None and watch.y is not None:
+                status, t_event = Status.NON_FINITE, watch.t
+                message = probe.message(watch.t, watch.y, t_old)
+            else:
+                status, t_event = Status.INTEGRATOR_FAILURE, t_old
+                message = failure_message(t_old, msg, monitor, y_old)
             if ts[-1] < t_old:
                 ts.append(t_old)
                 states.append(y_old)
@@ -247,25 +256,6 @@ def _adaptive(
             break
     stats["nfev"] = counter["nfev"]
     return Integration(np.array(ts), np.array(states), status, message, t_event, stats)
-
-
-def _failure(
-    monitor: Fn,
-    m0: NDArray[np.float64],
-    t: float,
-    y: NDArray[np.float64],
-    msg: str | None,
-    watch: Watch,
-    probe: Probe,
-) -> tuple[Status, str, float]:
-    """Status, message and time of an integrator failure after the accepted step ``(t, y)``:
-    a domain edge next to it, else the first non-finite evaluation, else the failure."""
-    edge = failure(monitor, m0, t, y, msg)
-    if edge is not None:
-        return edge[0], edge[1], t
-    if watch.t is not None and watch.y is not None:
-        return Status.NON_FINITE, probe.message(watch.t, watch.y, t), watch.t
-    return Status.INTEGRATOR_FAILURE, failure_message(t, msg, monitor, y), t
 
 
 def _non_finite_in_step(
