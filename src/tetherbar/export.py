@@ -362,6 +362,16 @@ def _margin_checks(N: str, rows: Sequence[Margin]) -> str:
     )
 
 
+def _work_arrays(N: str, cs: str, function: str) -> str:
+    """The C declarations of the arguments, results and work arrays of the generated CasADi
+    ``function`` (sized by its ``_SZ_*`` macros, at least one element each)."""
+    rows = [("const casadi_real *", "arg", "ARG"), ("casadi_real *", "res", "RES"),
+            ("casadi_int ", "iw", "IW"), ("casadi_real ", "w", "W")]  # fmt: skip
+    return "\n".join(
+        f"  {ctype}{var}[{N}_AT_LEAST_1({cs}_{function}_SZ_{size})];" for ctype, var, size in rows
+    )
+
+
 def _comment(text: str) -> str:
     return "/*\n" + "\n".join((" * " + ln).rstrip() for ln in text.splitlines()) + "\n */"
 
@@ -502,10 +512,7 @@ static void {n}_fill_nan(double *x, int size) {{
 
 int {n}_vehicle_command(double t, const double zbar[{ZBAR_SIZE}], double U[2],
                         double omega_r[6], double margins[6]) {{
-  const casadi_real *arg[{N}_AT_LEAST_1({cs}_vehicle_SZ_ARG)];
-  casadi_real *res[{N}_AT_LEAST_1({cs}_vehicle_SZ_RES)];
-  casadi_int iw[{N}_AT_LEAST_1({cs}_vehicle_SZ_IW)];
-  casadi_real w[{N}_AT_LEAST_1({cs}_vehicle_SZ_W)];
+{_work_arrays(N, cs, "vehicle")}
   double m[6];
   int i, status = {N}_OK;
   if (!isfinite(t) || !{n}_all_finite(zbar, {ZBAR_SIZE})) {{
@@ -530,10 +537,7 @@ int {n}_vehicle_command(double t, const double zbar[{ZBAR_SIZE}], double U[2],
 }}
 
 int {n}_fully_actuated(double t, const double z[{Z_SIZE}], double ucl[6], double margins[2]) {{
-  const casadi_real *arg[{N}_AT_LEAST_1({cs}_ucl_SZ_ARG)];
-  casadi_real *res[{N}_AT_LEAST_1({cs}_ucl_SZ_RES)];
-  casadi_int iw[{N}_AT_LEAST_1({cs}_ucl_SZ_IW)];
-  casadi_real w[{N}_AT_LEAST_1({cs}_ucl_SZ_W)];
+{_work_arrays(N, cs, "ucl")}
   double m[2];
   int status = {N}_OK;
   if (!isfinite(t) || !{n}_all_finite(z, {Z_SIZE})) {{
