@@ -28,7 +28,7 @@ import pytest
 import tetherbar as tb
 from tetherbar import cli, results
 from tetherbar import config as sc
-from tetherbar.commands import simulate as simulate_command
+from tetherbar.cli.commands import simulate as simulate_command
 
 HUGE = "9" * 40_000_000  # a 40-MB value
 LONG = "x" * 5000
@@ -379,7 +379,7 @@ def test_a_run_without_samples_has_nothing_to_draw(
 def test_an_unexpected_error_exits_3_with_the_traceback_in_a_log(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from tetherbar.commands import presets
+    from tetherbar.cli.commands import presets
 
     def broken(args: Any) -> int:
         raise RuntimeError("the flux capacitor\nis empty")
@@ -409,7 +409,8 @@ def test_an_unexpected_error_exits_3_with_the_traceback_in_a_log(
 def test_a_command_that_cannot_be_imported_is_a_bug(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.setattr(cli, "command_modules", lambda: ["tetherbar.commands.no_such_command"])
+    missing = ["tetherbar.cli.commands.no_such_command"]
+    monkeypatch.setattr(cli.app, "command_modules", lambda: missing)
     assert cli.main(["presets"]) == 3
     err = capsys.readouterr().err
     assert err.startswith("tetherbar: internal error: tetherbar: ModuleNotFoundError: ")
@@ -419,12 +420,12 @@ def test_a_command_that_cannot_be_imported_is_a_bug(
 def test_the_log_falls_back_to_the_temporary_directory(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from tetherbar.commands import presets
+    from tetherbar.cli.commands import presets
 
     blocker = tmp_path / "not-a-dir"
     blocker.write_text("")
     monkeypatch.setenv("TETHERBAR_CACHE", str(blocker))  # logs cannot be created below a file
-    monkeypatch.setattr(cli.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    monkeypatch.setattr(cli.exits.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
     monkeypatch.setattr(presets, "run", lambda args: 1 // 0)
     assert cli.main(["presets"]) == 3
     err = capsys.readouterr().err
@@ -437,7 +438,7 @@ def test_library_errors_that_name_a_key_exit_2(
 ) -> None:
     """A ValueError with a ``key`` (ScenarioError, ResultFileError) that reaches the top is bad
     input; a plain ValueError is a bug; a ControlDomainError is the domain's edge."""
-    from tetherbar.commands import presets
+    from tetherbar.cli.commands import presets
 
     def raising(exc: BaseException) -> Any:
         def run(args: Any) -> int:

@@ -167,7 +167,7 @@ CASES: list[Case] = [
          says="byte 0xe9 at offset 14"),
     Case("file-2-MB", file=b"# " + b"y" * 2_000_000 + b"\n",
          says="expected a scenario file of at most"),
-    Case("file-missing", path="no-such.toml", says='"no-such.toml" is neither a scenario file'),
+    Case("file-missing", path="no-such.toml", says="no-such.toml is neither a scenario file"),
     Case("file-is-a-directory", path=".", says="is not a file"),
     Case("file-name-5000-characters", path="y" * 5000 + ".toml", says="(5005 characters)"),
 ]  # fmt: skip

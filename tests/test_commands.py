@@ -23,7 +23,7 @@ import tetherbar as tb
 from tetherbar import config as sc
 from tetherbar.analysis.trajectory import read_csv
 from tetherbar.cli import main
-from tetherbar.commands import reproduce
+from tetherbar.cli.commands import paper as paper_command
 from tetherbar.viz.figures import PANELS
 
 PRESETS = sc.preset_names()
@@ -373,15 +373,16 @@ def test_presets_lists_one_line_each(capsys: pytest.CaptureFixture[str]) -> None
     assert all(len(line.split()) > 3 for line in lines)
 
 
-# --- reproduce --------------------------------------------------------------------------------
+# --- paper (also: reproduce) ---------------------------------------------------------------
 
 
 def test_reproduce(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Paper mode over the authors' 12.99 s, exact mode shortened to 1 s here; both tables;
-    the side-by-side panels drawn for two panels only (test_viz_cli.py draws all of them)."""
-    monkeypatch.setitem(reproduce.RUNS, "exact mode", ("paper-circle", ("duration=1.0",)))
+    """``reproduce`` is ``paper``: paper mode over the authors' 12.99 s, exact mode shortened
+    to 1 s here; both tables; ``--layout side-by-side`` draws two panels only here
+    (test_viz_cli.py draws all of them)."""
+    monkeypatch.setitem(paper_command.RUNS, "exact mode", ("paper-circle", ("duration=1.0",)))
     from tetherbar.viz import side_by_side
 
     drawn: dict[str, Any] = {}
@@ -394,11 +395,12 @@ def test_reproduce(
 
     monkeypatch.setattr(side_by_side, "fig4_side_by_side", fewer_panels)
     out = tmp_path / "rep"
-    code, stdout, err = run_cli(["reproduce", "--out", str(out)], capsys)
+    argv = ["reproduce", "--out", str(out), "--layout", "side-by-side", "--no-video"]
+    code, stdout, err = run_cli(argv, capsys)
     assert code == 0, err
     assert drawn["labels"] == ["paper mode", "exact mode"] and drawn["authors"] is not None
     assert "## Paper mode vs the authors' run" in stdout and "## Exact mode vs paper mode" in stdout
-    assert stdout in (out / "comparison.md").read_text()
+    assert stdout in (out / "summary.md").read_text()
     summary = json.loads((out / "summary.json").read_text())
     dev = summary["paper_mode_vs_authors"]
     assert dev["samples"] == 1300
@@ -410,10 +412,10 @@ def test_reproduce(
         "fig4_c_position_error.png",
         "fig4_h_tensions.png",
         "paper-fig4.toml",
-        "paper-circle.toml",
+        "scenario.toml",
         "paper-fig4.npz",
-        "paper-circle.npz",
-        "comparison.md",
+        "result.npz",
+        "summary.md",
     ]:
         assert (out / name).stat().st_size > 0, name  # fmt: skip
     assert sc.load_scenario(out / "paper-fig4.toml") == sc.load_scenario("paper-fig4")
@@ -442,7 +444,7 @@ def test_sweep_whose_map_cannot_be_drawn_exits_0_with_a_warning(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from tetherbar.cli import UsageError
-    from tetherbar.commands import sweep as sweep_command
+    from tetherbar.cli.commands import sweep as sweep_command
 
     def no_map(*args: Any, **kwargs: Any) -> Any:
         raise UsageError("the map needs two axes with several values")
@@ -502,10 +504,10 @@ def test_robustness_and_reproduce_clear_their_files(
     monkeypatch.setattr(rb, "robustness_grid", lambda *args, **kwargs: [])
     monkeypatch.setattr(rb, "write_table", stop)
     monkeypatch.setattr(sc.Scenario, "simulate", lambda self, **kwargs: short)
-    monkeypatch.setattr(reproduce, "comparison_markdown", stop)
+    monkeypatch.setattr(paper_command, "comparison_markdown", stop)
     for argv, stale in [
         (["robustness", "hover-step", "--out", "r"], ["robustness.png", "baselines.md"]),
-        (["reproduce", "--out", "p"], ["fig4_c_position_error.pdf", "paper-circle.npz"]),
+        (["reproduce", "--out", "p"], ["fig4_c_position_error.pdf", "paper-fig4.npz"]),
     ]:
         folder = tmp_path / argv[-1]
         folder.mkdir()

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 import tetherbar as tb
 from tetherbar import config as sc
 from tetherbar import state
-from tetherbar.commands._shared import ProgressBar
+from tetherbar.cli.commands._shared import ProgressBar
 from tetherbar.config import ScenarioError, load_scenario, parse_scenario, value_text
 
 PRESETS = ["figure-eight", "hover-step", "paper-circle", "paper-fig4", "point-to-point"]

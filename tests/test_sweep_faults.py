@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -308,20 +311,31 @@ if __name__ == "__main__":
 """
 
 
+@pytest.fixture
+def short_tmp() -> Iterator[Path]:
+    """A temporary directory with a short path, for ``TMPDIR``: the forkserver's socket lives
+    there, and a Unix socket's path is limited to 108 bytes, which pytest's own ``tmp_path``
+    exceeds under xdist."""
+    path = Path(tempfile.mkdtemp(prefix="tb", dir="/tmp"))
+    yield path
+    shutil.rmtree(path, ignore_errors=True)
+
+
 @pytest.mark.parametrize(
     ("method", "register"),
     [("forkserver", True), ("spawn", True), ("forkserver", False)],
     ids=["forkserver", "spawn", "forkserver-unregistered"],
 )
-def test_pool_worker_runs_its_atexit_handlers(tmp_path: Path, method: str, register: bool) -> None:
+def test_pool_worker_runs_its_atexit_handlers(
+    tmp_path: Path, short_tmp: Path, method: str, register: bool
+) -> None:
     """A forked pool worker ends with os._exit, which skips atexit: with
     :func:`~tetherbar.sweeps.worker.atexit_in_child` (called by every sweep worker) the handler
     that removes the compiled mode's private directory still runs; without it, the directory
     stays (the check can fail; a spawned worker ends with sys.exit, which runs them)."""
     script = tmp_path / "child.py"
     script.write_text(POOL_CHILD)
-    tmp = tmp_path / "tmp"
-    tmp.mkdir()
+    tmp = short_tmp
     env = {**os.environ, "TMPDIR": str(tmp)}
     cmd = [sys.executable, str(script), method, "register" if register else "no"]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
@@ -332,15 +346,14 @@ def test_pool_worker_runs_its_atexit_handlers(tmp_path: Path, method: str, regis
 
 
 @pytest.mark.slow
-def test_compiled_sweep_leaves_no_temporary_directory(tmp_path: Path) -> None:
+def test_compiled_sweep_leaves_no_temporary_directory(tmp_path: Path, short_tmp: Path) -> None:
     """Compiled mode with an unusable cache (writable by every user): each worker compiles into
     a private directory; once the sweep's process has ended, the temporary directory is empty
     (about 20 s: two compilations; before, two directories of 0.5 MB stayed)."""
     cache = tmp_path / "cache"
     cache.mkdir()
     cache.chmod(0o777)
-    tmp = tmp_path / "tmp"
-    tmp.mkdir()
+    tmp = short_tmp
     path = tmp_path / "compiled.toml"
     path.write_text(LONG.format(n=4).replace("[axes]", "[simulation]\ncompiled = true\n\n[axes]"))
     assert sw.load_sweep(path).simulation["compiled"] is True

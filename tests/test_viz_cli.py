@@ -208,7 +208,7 @@ def test_paper_rerun_removes_its_earlier_files(
 ) -> None:
     """A rerun (here --no-video) leaves no video, report or figure of the earlier run beside
     the new results; the user's own files stay."""
-    monkeypatch.setattr(cli, "simulate", lambda *args, **kwargs: short_run)
+    monkeypatch.setattr(tb.config.Scenario, "simulate", lambda self, **kwargs: short_run)
     monkeypatch.setattr(figures, "fig4", lambda *args, **kwargs: [])  # drawing tested above
     # every format --format can write is the command's own, PDF and SVG included
     stale = ["flight.mp4", "report.html", "fig4_a_trajectory.png", "fig4_a_trajectory.pdf",
@@ -217,8 +217,8 @@ def test_paper_rerun_removes_its_earlier_files(
         (tmp_path / name).write_text("from an earlier run")
     assert cli.main(["paper", "--out", str(tmp_path), "--quiet", "--no-video"]) == 0
     names = {p.name for p in tmp_path.iterdir()}
-    assert names == {"notes.txt", "fig4_notes.txt", "summary.json", "summary.md",
-                     "result.npz", "scenario.toml"}  # fmt: skip
+    assert names == {"notes.txt", "fig4_notes.txt", "summary.json", "summary.md", "result.npz",
+                     "scenario.toml", "paper-fig4.npz", "paper-fig4.toml"}  # fmt: skip
     assert (tmp_path / "summary.md").read_text() != "from an earlier run"
     assert tb.results.load_result(tmp_path / "result.npz").t[-1] == short_run.t[-1]
 
@@ -269,7 +269,7 @@ def test_run_outside_the_domain_returns_1(
     slack = dataclasses.replace(
         short_run, status=tb.Status.CABLE_SLACK, message="cable 1 went slack at t = 0.5 s"
     )
-    monkeypatch.setattr(cli, "simulate", lambda *args, **kwargs: slack)
+    monkeypatch.setattr(tb.config.Scenario, "simulate", lambda self, **kwargs: slack)
     monkeypatch.setattr(figures, "fig4", lambda *args, **kwargs: [])  # drawing tested above
     assert cli.main(["paper", "--out", str(tmp_path), "--quiet"]) == 1
     captured = capsys.readouterr()
@@ -286,7 +286,7 @@ def test_controller_domain_error_returns_1(
     def refuse(*args: Any, **kwargs: Any) -> Any:
         raise tb.IllPosedError(0.0, "the desired force of cable 1 vanished")
 
-    monkeypatch.setattr(cli, "simulate", refuse)
+    monkeypatch.setattr(tb.config.Scenario, "simulate", refuse)
     assert cli.main(["paper", "--out", str(tmp_path)]) == 1
     err = capsys.readouterr().err
     assert "cable 1 vanished" in err and "Traceback" not in err

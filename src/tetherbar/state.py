@@ -167,6 +167,18 @@ def shorten(value: Any, limit: int = ECHO_LIMIT) -> str:
     return text
 
 
+#: The longest file path a message repeats whole (Linux's ``PATH_MAX``).
+PATH_CHARS = 4096
+
+
+def show_path(path: Any) -> str:
+    """A file or directory name for a message, as the user gave it: a path is their own name
+    for a file, so it is not cut like a value, unless it is longer than any path can be
+    (:data:`PATH_CHARS`)."""
+    text = str(path)
+    return text if len(text) <= PATH_CHARS else f"{text[:ECHO_LIMIT]}... ({len(text)} characters)"
+
+
 def as_float_array(
     name: str, value: Any, expected: str, error: type[Exception] = ValueError
 ) -> NDArray[np.float64]:

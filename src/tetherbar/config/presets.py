@@ -14,8 +14,8 @@ import tomllib
 from importlib import resources
 from typing import Any
 
+from ..state import show_path
 from .schema import ScenarioError
-from .toml import show
 
 __all__ = ["preset_names", "preset_text", "preset_descriptions", "not_found"]
 
@@ -53,6 +53,6 @@ def not_found(what: str) -> str:
     close = difflib.get_close_matches(what, names, n=1) if len(what) < 100 else []
     hint = f"; did you mean {close[0]}?" if close else ""
     return (
-        f"{show(what)} is neither a scenario file nor a preset{hint} (presets: "
+        f"{show_path(what)} is neither a scenario file nor a preset{hint} (presets: "
         f"{', '.join(names)}; tetherbar presets lists them)"
     )

@@ -57,6 +57,7 @@ from ..control.wellposedness import WellPosedness, well_posedness
 from ..params import Gains, ParamsError, SystemParams
 from ..reference import Circle, FigureEight, Hover, PointToPoint, PoseReference, ReferenceError_
 from ..sim.result import SimulationResult
+from ..state import show_path
 from .check import (
     SELECTORS,
     apply_override,
@@ -69,7 +70,7 @@ from .check import (
 from .presets import not_found, preset_names, preset_text
 from .rules import check_pose, check_run_size, check_step4, check_well_posed, given_key
 from .schema import GAIN_NAMES, PARAM_NAMES, SCHEMA, TABLES, ScenarioError
-from .toml import dumps, loads, read_text, show, show_name, value_text
+from .toml import dumps, loads, read_text, show, value_text
 
 if TYPE_CHECKING:
     from ..sim.plant import PlantOptions
@@ -445,7 +446,7 @@ def load_scenario(
         mark is accepted.
     """
     path = Path(path_or_preset)
-    shown = show_name(str(path_or_preset))
+    shown = show_path(path_or_preset)
     if _safely(path.is_file):
         text = read_text(path, shown)
         source, name = shown, path.stem

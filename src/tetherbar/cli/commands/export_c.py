@@ -22,10 +22,10 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from ..cli import UsageError, output_dir, shorten
-from ..config import load_scenario
-from ..control import Controller
-from ..export import export_c
+from ...config import load_scenario
+from ...control import Controller
+from ...export import export_c
+from ..exits import UsageError, output_dir, shorten, show_path
 
 __all__ = ["register", "run"]
 
@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--name {shorten(args.name)}: {exc}") from exc
     except OSError as exc:
         raise UsageError(
-            f"--out {shorten(args.out)}: cannot write ({exc.strerror or exc})"
+            f"--out {show_path(args.out)}: cannot write ({exc.strerror or exc})"
         ) from exc
     for path in files:
         print(path)

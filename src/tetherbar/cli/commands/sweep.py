@@ -33,8 +33,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
-from .. import sweeps as _sweep
-from ..cli import EXIT_OK, UsageError, internal_error, one_line, output_dir, shorten
+from ... import sweeps as _sweep
+from ..exits import EXIT_OK, UsageError, internal_error, one_line, output_dir, shorten, show_path
 from ._shared import FIGURE_DPI, add_figure_arguments, figure_formats, number
 
 __all__ = ["register", "run", "MAX_WORKERS"]
@@ -295,9 +295,9 @@ def _write_map(
     dpi: int = FIGURE_DPI,
 ) -> str:
     """Draw the map and write it (one file per format); the files' names, for a message."""
-    from ..analysis.maps import POSITION_TOL_M, THETA_TOL_DEG
-    from ..viz.maps import sweep_figure
-    from ..viz.style import save_figure, style
+    from ...analysis.maps import POSITION_TOL_M, THETA_TOL_DEG
+    from ...viz.maps import sweep_figure
+    from ...viz.style import save_figure, style
 
     rows = _sweep.read_rows(directory)
     try:
@@ -315,4 +315,4 @@ def _write_map(
     except OSError as exc:
         raise UsageError(f"cannot write {target} ({exc})") from exc
     except ValueError as exc:  # --out with a suffix that is not a figure format
-        raise UsageError(f"--out {shorten(str(target))}: {exc}") from exc
+        raise UsageError(f"--out {show_path(target)}: {exc}") from exc

@@ -14,8 +14,8 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from ..cli import UsageError, shorten
-from ..config import Scenario, ScenarioError, load_scenario
+from ...config import Scenario, ScenarioError, load_scenario
+from ..exits import UsageError, shorten, show_path
 
 __all__ = [
     "FIGURE_DPI",
@@ -136,14 +136,14 @@ def output_file(option: str, value: str, suffixes: Sequence[str] = ()) -> Path:
     path = Path(value)
     if suffixes and path.suffix.lower() not in suffixes:
         raise UsageError(
-            f"{option} {shorten(value)}: expected a file name ending in {' or '.join(suffixes)}"
+            f"{option} {show_path(value)}: expected a file name ending in {' or '.join(suffixes)}"
         )
     try:
         is_dir = path.is_dir()
     except OSError as exc:
-        raise UsageError(f"{option} {shorten(value)}: {exc.strerror or exc}") from None
+        raise UsageError(f"{option} {show_path(value)}: {exc.strerror or exc}") from None
     if is_dir:
-        raise UsageError(f"{option} {shorten(value)}: is a directory, expected a file name")
+        raise UsageError(f"{option} {show_path(value)}: is a directory, expected a file name")
     return path
 
 

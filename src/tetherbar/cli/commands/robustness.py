@@ -16,9 +16,9 @@ import argparse
 import sys
 from typing import Any
 
-from ..analysis import robustness as rb
-from ..cli import EXIT_OK, UsageError, clear_outputs, one_line, output_dir, shorten
-from ..config import ScenarioError, load_scenario
+from ...analysis import robustness as rb
+from ...config import ScenarioError, load_scenario
+from ..exits import EXIT_OK, UsageError, clear_outputs, one_line, output_dir, show_path
 from ._shared import add_figure_arguments, figure_formats, number
 
 __all__ = ["register", "load_setup", "WRITES", "MAX_SEED"]
@@ -83,12 +83,12 @@ def _run(args: argparse.Namespace) -> int:
             rb.write_table(base, out / "baselines")
     except OSError as exc:
         raise UsageError(
-            f"--out {shorten(args.out)}: cannot write ({exc.strerror or exc})"
+            f"--out {show_path(args.out)}: cannot write ({exc.strerror or exc})"
         ) from exc
     try:
         if formats:
-            from ..viz.robustness import robustness_figure
-            from ..viz.style import save_figure, style
+            from ...viz.robustness import robustness_figure
+            from ...viz.style import save_figure, style
 
             with style():
                 save_figure(robustness_figure(rows), out / "robustness", formats, args.dpi)

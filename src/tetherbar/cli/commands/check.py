@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..cli import EXIT_OK, EXIT_USAGE
+from ..exits import EXIT_OK, EXIT_USAGE
 from ._shared import add_scenario_arguments, load
 
 __all__ = ["register", "run"]

@@ -27,12 +27,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .. import config
-from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, shorten
-from ..params import SystemParams
-from ..reference import PoseReference
-from ..results import load_result
-from ..sim.result import SimulationResult
+from ... import config
+from ...params import SystemParams
+from ...reference import PoseReference
+from ...results import load_result
+from ...sim.result import SimulationResult
+from ..exits import EXIT_DOMAIN, EXIT_OK, UsageError, show_path
 
 __all__ = ["Source", "add_source_arguments", "load_source", "RESULT_FILE"]
 
@@ -96,7 +96,7 @@ def _read_result(path: Path) -> SimulationResult:
     try:
         return load_result(path)
     except OSError as exc:
-        raise UsageError(f"{shorten(str(path))}: cannot read ({exc.strerror or exc})") from None
+        raise UsageError(f"{show_path(path)}: cannot read ({exc.strerror or exc})") from None
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
@@ -136,7 +136,7 @@ def _exists(path: Path) -> bool:
     try:
         return path.exists()
     except OSError as exc:  # a name too long for the file system, ...
-        raise UsageError(f"{shorten(str(path))}: {exc.strerror or exc}") from None
+        raise UsageError(f"{show_path(path)}: {exc.strerror or exc}") from None
 
 
 def _kind(path: Path) -> str:
@@ -147,7 +147,7 @@ def _kind(path: Path) -> str:
         if path.is_file() and path.suffix.lower() == ".npz":
             return "npz"
     except OSError as exc:
-        raise UsageError(f"{shorten(str(path))}: {exc.strerror or exc}") from None
+        raise UsageError(f"{show_path(path)}: {exc.strerror or exc}") from None
     return "other"
 
 
@@ -155,7 +155,7 @@ def _simulate(spec: str, overrides: list[str], prefix: str, quiet: bool) -> Sour
     presets = list(config.preset_names())
     if not _exists(Path(spec)) and spec not in presets:
         raise UsageError(
-            f"{shorten(spec)}: no such directory, result file, scenario file or preset "
+            f"{show_path(spec)}: no such directory, result file, scenario file or preset "
             "(expected an output directory of 'tetherbar simulate', a result .npz, a scenario "
             f".toml, or one of the presets {', '.join(presets)})"
         )
@@ -199,7 +199,7 @@ def load_source(args: argparse.Namespace, prefix: str) -> Source:
         result_path = path / RESULT_FILE
         if _kind(result_path) != "npz":
             raise UsageError(
-                f"{shorten(str(result_path))}: no such file (DIR must be an output directory of "
+                f"{show_path(result_path)}: no such file (DIR must be an output directory of "
                 "'tetherbar simulate SCENARIO --out DIR' or 'tetherbar paper --out DIR')"
             )
         folder = path
@@ -216,7 +216,7 @@ def load_source(args: argparse.Namespace, prefix: str) -> Source:
     source = Source(result=_read_result(result_path), label=label, out_dir=folder)
     if len(source.result.t) == 0:
         raise UsageError(
-            f"{shorten(str(result_path))}: the run has no sample (its state at t = 0 was "
+            f"{show_path(result_path)}: the run has no sample (its state at t = 0 was "
             f"already outside the model's domain: {source.result.status.name}): nothing to draw"
         )
     _beside(source, folder, prefix, quiet)

@@ -18,7 +18,7 @@ import argparse
 import sys
 from typing import Any
 
-from ..cli import UsageError, shorten
+from ..exits import UsageError, show_path
 from ._shared import number, output_file
 from ._source import add_source_arguments, load_source
 
@@ -56,7 +56,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the report; the exit status."""
-    from ..viz.report import write_report
+    from ...viz.report import write_report
 
     out_arg = None if args.out is None else output_file("--out", args.out)
     source = load_source(args, PREFIX)
@@ -69,9 +69,7 @@ def run(args: argparse.Namespace) -> int:
                      reference=source.reference, params=source.params, title=title,
                      summary=source.summary, max_samples=args.max_samples)  # fmt: skip
     except OSError as exc:
-        raise UsageError(
-            f"--out {shorten(str(out))}: cannot write ({exc.strerror or exc})"
-        ) from None
+        raise UsageError(f"--out {show_path(out)}: cannot write ({exc.strerror or exc})") from None
     if not args.quiet:
         print(f"wrote {out}", file=sys.stderr)
     return source.status

@@ -34,13 +34,21 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
-from ..analysis.trajectory import trajectory_columns, write_csv
-from ..cli import EXIT_DOMAIN, EXIT_OK, UsageError, clear_outputs, one_line, output_dir, shorten
-from ..config import Scenario
-from ..control import ControlDomainError
-from ..results import save_result
-from ..sim.result import SimulationResult
+from ... import __version__
+from ...analysis.trajectory import trajectory_columns, write_csv
+from ...config import Scenario
+from ...control import ControlDomainError
+from ...results import save_result
+from ...sim.result import SimulationResult
+from ..exits import (
+    EXIT_DOMAIN,
+    EXIT_OK,
+    UsageError,
+    clear_outputs,
+    one_line,
+    output_dir,
+    show_path,
+)
 from ._shared import (
     FIGURE_DPI,
     ProgressBar,
@@ -144,7 +152,7 @@ def _write(path: Path, text: str) -> None:
         path.write_text(text, encoding="utf-8")
     except OSError as exc:
         raise UsageError(
-            f"--out {shorten(str(path.parent))}: cannot write {path.name} ({exc.strerror or exc})"
+            f"--out {show_path(path.parent)}: cannot write {path.name} ({exc.strerror or exc})"
         ) from exc
 
 
@@ -194,7 +202,7 @@ def write_run(
         save_result(result, files[3])
         if formats and len(result.t) >= 2:
             use_agg()
-            from ..viz.figures import fig4
+            from ...viz.figures import fig4
 
             try:
                 figures = fig4(
@@ -207,9 +215,7 @@ def write_run(
                 print(f"{PROG}: warning: the figures were not drawn ({why}); the data files "
                       "are written", file=sys.stderr)  # fmt: skip
     except OSError as exc:
-        raise UsageError(
-            f"--out {shorten(str(out))}: cannot write ({exc.strerror or exc})"
-        ) from exc
+        raise UsageError(f"--out {show_path(out)}: cannot write ({exc.strerror or exc})") from exc
     summary["files"] = [p.name for p in files + figures]
     _write(files[1], json.dumps(jsonable(summary), indent=2) + "\n")
     return files + figures

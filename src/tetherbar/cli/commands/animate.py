@@ -28,7 +28,7 @@ import sys
 import time
 from typing import Any
 
-from ..cli import UsageError, shorten
+from ..exits import UsageError, show_path
 from ._shared import number, output_file
 from ._source import add_source_arguments, load_source
 
@@ -83,7 +83,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the animation; the exit status."""
-    from ..viz.animation import FORMATS, GIF_MAX_FPS, animate, frame_times
+    from ...viz.animation import FORMATS, GIF_MAX_FPS, animate, frame_times
 
     out_arg = None if args.out is None else output_file("--out", args.out, FORMATS)
     suffix = ".mp4" if out_arg is None else out_arg.suffix.lower()
@@ -110,9 +110,9 @@ def run(args: argparse.Namespace) -> int:
         animate(source.result, out, params=source.params, reference=source.reference,
                 fps=args.fps, speed=args.speed, dpi=args.dpi)  # fmt: skip
     except OSError as exc:
-        raise UsageError(f"--out {shorten(str(out))}: cannot write ({exc})") from None
+        raise UsageError(f"--out {show_path(out)}: cannot write ({exc})") from None
     except (BrokenPipeError, RuntimeError) as exc:  # ffmpeg refused the output
-        raise UsageError(f"--out {shorten(str(out))}: ffmpeg could not write it ({exc})") from None
+        raise UsageError(f"--out {show_path(out)}: ffmpeg could not write it ({exc})") from None
     if not args.quiet:
         print(f"wrote {out} ({frames} frames, {frames / args.fps:.1f} s at {args.fps:g} fps) "
               f"in {time.perf_counter() - start:.1f} s", file=sys.stderr)  # fmt: skip

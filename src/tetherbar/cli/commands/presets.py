@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..cli import EXIT_OK
-from ..config import load_scenario, preset_names
+from ...config import load_scenario, preset_names
+from ..exits import EXIT_OK
 
 __all__ = ["register", "run", "preset_lines"]
 
