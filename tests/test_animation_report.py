@@ -259,6 +259,9 @@ def test_report_is_self_contained(
     assert not re.search(r"https?://|//cdn|<link|<img|\bsrc=", text)
     assert "default-src 'none'" in text
     assert "a &lt;test&gt; &amp; scenario" in text  # the scenario, escaped
+    # its name in the header too (as for tetherbar paper's paper-circle), escaped as well
+    assert "scenario <b>a &lt;test&gt; &amp; scenario</b>" in text
+    assert "<test>" not in text
     data = _embedded(text)
     assert data["samples"] == {"embedded": 40, "total": len(run.t)}
     assert len(data["t"]) == 40 and data["t"][0] == 0.0 and data["t"][-1] == pytest.approx(1.0)
@@ -425,6 +428,41 @@ def test_report_survives_interaction(report_page: Path, tmp_path: Path) -> None:
     assert body["data-uiclicked"] != "0.50 s"  # a click on a plot moved the time
     assert "pause" in body["data-uiplaylabel"]
     assert body["data-uiplayed"] != body["data-uiclicked"]  # playback advanced the time
+
+
+#: Measures each plot's title: an HTML heading that must fit inside its plot's box.
+TITLES = """
+<script>
+window.addEventListener("load", () => setTimeout(() => {
+  const heads = [...document.querySelectorAll("#tb-plots .plot h3.plot-title")];
+  const cut = heads.filter((h) => {
+    const box = h.parentElement.getBoundingClientRect(), r = h.getBoundingClientRect();
+    return h.scrollWidth > h.clientWidth + 1 || r.left < box.left || r.right > box.right + 1;
+  });
+  document.body.dataset.titles = String(heads.length);
+  document.body.dataset.titlesCut = cut.map((h) => h.textContent).join(" | ");
+}, 100));
+</script>
+"""
+
+
+@pytest.mark.parametrize("width", [1400, 500])
+def test_report_plot_titles_are_not_cut_off(report_page: Path, tmp_path: Path, width: int) -> None:
+    """The titles are headings above the plots (they wrap), not text drawn into the canvas
+    (where the longest was cut off at the right edge); a narrow window included."""
+    page = tmp_path / "titles.html"
+    page.write_text(report_page.read_text().replace("</body>", TITLES + "</body>"))
+    proc = _browser(page, tmp_path, "--dump-dom", f"--window-size={width},900",
+                    "--virtual-time-budget=2000")  # fmt: skip
+    body = _dom(proc.stdout).body
+    assert body.get("data-render") == "ok", body
+    assert body.get("data-titles") == "9"
+    assert body.get("data-titles-cut") == "", body.get("data-titles-cut")
+
+
+def test_report_template_draws_no_title_into_a_canvas() -> None:
+    js = (Path(report.__file__).parent / "templates" / "report.js").read_text()
+    assert "fillText(panel.title" not in js and "heading.textContent = panel.title" in js
 
 
 def test_the_browser_test_catches_errors_and_network_use(report_page: Path, tmp_path: Path) -> None:
