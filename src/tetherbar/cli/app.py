@@ -59,9 +59,10 @@ __all__ = ["main", "command_modules"]
 
 
 #: The subcommands are the public modules of :mod:`tetherbar.cli.commands`, found at start-up
-#: (no list to keep in step). Each defines ``register(subparsers)``, which adds its parser
-#: with ``set_defaults(run=function)``; ``function(args) -> int`` returns the exit status and
-#: raises :class:`UsageError` for a user's mistake.
+#: (no list to keep in step). Each defines ``COMMAND`` (a
+#: :class:`~tetherbar.cli.commands._shared.Command`: name, help, description), ``arguments(p)``
+#: and ``run(args) -> int``, which returns the exit status and raises :class:`UsageError` for a
+#: user's mistake.
 def command_modules() -> list[str]:
     """The subcommand modules, in name order."""
     from . import commands
@@ -110,7 +111,18 @@ def _parser() -> tuple[argparse.ArgumentParser, Any]:
     parser.add_argument("--version", action="version", version=f"tetherbar {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for module in command_modules():
-        importlib.import_module(module).register(sub)
+        command = importlib.import_module(module)
+        spec = command.COMMAND
+        p = sub.add_parser(
+            spec.name,
+            aliases=list(spec.aliases),
+            usage=spec.usage,
+            help=spec.help,
+            description=spec.description,
+            epilog=spec.epilog,
+        )
+        command.arguments(p)
+        p.set_defaults(run=command.run)
     return parser, sub
 
 

@@ -9,6 +9,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -18,6 +19,7 @@ from ...config import Scenario, ScenarioError, load_scenario
 from ..exits import UsageError, shorten, show_path
 
 __all__ = [
+    "Command",
     "FIGURE_DPI",
     "FIGURE_FORMATS",
     "ProgressBar",
@@ -31,6 +33,24 @@ __all__ = [
     "say_warnings",
     "use_agg",
 ]
+
+
+@dataclass(frozen=True)
+class Command:
+    """How a subcommand presents itself on the command line.
+
+    Each public module of :mod:`tetherbar.cli.commands` defines ``COMMAND`` (a ``Command``),
+    ``arguments(parser)``, which adds its options, and ``run(args) -> int``, which returns the
+    exit status and raises :class:`~tetherbar.cli.exits.UsageError` for a user's mistake.
+    """
+
+    name: str
+    help: str
+    description: str
+    epilog: str | None = None
+    usage: str | None = None
+    aliases: tuple[str, ...] = ()
+
 
 #: What ``--format`` accepts (tetherbar.viz.style.FORMATS; not imported: it loads matplotlib).
 FIGURE_FORMATS = ("png", "pdf", "svg")

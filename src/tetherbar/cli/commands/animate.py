@@ -26,13 +26,12 @@ import argparse
 import importlib.util
 import sys
 import time
-from typing import Any
 
 from ..exits import UsageError, show_path
-from ._shared import number, output_file
+from ._shared import Command, number, output_file
 from ._source import add_source_arguments, load_source
 
-__all__ = ["register", "run", "FPS_RANGE", "DPI_RANGE", "MAX_SPEED"]
+__all__ = ["COMMAND", "arguments", "run", "FPS_RANGE", "DPI_RANGE", "MAX_SPEED"]
 
 PREFIX = "tetherbar animate"
 #: The frame rates, pixels per inch and speeds the command accepts.
@@ -41,18 +40,20 @@ DPI_RANGE = (10.0, 400.0)
 MAX_SPEED = 1000.0
 
 
-def register(subparsers: Any) -> None:
-    """Add ``animate`` to the ``tetherbar`` command line."""
-    p = subparsers.add_parser(
-        "animate",
-        help="a 3-D animation of a run (MP4 or GIF)",
-        description="Animate a run in 3-D: the bar, the cables, the vehicles with their thrust "
-        "arrows, and the reference pose as a ghost. DIR is an output directory of 'tetherbar "
-        "simulate' or 'tetherbar paper'; a scenario file or preset is simulated first.",
-        epilog="A .gif is written without ffmpeg; an .mp4 needs imageio-ffmpeg "
-        "(pip install 'tetherbar[video]'). Exit status: 0 success, 1 a scenario simulated here "
-        "left the model's domain, 2 bad usage, 3 a bug (see tetherbar --help).",
-    )
+COMMAND = Command(
+    name="animate",
+    help="a 3-D animation of a run (MP4 or GIF)",
+    description="Animate a run in 3-D: the bar, the cables, the vehicles with their thrust "
+    "arrows, and the reference pose as a ghost. DIR is an output directory of 'tetherbar "
+    "simulate' or 'tetherbar paper'; a scenario file or preset is simulated first.",
+    epilog="A .gif is written without ffmpeg; an .mp4 needs imageio-ffmpeg "
+    "(pip install 'tetherbar[video]'). Exit status: 0 success, 1 a scenario simulated here "
+    "left the model's domain, 2 bad usage, 3 a bug (see tetherbar --help).",
+)
+
+
+def arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``tetherbar animate``."""
     add_source_arguments(p)
     p.add_argument(
         "--out",
@@ -78,7 +79,6 @@ def register(subparsers: Any) -> None:
         default=100.0,
         help="pixels per inch of the 8 x 6 in frame, 10 to 400 (default 100)",
     )
-    p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,27 +12,27 @@ vanish, every run monitors them), 2 when it would refuse it or the scenario is i
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
 from ..exits import EXIT_OK, EXIT_USAGE
-from ._shared import add_scenario_arguments, load
+from ._shared import Command, add_scenario_arguments, load
 
-__all__ = ["register", "run"]
+__all__ = ["COMMAND", "arguments", "run"]
 
 
-def register(subparsers: Any) -> None:
-    """Add the ``check`` command."""
-    p = subparsers.add_parser(
-        "check",
-        help="check gains and reference against the well-posedness condition (both slacks)",
-        description="Print the well-posedness table of a scenario (theory §7, eq. 32): the "
-        "authors' bookkeeping and the rigorous one, and the slack each leaves to gravity.",
-        epilog="Exit status: 0 the scenario is accepted (a negative rigorous slack is a "
-        "warning), 2 the gains violate the condition badly (the authors' slack is negative) "
-        "or the scenario is invalid.",
-    )
+COMMAND = Command(
+    name="check",
+    help="check gains and reference against the well-posedness condition (both slacks)",
+    description="Print the well-posedness table of a scenario (theory §7, eq. 32): the "
+    "authors' bookkeeping and the rigorous one, and the slack each leaves to gravity.",
+    epilog="Exit status: 0 the scenario is accepted (a negative rigorous slack is a "
+    "warning), 2 the gains violate the condition badly (the authors' slack is negative) "
+    "or the scenario is invalid.",
+)
+
+
+def arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``tetherbar check``."""
     add_scenario_arguments(p)
-    p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:

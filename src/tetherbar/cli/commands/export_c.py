@@ -20,27 +20,29 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from typing import Any
 
 from ...config import load_scenario
 from ...control import Controller
 from ...export import export_c
 from ..exits import UsageError, output_dir, shorten, show_path
+from ._shared import Command
 
-__all__ = ["register", "run"]
+__all__ = ["COMMAND", "arguments", "run"]
 
 
-def register(subparsers: Any) -> None:
-    """Add ``export-c`` to the ``tetherbar`` command line."""
-    p = subparsers.add_parser(
-        "export-c",
-        help="write the scenario's exact-mode controller as self-contained C",
-        description="Generate C99 (CasADi code generation, no dependency beyond libm) for the "
-        "exact-mode controller of SCENARIO: the vehicle command (t, zbar) -> (U, omega_r, "
-        "margins) and the fully actuated law ucl(t, z), with a documented header and a README "
-        "on how to compile. Parameters, gains and the reference are baked in. Export is exact "
-        "mode only.",
-    )
+COMMAND = Command(
+    name="export-c",
+    help="write the scenario's exact-mode controller as self-contained C",
+    description="Generate C99 (CasADi code generation, no dependency beyond libm) for the "
+    "exact-mode controller of SCENARIO: the vehicle command (t, zbar) -> (U, omega_r, "
+    "margins) and the fully actuated law ucl(t, z), with a documented header and a README "
+    "on how to compile. Parameters, gains and the reference are baked in. Export is exact "
+    "mode only.",
+)
+
+
+def arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``tetherbar export-c``."""
     p.add_argument(
         "scenario",
         metavar="SCENARIO",
@@ -65,7 +67,6 @@ def register(subparsers: Any) -> None:
         dest="overrides",
         help="override a key of the scenario (e.g. gains.kp=2.0); repeatable",
     )
-    p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:

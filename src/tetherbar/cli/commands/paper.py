@@ -37,6 +37,7 @@ from ...results import save_result
 from ...sim.result import SimulationResult
 from ..exits import EXIT_DOMAIN, EXIT_OK, UsageError, clear_outputs, output_dir, show_path
 from ._shared import (
+    Command,
     ProgressBar,
     add_figure_arguments,
     figure_formats,
@@ -45,7 +46,7 @@ from ._shared import (
     use_agg,
 )
 
-__all__ = ["register", "run", "RUNS", "WRITES", "PAPER_LABEL", "EXACT_LABEL"]
+__all__ = ["COMMAND", "arguments", "run", "RUNS", "WRITES", "PAPER_LABEL", "EXACT_LABEL"]
 
 PROG = "tetherbar paper"
 PAPER_LABEL, EXACT_LABEL = "paper mode", "exact mode"
@@ -61,24 +62,26 @@ WRITES = ("fig4_*.png", "fig4_*.pdf", "fig4_*.svg", "summary.json", "summary.md"
 LAYOUTS = ("overlay", "side-by-side")
 
 
-def register(subparsers: Any) -> None:
-    """Add the ``paper`` command, also named ``reproduce``."""
-    p = subparsers.add_parser(
-        "paper",
-        aliases=["reproduce"],
-        help="the paper's Fig. 4: paper mode against the authors' run, and exact mode",
-        description="Run the paper's scenario in paper mode (12.99 s, the authors' scheme) and "
-        "in exact mode (30 s), compare paper mode with the authors' stored run, and write the "
-        "Fig. 4 panels, summary.json and summary.md, both runs (result.npz and scenario.toml "
-        "are the exact-mode run: tetherbar report DIR and tetherbar animate DIR read them) "
-        "and, unless --no-video, the exact-mode run as a video (flight.mp4) and an "
-        "interactive HTML report (report.html). 'tetherbar reproduce' is the same command.",
-        epilog="If DIR exists, the files listed above (fig4_*.png/.pdf/.svg, summary.json, "
-        "summary.md, result.npz, scenario.toml, paper-fig4.npz, paper-fig4.toml, report.html, "
-        "flight.mp4) are removed from it once both runs are done, before the new ones are "
-        "written; other files are kept. Exit status: 0 success, 1 a run left the model's "
-        "domain, 2 bad usage or an unwritable DIR, 3 a bug (see tetherbar --help).",
-    )
+COMMAND = Command(
+    name="paper",
+    aliases=("reproduce",),
+    help="the paper's Fig. 4: paper mode against the authors' run, and exact mode",
+    description="Run the paper's scenario in paper mode (12.99 s, the authors' scheme) and "
+    "in exact mode (30 s), compare paper mode with the authors' stored run, and write the "
+    "Fig. 4 panels, summary.json and summary.md, both runs (result.npz and scenario.toml "
+    "are the exact-mode run: tetherbar report DIR and tetherbar animate DIR read them) "
+    "and, unless --no-video, the exact-mode run as a video (flight.mp4) and an "
+    "interactive HTML report (report.html). 'tetherbar reproduce' is the same command.",
+    epilog="If DIR exists, the files listed above (fig4_*.png/.pdf/.svg, summary.json, "
+    "summary.md, result.npz, scenario.toml, paper-fig4.npz, paper-fig4.toml, report.html, "
+    "flight.mp4) are removed from it once both runs are done, before the new ones are "
+    "written; other files are kept. Exit status: 0 success, 1 a run left the model's "
+    "domain, 2 bad usage or an unwritable DIR, 3 a bug (see tetherbar --help).",
+)
+
+
+def arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``tetherbar paper``."""
     p.add_argument("--out", default="out", metavar="DIR", help="output directory (default: out)")
     p.add_argument("--layout", choices=LAYOUTS, default="overlay",
                    help="the Fig. 4 panels: both runs on one set of axes (overlay, the "
@@ -87,7 +90,6 @@ def register(subparsers: Any) -> None:
                    help="skip the exact-mode flight video and HTML report")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     add_figure_arguments(p)
-    p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -3,24 +3,25 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
 from ...config import load_scenario, preset_names
 from ..exits import EXIT_OK
+from ._shared import Command
 
-__all__ = ["register", "run", "preset_lines"]
+__all__ = ["COMMAND", "arguments", "run", "preset_lines"]
 
 
-def register(subparsers: Any) -> None:
-    """Add the ``presets`` command."""
-    p = subparsers.add_parser(
-        "presets",
-        help="list the preset scenarios",
-        description="List the preset scenarios shipped with tetherbar: name, mode, duration "
-        "and what each shows. Run one with: tetherbar simulate NAME; copy one with: "
-        "tetherbar simulate NAME --out DIR (DIR/scenario.toml is the preset, resolved).",
-    )
-    p.set_defaults(run=run)
+COMMAND = Command(
+    name="presets",
+    help="list the preset scenarios",
+    description="List the preset scenarios shipped with tetherbar: name, mode, duration "
+    "and what each shows. Run one with: tetherbar simulate NAME; copy one with: "
+    "tetherbar simulate NAME --out DIR (DIR/scenario.toml is the preset, resolved).",
+)
+
+
+def arguments(p: argparse.ArgumentParser) -> None:
+    """``tetherbar presets`` takes no argument."""
 
 
 def preset_lines() -> list[str]:

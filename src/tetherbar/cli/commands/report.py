@@ -16,27 +16,28 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any
 
 from ..exits import UsageError, show_path
-from ._shared import number, output_file
+from ._shared import Command, number, output_file
 from ._source import add_source_arguments, load_source
 
-__all__ = ["register", "run"]
+__all__ = ["COMMAND", "arguments", "run"]
 
 PREFIX = "tetherbar report"
 
 
-def register(subparsers: Any) -> None:
-    """Add ``report`` to the ``tetherbar`` command line."""
-    p = subparsers.add_parser(
-        "report",
-        help="one self-contained, interactive HTML report of a run",
-        description="Write one HTML file that works offline: the flight in 3-D with play, "
-        "pause, scrub and camera control, the Fig. 4 panels as interactive plots, the summary "
-        "and the resolved scenario. DIR is an output directory of 'tetherbar simulate'; a "
-        "scenario file or preset is simulated first.",
-    )
+COMMAND = Command(
+    name="report",
+    help="one self-contained, interactive HTML report of a run",
+    description="Write one HTML file that works offline: the flight in 3-D with play, "
+    "pause, scrub and camera control, the Fig. 4 panels as interactive plots, the summary "
+    "and the resolved scenario. DIR is an output directory of 'tetherbar simulate'; a "
+    "scenario file or preset is simulated first.",
+)
+
+
+def arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``tetherbar report``."""
     add_source_arguments(p)
     p.add_argument(
         "--out",
@@ -51,7 +52,6 @@ def register(subparsers: Any) -> None:
         metavar="N",
         help="largest number of samples embedded (default 2000)",
     )
-    p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -19,9 +19,9 @@ from typing import Any
 from ...analysis import robustness as rb
 from ...config import ScenarioError, load_scenario
 from ..exits import EXIT_OK, UsageError, clear_outputs, one_line, output_dir, show_path
-from ._shared import add_figure_arguments, figure_formats, number
+from ._shared import Command, add_figure_arguments, figure_formats, number
 
-__all__ = ["register", "load_setup", "WRITES", "MAX_SEED"]
+__all__ = ["COMMAND", "arguments", "load_setup", "WRITES", "MAX_SEED"]
 
 #: What the command writes, removed from an existing output directory first.
 WRITES = (
@@ -60,7 +60,7 @@ def _setup(args: argparse.Namespace) -> Any:
         raise UsageError(str(exc)) from exc
 
 
-def _run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     formats = figure_formats(args.figures)
     s = _setup(args)
     duration = s.t_final
@@ -102,18 +102,21 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def register(sub: Any) -> None:
-    p = sub.add_parser(
-        "robustness",
-        help="run the robustness grid and the baselines on a scenario",
-        description="Vary one plant option at a time (noise, control rate, mismatch, wind, "
-        "thrust limit, attitude lag; a documented seeded grid) and compare the paper's design "
-        "choices with their alternatives; write CSV and Markdown tables and a figure.",
-        epilog="If DIR exists, the files this command writes (robustness.csv, robustness.md, "
-        "robustness.png/.pdf/.svg, baselines.csv, baselines.md) are removed from it before the "
-        "new ones are written; other files are kept. Exit status: 0 success, 2 bad usage, 3 a "
-        "bug (see tetherbar --help).",
-    )
+COMMAND = Command(
+    name="robustness",
+    help="run the robustness grid and the baselines on a scenario",
+    description="Vary one plant option at a time (noise, control rate, mismatch, wind, "
+    "thrust limit, attitude lag; a documented seeded grid) and compare the paper's design "
+    "choices with their alternatives; write CSV and Markdown tables and a figure.",
+    epilog="If DIR exists, the files this command writes (robustness.csv, robustness.md, "
+    "robustness.png/.pdf/.svg, baselines.csv, baselines.md) are removed from it before the "
+    "new ones are written; other files are kept. Exit status: 0 success, 2 bad usage, 3 a "
+    "bug (see tetherbar --help).",
+)
+
+
+def arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``tetherbar robustness``."""
     p.add_argument("scenario", metavar="SCENARIO|PRESET")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key")
     p.add_argument("--out", default="robustness", metavar="DIR",
@@ -126,4 +129,3 @@ def register(sub: Any) -> None:
     p.add_argument("--no-baselines", action="store_true")
     p.add_argument("--quiet", action="store_true")
     add_figure_arguments(p)
-    p.set_defaults(run=_run)

@@ -51,6 +51,7 @@ from ..exits import (
 )
 from ._shared import (
     FIGURE_DPI,
+    Command,
     ProgressBar,
     add_figure_arguments,
     add_scenario_arguments,
@@ -62,7 +63,16 @@ from ._shared import (
     use_agg,
 )
 
-__all__ = ["register", "run", "run_summary", "write_run", "default_out", "DATA_FILES", "WRITES"]
+__all__ = [
+    "COMMAND",
+    "arguments",
+    "run",
+    "run_summary",
+    "write_run",
+    "default_out",
+    "DATA_FILES",
+    "WRITES",
+]
 
 #: The files every run writes (the figures come after them).
 DATA_FILES = ("scenario.toml", "summary.json", "trajectory.csv", "result.npz")
@@ -71,21 +81,23 @@ WRITES = (*DATA_FILES, "fig4_*.png", "fig4_*.pdf", "fig4_*.svg")
 PROG = "tetherbar simulate"
 
 
-def register(subparsers: Any) -> None:
-    """Add the ``simulate`` command."""
-    p = subparsers.add_parser(
-        "simulate",
-        help="run a scenario file or a preset; write its summary, trajectory and figures",
-        description="Run a scenario (a TOML file or a preset) and write DIR/scenario.toml (fully "
-        "resolved), DIR/summary.json, DIR/trajectory.csv, DIR/result.npz and the Fig. 4 panels.",
-        epilog="If DIR exists, the files this command writes (scenario.toml, summary.json, "
-        "trajectory.csv, result.npz, fig4_*.png, fig4_*.pdf) are removed from it before the "
-        "new ones are written, so that no figure of an earlier run stays beside the new "
-        "results; other files are kept. "
-        "Exit status: 0 success, 1 the run left the model's domain (the files up to that "
-        "time are written), 2 bad usage or a bad scenario, 3 a bug (see tetherbar --help). "
-        "Example: tetherbar simulate hover-step --set gains.kp=2.0 --out out/kp2",
-    )
+COMMAND = Command(
+    name="simulate",
+    help="run a scenario file or a preset; write its summary, trajectory and figures",
+    description="Run a scenario (a TOML file or a preset) and write DIR/scenario.toml (fully "
+    "resolved), DIR/summary.json, DIR/trajectory.csv, DIR/result.npz and the Fig. 4 panels.",
+    epilog="If DIR exists, the files this command writes (scenario.toml, summary.json, "
+    "trajectory.csv, result.npz, fig4_*.png, fig4_*.pdf) are removed from it before the "
+    "new ones are written, so that no figure of an earlier run stays beside the new "
+    "results; other files are kept. "
+    "Exit status: 0 success, 1 the run left the model's domain (the files up to that "
+    "time are written), 2 bad usage or a bad scenario, 3 a bug (see tetherbar --help). "
+    "Example: tetherbar simulate hover-step --set gains.kp=2.0 --out out/kp2",
+)
+
+
+def arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``tetherbar simulate``."""
     add_scenario_arguments(p)
     p.add_argument(
         "--out",
@@ -96,7 +108,6 @@ def register(subparsers: Any) -> None:
     )
     add_figure_arguments(p)
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
-    p.set_defaults(run=run)
 
 
 def _slug(name: str) -> str:

@@ -35,9 +35,9 @@ from typing import Any, TextIO
 
 from ... import sweeps as _sweep
 from ..exits import EXIT_OK, UsageError, internal_error, one_line, output_dir, shorten, show_path
-from ._shared import FIGURE_DPI, add_figure_arguments, figure_formats, number
+from ._shared import FIGURE_DPI, Command, add_figure_arguments, figure_formats, number
 
-__all__ = ["register", "run", "MAX_WORKERS"]
+__all__ = ["COMMAND", "arguments", "run", "MAX_WORKERS"]
 
 #: The most local worker processes ``--workers`` asks for.
 MAX_WORKERS = 256
@@ -47,17 +47,18 @@ _USAGE = """tetherbar sweep SWEEP.toml [--workers N] [--scheduler ADDRESS] [--ou
        tetherbar sweep plot DIR [--x AXIS] [--y AXIS] [--where AXIS=VALUE] [--out FILE]"""
 
 
-def register(subparsers: Any) -> None:
-    """Add ``sweep`` to the ``tetherbar`` command line."""
-    presets = ", ".join(_sweep.presets())
-    p = subparsers.add_parser(
-        "sweep",
-        usage=_USAGE,
-        help="run many simulations (a sweep file), export or plot their results",
-        description="Run the runs of a sweep file in a process pool or on a Dask cluster, "
-        "each row committed to DIR/runs.sqlite as it finishes (rerun to resume); or export "
-        f"those rows (CSV, Parquet), or draw their map. Presets: {presets}.",
-    )
+COMMAND = Command(
+    name="sweep",
+    usage=_USAGE,
+    help="run many simulations (a sweep file), export or plot their results",
+    description="Run the runs of a sweep file in a process pool or on a Dask cluster, "
+    "each row committed to DIR/runs.sqlite as it finishes (rerun to resume); or export "
+    f"those rows (CSV, Parquet), or draw their map. Presets: {', '.join(_sweep.presets())}.",
+)
+
+
+def arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``tetherbar sweep``."""
     p.add_argument("target", metavar="SWEEP.toml | export | plot",
                    help="a sweep file or preset, or the word export or plot")  # fmt: skip
     p.add_argument("directory", nargs="?", metavar="DIR",
@@ -84,7 +85,6 @@ def register(subparsers: Any) -> None:
     plot.add_argument("--y", metavar="AXIS", help="vertical axis (default: [plot] y)")
     plot.add_argument("--where", action="append", default=[], metavar="AXIS=VALUE",
                       help="fix another axis (repeatable)")  # fmt: skip
-    p.set_defaults(run=run)
 
 
 def _reject(args: argparse.Namespace, mode: str, options: Mapping[str, Any]) -> None:
