@@ -20,11 +20,14 @@ from ..exits import UsageError, shorten, show_path
 
 __all__ = [
     "Command",
+    "add_out_dir",
+    "add_out_file",
     "FIGURE_DPI",
     "FIGURE_FORMATS",
     "ProgressBar",
     "add_figure_arguments",
     "add_scenario_arguments",
+    "add_set_argument",
     "figure_formats",
     "jsonable",
     "load",
@@ -78,6 +81,20 @@ def add_figure_arguments(parser: argparse.ArgumentParser, *, formats: bool = Tru
                        f"inch (default {FIGURE_DPI}; PDF and SVG are vector graphics)")  # fmt: skip
 
 
+def add_out_dir(parser: argparse.ArgumentParser, default: str | None, help: str = "") -> None:
+    """``--out DIR``, the command's output directory (created; ``""`` is refused)."""
+    text = help or f"output directory (default: {default})"
+    parser.add_argument("--out", default=default, metavar="DIR", help=text)
+
+
+def add_out_file(parser: argparse.ArgumentParser, name: str, kinds: str = "") -> None:
+    """``--out FILE`` of a command that reads a run (:func:`add_source_arguments`): by default
+    ``name`` in the run's directory, or in the current one for a scenario simulated here."""
+    what = f"the file to write{', ' + kinds if kinds else ''}"
+    parser.add_argument("--out", metavar="FILE",
+                        help=f"{what} (default: DIR/{name}, or {name} for a scenario)")  # fmt: skip
+
+
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``SCENARIO|PRESET`` argument and ``--set KEY=VALUE`` (repeatable)."""
     parser.add_argument(
@@ -85,13 +102,18 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SCENARIO|PRESET",
         help="a scenario file (.toml) or the name of a preset (tetherbar presets lists them)",
     )
+    add_set_argument(parser)
+
+
+def add_set_argument(parser: argparse.ArgumentParser, when: str = "") -> None:
+    """``--set KEY=VALUE`` (repeatable), into ``args.overrides``; ``when`` says when it applies."""
     parser.add_argument(
         "--set",
         action="append",
         default=[],
         metavar="KEY=VALUE",
         dest="overrides",
-        help="override a key of the scenario, the value written as in TOML, e.g. "
+        help=f"override a key of the scenario{when}, the value written as in TOML, e.g. "
         "--set gains.kp=2.0 --set duration=5 --set reference.end=[1,0,1] (repeatable)",
     )
 

@@ -20,9 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import warnings
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +30,7 @@ from ...reference import PoseReference
 from ...results import load_result
 from ...sim.result import SimulationResult
 from ..exits import EXIT_DOMAIN, EXIT_OK, UsageError, show_path
+from ._shared import add_set_argument, say_warnings
 
 __all__ = ["Source", "add_source_arguments", "load_source", "RESULT_FILE"]
 
@@ -68,26 +66,8 @@ def add_source_arguments(parser: argparse.ArgumentParser) -> None:
         help="an output directory of 'tetherbar simulate' (with result.npz), a result .npz, "
         "or a scenario file or preset to simulate first",
     )
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        dest="overrides",
-        help="override a key of the scenario (only with a SCENARIO), e.g. --set gains.kp=2.0",
-    )
+    add_set_argument(parser, " (only with a SCENARIO)")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
-
-
-@contextmanager
-def _warnings_as_lines(prefix: str, quiet: bool) -> Iterator[None]:
-    """Warnings raised inside the block printed as one line each (no source lines)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        yield
-    if not quiet:
-        for text in dict.fromkeys(str(w.message) for w in caught):
-            print(f"{prefix}: warning: {text}", file=sys.stderr)
 
 
 def _read_result(path: Path) -> SimulationResult:
@@ -110,7 +90,7 @@ def _beside(source: Source, folder: Path, prefix: str, quiet: bool) -> None:
         except (OSError, UnicodeDecodeError) as exc:
             raise UsageError(f"{scenario_path}: cannot read ({exc})") from None
         try:
-            with _warnings_as_lines(prefix, quiet=True):
+            with say_warnings(True, prefix):
                 scn = config.load_scenario(scenario_path, check_well_posedness=False)
                 source.params = scn.params
                 source.reference = scn.build_reference()
@@ -165,7 +145,7 @@ def _simulate(spec: str, overrides: list[str], prefix: str, quiet: bool) -> Sour
         raise UsageError(str(exc)) from None
     if not quiet:
         print(f"{prefix}: simulating {scn.source} ({scn.duration:g} s)", file=sys.stderr)
-    with _warnings_as_lines(prefix, quiet):
+    with say_warnings(quiet, prefix):
         # a ControlDomainError (the control law undefined at the start) goes up: exit 1
         result = scn.simulate()
         reference = scn.build_reference()

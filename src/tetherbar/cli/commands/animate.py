@@ -28,7 +28,7 @@ import sys
 import time
 
 from ..exits import UsageError, show_path
-from ._shared import Command, number, output_file
+from ._shared import Command, add_out_file, number, output_file
 from ._source import add_source_arguments, load_source
 
 __all__ = ["COMMAND", "arguments", "run", "FPS_RANGE", "DPI_RANGE", "MAX_SPEED"]
@@ -55,12 +55,7 @@ COMMAND = Command(
 def arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``tetherbar animate``."""
     add_source_arguments(p)
-    p.add_argument(
-        "--out",
-        metavar="FILE",
-        help="the file to write, .mp4 or .gif (default: DIR/flight.mp4, or flight.mp4 for a "
-        "scenario)",
-    )
+    add_out_file(p, "flight.mp4", ".mp4 or .gif")
     p.add_argument(
         "--fps",
         type=number(*FPS_RANGE),

@@ -25,7 +25,7 @@ from ...config import load_scenario
 from ...control import Controller
 from ...export import export_c
 from ..exits import UsageError, output_dir, shorten, show_path
-from ._shared import Command
+from ._shared import Command, add_out_dir, add_scenario_arguments
 
 __all__ = ["COMMAND", "arguments", "run"]
 
@@ -43,29 +43,12 @@ COMMAND = Command(
 
 def arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``tetherbar export-c``."""
-    p.add_argument(
-        "scenario",
-        metavar="SCENARIO",
-        help="a scenario file (TOML) or a preset, e.g. paper-circle, paper-fig4",
-    )
-    p.add_argument(
-        "--out",
-        default="out/export-c",
-        metavar="DIR",
-        help="output directory (default: out/export-c)",
-    )
+    add_scenario_arguments(p)
+    add_out_dir(p, "out/export-c")
     p.add_argument(
         "--name",
         default="tetherbar_controller",
         help="prefix of the files and C symbols (default: tetherbar_controller)",
-    )
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        dest="overrides",
-        help="override a key of the scenario (e.g. gains.kp=2.0); repeatable",
     )
 
 

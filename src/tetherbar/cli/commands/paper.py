@@ -40,6 +40,7 @@ from ._shared import (
     Command,
     ProgressBar,
     add_figure_arguments,
+    add_out_dir,
     figure_formats,
     jsonable,
     say_warnings,
@@ -82,7 +83,7 @@ COMMAND = Command(
 
 def arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``tetherbar paper``."""
-    p.add_argument("--out", default="out", metavar="DIR", help="output directory (default: out)")
+    add_out_dir(p, "out")
     p.add_argument("--layout", choices=LAYOUTS, default="overlay",
                    help="the Fig. 4 panels: both runs on one set of axes (overlay, the "
                    "default) or side by side on the same scales")  # fmt: skip

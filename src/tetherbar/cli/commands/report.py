@@ -18,7 +18,7 @@ import argparse
 import sys
 
 from ..exits import UsageError, show_path
-from ._shared import Command, number, output_file
+from ._shared import Command, add_out_file, number, output_file
 from ._source import add_source_arguments, load_source
 
 __all__ = ["COMMAND", "arguments", "run"]
@@ -39,11 +39,7 @@ COMMAND = Command(
 def arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``tetherbar report``."""
     add_source_arguments(p)
-    p.add_argument(
-        "--out",
-        metavar="FILE",
-        help="the file to write (default: DIR/report.html, or report.html for a scenario)",
-    )
+    add_out_file(p, "report.html")
     p.add_argument("--title", default=None, help="the report's title")
     p.add_argument(
         "--max-samples",

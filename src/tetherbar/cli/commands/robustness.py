@@ -19,7 +19,7 @@ from typing import Any
 from ...analysis import robustness as rb
 from ...config import ScenarioError, load_scenario
 from ..exits import EXIT_OK, UsageError, clear_outputs, one_line, output_dir, show_path
-from ._shared import Command, add_figure_arguments, figure_formats, number
+from ._shared import Command, add_figure_arguments, add_out_dir, figure_formats, number
 
 __all__ = ["COMMAND", "arguments", "load_setup", "WRITES", "MAX_SEED"]
 
@@ -119,8 +119,7 @@ def arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``tetherbar robustness``."""
     p.add_argument("scenario", metavar="SCENARIO|PRESET")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key")
-    p.add_argument("--out", default="robustness", metavar="DIR",
-                   help="output directory (default: robustness)")  # fmt: skip
+    add_out_dir(p, "robustness")
     p.add_argument("--duration", type=number(0.0, lo_open=True), default=None, metavar="S",
                    help="seconds per run (default: the scenario's duration)")  # fmt: skip
     p.add_argument("--seed", type=number(0, MAX_SEED, integer=True), default=0,

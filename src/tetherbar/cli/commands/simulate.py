@@ -54,6 +54,7 @@ from ._shared import (
     Command,
     ProgressBar,
     add_figure_arguments,
+    add_out_dir,
     add_scenario_arguments,
     figure_formats,
     jsonable,
@@ -99,13 +100,8 @@ COMMAND = Command(
 def arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``tetherbar simulate``."""
     add_scenario_arguments(p)
-    p.add_argument(
-        "--out",
-        metavar="DIR",
-        default=None,
-        help="output directory (default: out/STEM for a scenario file STEM.toml, out/PRESET "
-        "for a preset)",
-    )
+    add_out_dir(p, None, "output directory (default: out/STEM for a scenario file STEM.toml, "
+                "out/PRESET for a preset)")  # fmt: skip
     add_figure_arguments(p)
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
