@@ -516,7 +516,7 @@ def test_animate_command_on_a_directory(
 def test_commands_with_a_scenario_file_beside_the_result(
     run_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    scenario = pytest.importorskip("tetherbar.config", reason="no scenario loader yet")
+    scenario = tb.config
     text = scenario.load_scenario("paper-circle", ["duration=1.0"]).to_toml()
     (run_dir / "scenario.toml").write_text(text)
     assert cli.main(["report", str(run_dir), "--quiet"]) == 0
@@ -529,7 +529,6 @@ def test_commands_with_a_scenario_file_beside_the_result(
 def test_commands_simulate_a_preset_first(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    pytest.importorskip("tetherbar.config", reason="no scenario loader yet")
     out = tmp_path / "preset.html"
     assert cli.main(["report", "paper-circle", "--set", "duration=0.2", "--out", str(out)]) == 0
     assert "simulating preset paper-circle" in capsys.readouterr().err
@@ -542,7 +541,7 @@ def test_a_scenario_that_leaves_the_domain_exits_1_and_keeps_the_file(
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    scenario = pytest.importorskip("tetherbar.config", reason="no scenario loader yet")
+    scenario = tb.config
     slack = dataclasses.replace(run, status=tb.Status.CABLE_SLACK, t_event=1.0,
                                 message="cable 2 went slack at t = 1 s")  # fmt: skip
     monkeypatch.setattr(scenario.Scenario, "simulate", lambda self, **kw: slack)

@@ -254,7 +254,6 @@ def test_cli_export_c(preset: str, tmp_path: Path, capsys: pytest.CaptureFixture
 
 
 def test_cli_export_c_scenario_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    pytest.importorskip("tetherbar.config", reason="scenario files need tetherbar.config")
     scenario = tmp_path / "eight.toml"
     scenario.write_text(
         'mode = "exact"\n[gains]\nkp = 2.0\n[reference]\nkind = "figure-eight"\nsize = 1.2\n'

@@ -144,13 +144,39 @@ def test_panels_need_the_vehicle_loop(short_run: tb.SimulationResult) -> None:
 # --- the paper command ------------------------------------------------------------------------
 
 
+#: The exact-mode run of ``paper_run``, s: shortened from the preset's 30 s so that the default
+#: suite stays fast (the paper-mode run is the authors' whole 12.99 s);
+#: ``test_the_full_paper_command`` (slow) runs the command as ``make run`` does.
+EXACT_S = 3.0
+
+
+def _paper(out: Path, exact_s: float | None) -> dict[str, Any]:
+    from tetherbar.cli.commands import paper
+
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with pytest.MonkeyPatch.context() as mp:
+        if exact_s is not None:
+            mp.setitem(paper.RUNS, "exact mode", ("paper-circle", (f"duration={exact_s}",)))
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            code = cli.main(["paper", "--out", str(out)])
+    return {"code": code, "out": out, "stdout": stdout.getvalue(), "stderr": stderr.getvalue()}
+
+
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    out = tmp_path_factory.mktemp("paper")
-    stdout, stderr = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        code = cli.main(["paper", "--out", str(out)])
-    return {"code": code, "out": out, "stdout": stdout.getvalue(), "stderr": stderr.getvalue()}
+    return _paper(tmp_path_factory.mktemp("paper"), EXACT_S)
+
+
+@pytest.mark.slow
+def test_the_full_paper_command(tmp_path: Path) -> None:
+    """``make run``: both runs in full (about 40 s with the video)."""
+    run = _paper(tmp_path, None)
+    assert run["code"] == 0, run["stderr"]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["runs"]["exact mode"]["t_final_s"] == pytest.approx(30.0)
+    assert summary["runs"]["exact mode"]["final_position_error_m"] < 1e-6
+    assert tb.results.load_result(tmp_path / "result.npz").t[-1] == pytest.approx(30.0)
+    assert (tmp_path / "flight.mp4").stat().st_size > 100_000
 
 
 def test_paper_command_succeeds(paper_run: dict[str, Any]) -> None:
@@ -185,8 +211,9 @@ def test_paper_output_is_a_source_for_report_and_animate(
 
     out: Path = paper_run["out"]
     res = tb.results.load_result(out / "result.npz")
-    assert res.success and res.mode == "exact" and res.t[-1] == pytest.approx(30.0)
-    assert sc.load_scenario(out / "scenario.toml") == sc.load_scenario("paper-circle")
+    assert res.success and res.mode == "exact" and res.t[-1] == pytest.approx(EXACT_S)
+    expected = sc.load_scenario("paper-circle", [f"duration={EXACT_S}"])
+    assert sc.load_scenario(out / "scenario.toml") == expected
     page = tmp_path / "report.html"
     assert cli.main(["report", str(out), "--out", str(page), "--quiet"]) == 0
     text = page.read_text()
@@ -196,7 +223,7 @@ def test_paper_output_is_a_source_for_report_and_animate(
     assert cli.main(["animate", str(out), "--out", str(gif), "--fps", "1", "--dpi", "20",
                      "--quiet"]) == 0  # fmt: skip
     with Image.open(gif) as im:
-        assert im.n_frames == 31  # 30 s at one frame per second
+        assert im.n_frames == int(EXACT_S) + 1  # one frame per second
     assert capsys.readouterr().err == ""
 
 
@@ -231,7 +258,7 @@ def test_paper_command_summary_json(paper_run: dict[str, Any]) -> None:
         "exact mode": "SUCCESS",
     }
     assert runs["paper mode"]["t_final_s"] == pytest.approx(12.99)
-    assert runs["exact mode"]["t_final_s"] == pytest.approx(30.0)
+    assert runs["exact mode"]["t_final_s"] == pytest.approx(EXACT_S)
     assert summary["files"] == EXPECTED_FILES
 
     vs = summary["paper_mode_vs_authors"]

@@ -5,7 +5,7 @@ The model of the system (:mod:`tetherbar.model`), its cascade transformations
 (:class:`tetherbar.Controller`) and its closed-loop simulation (:func:`tetherbar.simulate`).
 """
 
-from . import model, paper, reference, results, state, transforms
+from . import config, model, paper, reference, results, state, transforms
 from .control import (
     ControlDomainError,
     Controller,
@@ -31,6 +31,7 @@ __all__ = [
     "ThrottleUndefinedError",
     "TorqueController",
     "VehicleParams",
+    "config",
     "model",
     "paper",
     "reference",
