@@ -102,6 +102,7 @@ nav:
       - tetherbar: api/tetherbar.md
       - tetherbar.params: api/params.md
       - tetherbar.state: api/state.md
+      - tetherbar.symbolic: api/symbolic.md
       - tetherbar.model: api/model.md
       - tetherbar.transforms: api/transforms.md
       - tetherbar.reference: api/reference.md
@@ -115,3 +116,4 @@ nav:
       - tetherbar.viz: api/viz.md
       - tetherbar.export: api/export.md
       - tetherbar.crosscheck: api/crosscheck.md
+      - tetherbar.cli: api/cli.md

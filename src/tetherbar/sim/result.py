@@ -148,6 +148,8 @@ class SimulationResult:
         The plant's anchor offsets ``d1, d2``, m (for :attr:`n_i`; None in files written
         before they were recorded).
 
+    Notes
+    -----
     The state's blocks are named accessors: :attr:`p`, :attr:`n`, :attr:`v`, :attr:`omega`,
     :attr:`p_i`, :attr:`v_i`, :attr:`r_i`, :attr:`n_i`; :meth:`to_pandas` gives one table.
     """

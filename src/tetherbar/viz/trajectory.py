@@ -156,6 +156,9 @@ def plot_trajectory(
         A run of the vehicle loop (``state`` of shape (N, 30)) or of the fully actuated loop.
     ax : Axes, optional
         A 3-D axes (``projection="3d"``); a new figure if omitted.
+
+    Other Parameters
+    ----------------
     authors : dict, optional
         Accepted for a uniform signature; the authors' run stores no trajectory.
     label : str, optional
