@@ -8,11 +8,10 @@ docs_dir: docs
 # under build/, which git ignores
 site_dir: build/site
 strict: true
-# not pages: the build's own machinery and a plain-text mapping kept for the code's maintainers
+# not pages: the build's own machinery
 exclude_docs: |
   build.sh
   hooks/
-  spec-to-theory.txt
 
 theme:
   name: material

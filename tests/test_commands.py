@@ -350,7 +350,7 @@ def test_run_that_goes_slack_exits_1_and_keeps_its_trajectory(
 def test_check_prints_both_slacks(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run_cli(["check", "paper-fig4"], capsys)
     assert code == 0
-    # the authors' figure for their run (spec 4): 4.449282090735885 m/s^2
+    # the authors' figure for their run (theory §7): 4.449282090735885 m/s^2
     assert "slack (m/s^2)     4.44928209073" in out
     assert "authors" in out and "rigorous" in out and out.rstrip().splitlines()[-1].startswith("OK")
 

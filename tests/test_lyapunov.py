@@ -1,8 +1,8 @@
-"""Exact mode: the Lyapunov identities of spec 6, stage by stage and end to end.
+"""Exact mode: the Lyapunov identities of theory §5-§6, stage by stage and end to end.
 
 Each ``dV/dt`` is a CasADi directional derivative of the controller's ``V`` along a vector
 field built here (independently of the controller's ``W`` formulas). Relative residuals are
-asserted below 1e-9 (spec 6: a correct implementation meets them to about 1e-13; dropping the
+asserted below 1e-9 (theory §5.6: a correct implementation meets them to about 1e-13; dropping the
 backstepping vector q_i moves stage 1 to order 1).
 """
 
@@ -186,7 +186,7 @@ def test_V4_non_increasing_along_paper_circle():
 
 
 def test_identities_detect_a_missing_backstepping_vector(ctrl):
-    """Without q_i (spec 5) stage 1 fails at order 1 and the end-to-end identity fails too."""
+    """Without q_i (theory §5.1) stage 1 fails at order 1 and the end-to-end identity fails too."""
     broken = tb.Controller(P, G, ctrl.reference, backstepping_q=False)
     stages = build_stage_residuals(broken)
     f4, _ = build_end_to_end(broken)

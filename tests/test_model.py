@@ -1,4 +1,4 @@
-"""The model of spec section 1: tangency, conservation laws, tensions, projection, input checks.
+"""The model of theory §2: tangency, conservation laws, tensions, projection, input checks.
 
 Tolerances. The model's quantities are O(1)-O(1e3) in SI units and every formula is a short
 chain of products, so a correct implementation agrees with an exact identity to a few hundred
@@ -41,7 +41,7 @@ TOL = 1e-9
 
 
 def cable_dirs(params: tb.SystemParams, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``n_i`` written out in the test, from the layout of spec 1.1."""
+    """``n_i`` written out in the test, from the layout of theory §2.2."""
     p, n = z[Z.p], z[Z.n]
     return (z[Z.p1] - p - params.d1 * n) / params.l1, (z[Z.p2] - p - params.d2 * n) / params.l2
 
@@ -122,11 +122,11 @@ def test_non_tangent_direction_is_detected() -> None:
     assert abs(rate[4]) == pytest.approx(0.1, rel=1e-9)
 
 
-# --- conservation laws (spec 1.4) -------------------------------------------------------------
+# --- conservation laws (theory §2.6) -----------------------------------------------------------
 
 
 def expected_rates(params: tb.SystemParams, z: np.ndarray, u: np.ndarray):
-    """``P', H', E'`` by the right-hand sides of spec 1.4: external forces only."""
+    """``P', H', E'`` by the right-hand sides of theory §2.6: external forces only."""
     p, p1, p2, v1, v2 = z[Z.p], z[Z.p1], z[Z.p2], z[Z.v1], z[Z.v2]
     u1, u2 = pair(u)
     g, m, m1, m2 = params.g, params.m, params.m1, params.m2
@@ -154,7 +154,7 @@ def test_momentum_identities_direct(case, u) -> None:
     params, z = case
     m, J, m1, m2, g = params.m, params.J, params.m1, params.m2, params.g
     p, p1, p2, v, w, v1, v2 = (z[k : k + 3] for k in (0, 6, 9, 12, 15, 18, 21))
-    # the package's invariants against the definitions of spec 1.4
+    # the package's invariants against the definitions of theory §2.6
     P = m * v + m1 * v1 + m2 * v2
     H = m * np.cross(p, v) + J * w + m1 * np.cross(p1, v1) + m2 * np.cross(p2, v2)
     E = 0.5 * (m * v @ v + J * w @ w + m1 * v1 @ v1 + m2 * v2 @ v2) + g * (
@@ -416,7 +416,7 @@ def test_project(with_r, data) -> None:
 
 
 def test_project_formula_example() -> None:
-    """A hand-computed projection (spec 1.2): n scaled by 2, vehicle 1 displaced along e1."""
+    """A hand-computed projection (theory §2.3): n scaled by 2, vehicle 1 displaced along e1."""
     p = tb.SystemParams.paper()
     z = tb.transforms.hover_state(p)
     w = z.copy()

@@ -1,4 +1,4 @@
-"""SystemParams and Gains: the paper's values (spec 1, 7), validation messages, immutability."""
+"""SystemParams and Gains: the paper's values (theory §2.1, §10.4), validation, immutability."""
 
 from __future__ import annotations
 

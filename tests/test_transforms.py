@@ -1,4 +1,4 @@
-"""The cascade transformations of spec section 2: g3, its inverse, the input map, X3.
+"""The cascade transformations of theory §3: g3, its inverse, the input map, X3.
 
 Tolerances: as in ``test_model.py``, exact identities are compared with ``atol = TOL * scale``,
 ``TOL = 1e-9`` and ``scale = 1 + max |entry|`` of the terms involved; rounding is ~1e-13 of
@@ -79,7 +79,7 @@ def test_from_cascade_inverts_to_cascade(case) -> None:
 
 
 def test_to_cascade_layout() -> None:
-    """A worked example of spec 2: the slices of x hold p, v, n, omega, n_i, omega_i."""
+    """A worked example of theory §3: the slices of x hold p, v, n, omega, n_i, omega_i."""
     params = tb.SystemParams.paper()
     n1 = np.array([0.6, 0.0, 0.8])
     z = tb.transforms.admissible_state(
