@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from ..control.errors import ControlDomainError
 from ..params import SystemParams
 from ..reference import PoseReference
-from ..state import ZBAR, ZBAR_SIZE, bar_direction, bar_position
+from ..state import ZBAR, ZBAR_SIZE, bar_direction, bar_position, pair
 from ..symbolic.backend import FastFunction
 from ..symbolic.dynamics import cable_directions_flat, constraint_residual, tensions, vector_field
 from ..symbolic.geometry import cross, dot
@@ -44,9 +44,11 @@ def _plant(params: SystemParams) -> FastFunction:
     om = ca.SX.sym("omega_r", 6)
     z, r1, r2 = zb[ZBAR.z], zb[ZBAR.r1], zb[ZBAR.r2]
     u = ca.vertcat(U[0] * r1, U[1] * r2)
-    s_dot = ca.vertcat(vector_field(params, z, u), cross(om[0:3], r1), cross(om[3:6], r2))
+    om1, om2 = pair(om)
+    s_dot = ca.vertcat(vector_field(params, z, u), cross(om1, r1), cross(om2, r2))
     n_i = cable_directions_flat(params, z)
-    n_dot_r = ca.vertcat(dot(n_i[0:3], r1), dot(n_i[3:6], r2))
+    n1, n2 = pair(n_i)
+    n_dot_r = ca.vertcat(dot(n1, r1), dot(n2, r2))
     margins = ca.vertcat(tensions(params, z, u), n_dot_r)
     drift = ca.mmax(ca.fabs(constraint_residual(params, zb)))
     fn = ca.Function("callable_plant", [zb, U, om], [s_dot, margins, u, drift])

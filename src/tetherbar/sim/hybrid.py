@@ -24,7 +24,7 @@ from scipy.integrate import DOP853
 
 from ..control.controller import Controller
 from ..params import SystemParams
-from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z, vehicle_positions
+from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z, pair, vehicle_positions
 from ..symbolic.backend import FastFunction
 from ..symbolic.dynamics import cable_offsets as _cable_offsets
 from ..symbolic.dynamics import energy as _energy
@@ -83,7 +83,8 @@ def _mode_functions(
     out = {}
     for mode in MODES:
         z_dot = _vector_field(params, z, u, None, mode)
-        rhs = ca.vertcat(z_dot, cross(omega_r[0:3], zb[ZBAR.r1]), cross(omega_r[3:6], zb[ZBAR.r2]))
+        w1, w2 = pair(omega_r)
+        rhs = ca.vertcat(z_dot, cross(w1, zb[ZBAR.r1]), cross(w2, zb[ZBAR.r2]))
         T = _tensions(params, z, u, None, mode)
         # taut: the tension (slack at 0); slack: l_i - |a_i| (taut again at 0)
         sw = ca.vertcat(

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from ..control.controller import Controller
 from ..params import SystemParams
-from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z
+from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z, pair
 from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.dynamics import constraint_residual as _constraint_residual
 from ..symbolic.dynamics import project as _project
@@ -68,9 +68,9 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
         z = s[ZBAR.z]
         d = graph(controller, "diagnostics")(t=t, zbar=s)
         u = ca.vertcat(d["U"][0] * s[ZBAR.r1], d["U"][1] * s[ZBAR.r2])
-        om = d["omega_r"]
+        om1, om2 = pair(d["omega_r"])
         s_dot = ca.vertcat(
-            _vector_field(plant, z, u), ca.cross(om[0:3], s[ZBAR.r1]), ca.cross(om[3:6], s[ZBAR.r2])
+            _vector_field(plant, z, u), ca.cross(om1, s[ZBAR.r1]), ca.cross(om2, s[ZBAR.r2])
         )
         margins_dom = d["n_dot_r"]
         outputs = {
@@ -78,7 +78,7 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
             "e_p": d["e_p"], "cos_theta": d["cos_theta"], "cos_gamma": d["cos_gamma"],
             "T_cl_norm": d["T_cl_norm"], "n_dot_r": d["n_dot_r"],
         }  # fmt: skip
-        ucl_norm = ca.vertcat(ca.norm_2(d["ucl"][0:3]), ca.norm_2(d["ucl"][3:6]))
+        ucl_norm = ca.vertcat(*(ca.norm_2(u_i) for u_i in pair(d["ucl"])))
         T_cl_norm = d["T_cl_norm"]
     else:
         s = ca.SX.sym("z", Z_SIZE)
@@ -95,7 +95,7 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
             "u": u, "V": lyap["V"][0:3], "W": lyap["W"][0:3], "e_p": s1["e_p"],
             "cos_theta": s1["cos_theta"], "T_cl_norm": T_cl_norm,
         }  # fmt: skip
-        ucl_norm = ca.vertcat(ca.norm_2(u[0:3]), ca.norm_2(u[3:6]))
+        ucl_norm = ca.vertcat(*(ca.norm_2(u_i) for u_i in pair(u)))
     tensions = _tensions(plant, z, u)
     monitor = ca.vertcat(tensions, margins_dom, T_cl_norm, ucl_norm)
     outputs["tensions"] = tensions

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from ..control.controller import Controller
 from ..params import SystemParams
-from ..state import ZBAR, ZBAR_SIZE, check_number, check_vector, shorten
+from ..state import ZBAR, ZBAR_SIZE, check_number, check_vector, pair, shorten
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
 from ..symbolic.dynamics import vector_field as _vector_field
@@ -236,7 +236,8 @@ def plant_functions(
     if f1 is not None:
         u = u + ca.vertcat(f1, f2)
     z_dot = _vector_field(plant, z, u, f_bar)
-    parts = [z_dot, cross(w_act[0:3], r[0]), cross(w_act[3:6], r[1])]
+    w1, w2 = pair(w_act)
+    parts = [z_dot, cross(w1, r[0]), cross(w2, r[1])]
     if options.tau_att:
         parts.append((w_cmd - w_act) / options.tau_att)
     if options.tau_thrust:
