@@ -26,11 +26,13 @@ import textwrap
 from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
 from . import __version__
 from .control.controller import DOMAIN_TOLERANCE, Controller
+from .params import Gains, SystemParams, describe
 from .reference import PoseReference
 from .sim.margins import CONTROLLER_MARGINS, Margin
 from .state import Z_SIZE, ZBAR, ZBAR_SIZE
@@ -54,38 +56,6 @@ _STATE_DOC = {
     "v2": ("vehicle 2 velocity", "m/s"),
     "r1": ("vehicle 1 thrust direction, unit vector", "-"),
     "r2": ("vehicle 2 thrust direction, unit vector", "-"),
-}
-
-_PARAM_DOC = {
-    "m": "bar mass, kg",
-    "J": "bar moment of inertia about a perpendicular axis, kg m^2",
-    "m1": "vehicle 1 mass, kg",
-    "m2": "vehicle 2 mass, kg",
-    "d1": "cable 1 attachment, signed distance along n, m",
-    "d2": "cable 2 attachment, signed distance along n, m",
-    "l1": "cable 1 length, m",
-    "l2": "cable 2 length, m",
-    "g": "gravitational acceleration, m/s^2",
-}
-
-_GAIN_DOC = {
-    "kp": "position gain, 1/s^2",
-    "kv": "velocity gain, 1/s",
-    "sp": "position error saturation, m",
-    "sv": "velocity error saturation, m/s",
-    "beta": "cross-term weight of V_xi",
-    "kp_n": "bar attitude gain, 1/s^2",
-    "kd_n": "bar attitude damping bound, rad/s^2",
-    "sd": "attitude damping saturation, rad/s",
-    "k": "separation degree of freedom, 1/s^2",
-    "k_xi": "weight of V_xi in V1",
-    "k_theta": "weight of V_theta in V1",
-    "k_gamma": "cable direction gain, 1/s",
-    "k_omega": "cable angular velocity gain, 1/s",
-    "k_Vgamma": "weight of the cable direction terms in V2",
-    "k_Vomega": "weight of the cable rate terms in V3",
-    "k_r": "vehicle attitude gain, 1/s",
-    "k_Vr": "weight of the vehicle attitude terms in V4 (step-4 backstepping)",
 }
 
 
@@ -303,6 +273,12 @@ def _reference_lines(controller: Controller) -> list[str]:
     return lines
 
 
+def _field_lines(values: Any, cls: type) -> list[str]:
+    """One line per field: name, value, and its meaning and unit from the field's metadata."""
+    return [f"  {f.name:<9} = {_g(getattr(values, f.name)):<22}  {describe(cls, f.name)}"
+            for f in fields(values)]  # fmt: skip
+
+
 def _constants_comment(info: _Info) -> str:
     c = info.controller
     lines = [
@@ -310,11 +286,9 @@ def _constants_comment(info: _Info) -> str:
         "",
         "System parameters (tetherbar.SystemParams, docs/theory.md section 2.1):",
     ]
-    lines += [f"  {f.name:<9} = {_g(getattr(c.params, f.name)):<22}  {_PARAM_DOC.get(f.name, '')}"
-              for f in fields(c.params)]  # fmt: skip
+    lines += _field_lines(c.params, SystemParams)
     lines += ["", "Gains (tetherbar.Gains, docs/theory.md section 10.4):"]
-    lines += [f"  {f.name:<9} = {_g(getattr(c.gains, f.name)):<22}  {_GAIN_DOC.get(f.name, '')}"
-              for f in fields(c.gains)]  # fmt: skip
+    lines += _field_lines(c.gains, Gains)
     lines += [""]
     lines += _reference_lines(c)
     lines += [
