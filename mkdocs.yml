@@ -92,9 +92,13 @@ nav:
       - Notation: notation.md
   - Scenario files: scenario-files.md
   - The command line: cli.md
+  - How far can you trust it: trust.md
   - Robustness and baselines: robustness.md
+  - Sweeps: sweeps.md
   - The tension map: tension-map.md
+  - The controller as C: c-export.md
   - Speed: speed.md
+  - Reliability: reliability.md
   - Developing: develop.md
   - API reference:
       - api/index.md
