@@ -86,7 +86,8 @@ def closed_loop(t_final: float, variant: str) -> None:
     ctrl = tb.Controller(s.params, s.gains, s.reference, mode="exact", compiled=True)
     own = tb.simulate(s.params, ctrl, s.zbar0, t_final)
     wall0 = time.perf_counter()
-    mj = mp.fly_mujoco(s.params, ctrl, s.zbar0, t_final, variant=variant)  # type: ignore[arg-type]
+    options = mp.MujocoOptions(cables=variant)  # type: ignore[arg-type]
+    mj = tb.simulate(s.params, ctrl, s.zbar0, t_final, plant=options)
     wall = time.perf_counter() - wall0
     n = min(len(own.t), len(mj.t))
     dep = np.linalg.norm(mj.e_p[:n] - own.e_p[:n], axis=1)

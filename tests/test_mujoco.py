@@ -359,3 +359,96 @@ def test_a_non_finite_reference_ends_with_non_finite_naming_it(paper_exact):
     own = tb.simulate(s.params, ctrl, s.zbar0, 0.05)
     assert own.status is res.status and res.t[-1] == own.t[-1] == 0.0
     assert np.isfinite(res.e_p).all() and np.isfinite(res.state).all()
+
+
+# --- MuJoCo as a plant of tb.simulate --------------------------------------------------------
+
+
+def test_simulate_flies_mujoco_as_fly_mujoco_does(paper_exact):
+    """``tb.simulate(..., plant=MujocoOptions(...))`` is the loop of ``fly_mujoco``: the same
+    numbers to the bit, the same status, message and statistics."""
+    s, ctrl = paper_exact
+    options = mp.MujocoOptions(dt=1e-3, cables="rigid", control_dt=2e-3)
+    seen: list[float] = []
+    res = tb.simulate(s.params, ctrl, s.zbar0, 0.1, plant=options, progress=seen.append)
+    ref = mp.fly_mujoco(s.params, ctrl, s.zbar0, 0.1, variant="rigid", dt=1e-3, control_dt=2e-3)
+    assert res.status is ref.status is tb.Status.SUCCESS and res.message == ref.message
+    for name in ("t", "state", "U", "omega_r", "u", "tensions", "e_p", "theta", "V", "W"):
+        np.testing.assert_array_equal(getattr(res, name), getattr(ref, name), err_msg=name)
+    assert res.stats["plant"] == "mujoco-rigid" and res.stats["control_dt"] == 2e-3
+    assert res.stats["steps"] == 100 and len(seen) == 100 and seen[-1] == pytest.approx(0.1)
+
+
+def test_simulate_on_mujoco_stops_at_the_wall_time_budget_keeping_the_samples(paper_exact):
+    s, ctrl = paper_exact
+    res = tb.simulate(
+        s.params, ctrl, s.zbar0, 0.1, plant=mp.MujocoOptions(dt=1e-3), max_wall_time=1e-9
+    )
+    assert res.status is tb.Status.BUDGET_EXCEEDED and "max_wall_time" in res.message
+    assert len(res.t) >= 1 and np.isfinite(res.state).all()
+
+
+class PlainPD:
+    """A controller that is not a tetherbar.Controller (hover thrust, no turning)."""
+
+    def vehicle_command(self, t, zbar):
+        return np.array([3.0, 3.0]), np.zeros((2, 3))
+
+
+#: Arguments of ``tb.simulate`` a MuJoCo run cannot honour: (id, keyword changes, the
+#: exception, what its message must contain).
+BAD_SIMULATE_ON_MUJOCO = [
+    ("method", {"method": "RK45"}, ValueError, "method = 'RK45' cannot be used with MujocoOptions"),
+    ("rtol", {"rtol": 1e-6}, ValueError, "rtol = 1e-06 cannot be used with MujocoOptions"),
+    ("atol", {"atol": 1e-6}, ValueError, "atol"),
+    ("max_step", {"max_step": 0.1}, ValueError, "max_step"),
+    ("Euler dt", {"dt": 0.02}, ValueError, "dt = 0.02 cannot be used with MujocoOptions"),
+    ("max_steps too few", {"max_steps": 10}, ValueError, "max_steps"),
+    ("sample_dt not a multiple", {"sample_dt": 1.5e-4}, ValueError, "sample_dt"),
+    ("not a Controller", {"controller": PlainPD()}, ValueError, "needs a tetherbar.Controller"),
+    ("slack start, rigid cables", {"zbar0": _nearer, "plant": mp.MujocoOptions(cables="rigid")},
+     ValueError, "cable 1 must have its length l1"),
+    ("plant of a wrong type", {"plant": "mujoco"}, TypeError, "MujocoOptions"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("changes", "exc", "match"),
+    [case[1:] for case in BAD_SIMULATE_ON_MUJOCO],
+    ids=[case[0] for case in BAD_SIMULATE_ON_MUJOCO],
+)
+def test_simulate_on_mujoco_refuses_what_it_cannot_honour(paper_exact, changes, exc, match):
+    s, ctrl = paper_exact
+    kwargs = {"controller": ctrl, "zbar0": s.zbar0, "plant": mp.MujocoOptions()}
+    for key, value in changes.items():
+        kwargs[key] = value(s.zbar0) if key == "zbar0" else value
+    with pytest.raises(exc, match=match):
+        tb.simulate(s.params, t_final=0.1, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [({"cables": "elastic"}, "MujocoOptions.cables must be 'rigid' or 'slack'"),
+     ({"dt": -1e-4}, "dt"), ({"control_dt": 1.5e-4}, "control_dt must be a positive multiple"),
+     ({"slack_tolerance": 0.0}, "slack_tolerance"), ({"stop_on_slack": 1}, "stop_on_slack")],
+)  # fmt: skip
+def test_mujoco_options_are_checked(options, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        mp.MujocoOptions(**options)
+
+
+def test_simulate_on_mujoco_without_mujoco_names_the_extra(paper_exact, monkeypatch):
+    s, ctrl = paper_exact
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(ImportError, match=r"pip install 'tetherbar\[mujoco\]'"):
+        tb.simulate(s.params, ctrl, s.zbar0, 0.1, plant=mp.MujocoOptions())
+
+
+def test_importing_the_simulator_does_not_import_mujoco():
+    import subprocess
+
+    code = (
+        "import sys, tetherbar, tetherbar.sim, tetherbar.crosscheck; "
+        "sys.exit('mujoco' in sys.modules)"
+    )
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

@@ -12,10 +12,11 @@ One concept per module:
 - :mod:`~tetherbar.crosscheck.slack`: when a cable was slack;
 - :mod:`~tetherbar.crosscheck.open_loop`: a prescribed force history on MuJoCo, and its
   agreement with tetherbar's model;
-- :mod:`~tetherbar.crosscheck.closed_loop`: tetherbar's controller flying MuJoCo.
+- :mod:`~tetherbar.crosscheck.closed_loop`: tetherbar's controller flying MuJoCo, as a plant
+  of :func:`tetherbar.simulate` (``plant=MujocoOptions(...)``) or through :func:`fly_mujoco`.
 """
 
-from .closed_loop import fly_mujoco
+from .closed_loop import MujocoClosedLoop, MujocoOptions, fly_mujoco
 from .mjcf import DEFAULT_DT, model_xml
 from .open_loop import (
     OpenLoopAgreement,
@@ -29,6 +30,8 @@ from .slack import SlackInterval
 
 __all__ = [
     "DEFAULT_DT",
+    "MujocoClosedLoop",
+    "MujocoOptions",
     "MujocoPlant",
     "OpenLoopAgreement",
     "OpenLoopRun",

@@ -1,17 +1,26 @@
 """Closed loop: tetherbar's controller flying the MuJoCo model of the system.
 
 That the controller flies MuJoCo as it flies tetherbar's own plant checks that the closed loop
-does not depend on tetherbar's model. The run ends as tetherbar's own runs do: the domain's
-edges and their messages are those of :mod:`tetherbar.sim.margins` and
-:mod:`tetherbar.sim.events`; a slack cable (simulated by the slack variant, or a rigid cable
-that pushed) is ``CABLE_SLACK``, a non-finite command ``NON_FINITE``, MuJoCo's own failure
-``INTEGRATOR_FAILURE``.
+does not depend on tetherbar's model. MuJoCo is a plant of :func:`tetherbar.simulate`:
+``tb.simulate(params, ctrl, zbar0, t_final, plant=MujocoOptions(...))`` flies
+:class:`MujocoClosedLoop` (a :class:`tetherbar.sim.protocol.Plant`) with the argument checks,
+statuses, messages and result of every other plant; :func:`fly_mujoco` is that call with the
+options as keywords. The run ends as tetherbar's own runs do: the domain's edges and their
+messages are those of :mod:`tetherbar.sim.margins` and :mod:`tetherbar.sim.events`; a slack
+cable (simulated by the slack variant, or a rigid cable that pushed) is ``CABLE_SLACK``, a
+non-finite command ``NON_FINITE``, MuJoCo's own failure ``INTEGRATOR_FAILURE``, a run over
+``max_wall_time`` ``BUDGET_EXCEEDED``.
+
+Nothing here imports MuJoCo until a run is checked (:func:`~tetherbar.crosscheck.mjcf.load_mujoco`
+then says how to install the extra).
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -22,23 +31,110 @@ from ..control.controller import Controller
 from ..control.errors import ControlDomainError, IllPosedError, NonFiniteError
 from ..model import constraint_residual
 from ..params import SystemParams
-from ..sim.events import Probe, controller_stages, domain_message, violation
+from ..sim.events import MAX_SAMPLES, Probe, controller_stages, domain_message, violation
 from ..sim.margins import CONTROLLER_MARGINS, MARGIN_STATUS, MARGINS
 from ..sim.protocol import graph
 from ..sim.result import Integration, SimulationResult, Status, assemble
+from ..sim.simulate import simulate
 from ..state import (
     ZBAR_SIZE,
     check_number,
+    shorten,
     thrust_direction,
     thrust_directions,
     with_thrust_directions,
 )
 from .convert import check_initial_state
-from .mjcf import DEFAULT_DT, Variant, check_params, check_variant
+from .mjcf import DEFAULT_DT, Variant, check_params, check_variant, load_mujoco
 from .plant import MujocoPlant, step_grid, steps_per
 from .slack import SLACK_TOLERANCE, SlackInterval, SlackMonitor, slack_time
 
-__all__ = ["fly_mujoco"]
+__all__ = ["MujocoOptions", "MujocoClosedLoop", "fly_mujoco"]
+
+
+@dataclass(frozen=True)
+class MujocoOptions:
+    """Fly the MuJoCo model of the system: ``tb.simulate(..., plant=MujocoOptions())``.
+
+    A :class:`tetherbar.sim.protocol.PlantSpec`: :func:`tetherbar.simulate` checks the run with
+    it and flies :class:`MujocoClosedLoop`. Needs the optional extra ``tetherbar[mujoco]``.
+
+    Parameters
+    ----------
+    dt : float
+        MuJoCo's step, s (RK4); ``t_final`` is rounded to whole steps and ``sample_dt`` must be
+        a multiple of it.
+    cables : {"slack", "rigid"}
+        ``"slack"`` (default): cables that go slack when a vehicle moves toward the bar, the
+        slack simulated. ``"rigid"``: tetherbar's rigid cables (see
+        :func:`tetherbar.crosscheck.model_xml`).
+    control_dt : float, optional
+        Interval between control updates (zero-order hold), a multiple of ``dt``, s. Default:
+        every step.
+    slack_tolerance : float
+        A cable shorter than ``l_i`` by more than this (m) counts as slack (checked at every
+        step, slack cables).
+    stop_on_slack : bool
+        Stop when a cable goes slack (default: fly on and report it).
+
+    Of :func:`tetherbar.simulate`'s own arguments MuJoCo honours ``t_final``, ``sample_dt``,
+    ``progress``, ``max_steps`` (checked before the run: the steps are fixed) and
+    ``max_wall_time``; ``method``, ``rtol``, ``atol``, ``max_step`` and ``dt`` (the adaptive
+    and Euler integrators') are refused unless left at their defaults.
+    """
+
+    dt: float = DEFAULT_DT
+    cables: Variant = "slack"
+    control_dt: float | None = None
+    slack_tolerance: float = SLACK_TOLERANCE
+    stop_on_slack: bool = False
+
+    def __post_init__(self) -> None:
+        if self.cables not in ("rigid", "slack"):
+            raise ValueError(
+                f"MujocoOptions.cables must be 'rigid' or 'slack', got {shorten(self.cables)}"
+            )
+        dt = check_number("dt", self.dt)
+        control = check_number("control_dt", self.control_dt, optional=True)
+        if control is not None:
+            steps_per("control_dt", control, dt)
+        check_number("slack_tolerance", self.slack_tolerance)
+        if not isinstance(self.stop_on_slack, bool):
+            raise TypeError(
+                "MujocoOptions.stop_on_slack must be True or False, got "
+                f"{shorten(self.stop_on_slack)}"
+            )
+
+    def check_run(self, controller: Any, method: Any, args: Any) -> None:
+        """Refuse, naming it, an argument of :func:`tetherbar.simulate` MuJoCo cannot honour;
+        refuse a run of more steps than ``MAX_SAMPLES`` or than the step budget; say how to
+        install MuJoCo if it is missing."""
+        load_mujoco()
+        if method is not None:
+            raise ValueError(
+                f"method = {method!r:.80} cannot be used with MujocoOptions: MuJoCo steps by "
+                "RK4 at MujocoOptions.dt; omit method"
+            )
+        defaults = inspect.signature(simulate).parameters
+        for name in ("rtol", "atol", "max_step", "dt"):
+            if getattr(args, name) != defaults[name].default:
+                raise ValueError(
+                    f"{name} = {getattr(args, name)!r:.80} cannot be used with MujocoOptions: "
+                    "it is an option of tetherbar's own integrators, MuJoCo steps by RK4 at "
+                    f"MujocoOptions.dt = {self.dt!r}; omit {name}"
+                )
+        _, n_steps, _ = step_grid(args.t_final, self.dt, args.sample_dt)
+        args.budget().check_fixed(
+            n_steps, args.t_final, f"MuJoCo at MujocoOptions.dt = {self.dt:g} s"
+        )
+
+    def initial_state(self, params: Any, zbar0: ArrayLike) -> NDArray[np.float64]:
+        """``zbar0`` checked for the cables (the slack ones may start slack)."""
+        return check_initial_state(check_params(params), "zbar0", zbar0, self.cables, ZBAR_SIZE)
+
+    def build(self, params: SystemParams) -> MujocoClosedLoop:
+        """The plant that flies the run."""
+        return MujocoClosedLoop(check_params(params), self)
 
 
 def rotate(r: NDArray[np.float64], omega: NDArray[np.float64], h: float) -> NDArray[np.float64]:
@@ -153,6 +249,116 @@ def _push_message(t: float, j: int, value: float, t_last: float) -> str:
     )
 
 
+@dataclass(frozen=True)
+class MujocoClosedLoop:
+    """tetherbar's controller flying the MuJoCo model for ``params``: the
+    :class:`tetherbar.sim.protocol.Plant` that :class:`MujocoOptions` builds.
+
+    At every control update the controller reads MuJoCo's state as ``zbar`` (``z`` from
+    :meth:`MujocoPlant.state`, the thrust directions ``r_i`` from the loop's own state) and
+    returns ``U_i, omega_ri`` (:meth:`Controller.vehicle_command`), held until the next update.
+    Each vehicle applies ``U_i r_i`` (at the step's midpoint direction) and its ``r_i`` turns
+    at ``omega_ri``, integrated exactly over each step.
+    """
+
+    params: SystemParams
+    options: MujocoOptions
+
+    def fly(self, controller: Controller, s0: NDArray[np.float64], args: Any) -> SimulationResult:
+        """Fly ``controller`` from ``s0`` with the run's checked arguments ``args``."""
+        params, options = self.params, self.options
+        variant = options.cables
+        dt, n_steps, every_sample = step_grid(args.t_final, options.dt, args.sample_dt)
+        control = options.control_dt
+        every_control = 1 if control is None else steps_per("control_dt", control, dt)
+        tol = options.slack_tolerance
+        budget, progress = args.budget(), args.progress
+
+        wall0 = time.perf_counter()
+        plant = MujocoPlant(params, variant, dt)
+        plant.set_state(s0)
+        flight = _Flight(plant, s0)
+        monitor = SlackMonitor(plant.lengths, tol)
+        zbar = s0
+        status, message, t_event = Status.SUCCESS, "reached t_final", None
+        pushed: tuple[float, int, float] | None = None  # rigid: first sample with T_i <= 0
+        steps_done = 0
+        for k in range(n_steps + 1):
+            t = k * dt
+            control_now, sample_now = k % every_control == 0, k % every_sample == 0 or k == n_steps
+            if variant == "slack" or control_now or sample_now:
+                zbar = flight.zbar()
+            if variant == "slack" and monitor.update(t, plant.cable_lengths()):
+                if options.stop_on_slack:
+                    status, t_event = Status.CABLE_SLACK, t
+            over = budget.wall_exceeded(steps_done, t) if status is Status.SUCCESS else None
+            if over is not None:
+                status, message, t_event = Status.BUDGET_EXCEEDED, over, t
+            if control_now and status is Status.SUCCESS:
+                try:
+                    flight.U, flight.omega_r = controller.vehicle_command(t, zbar)
+                except ControlDomainError as exc:
+                    t_kept = flight.samples["t"][-1] if k > 0 else t
+                    (status, message), t_event = _control_error(controller, exc, t, zbar, t_kept), t
+            stopping = status is not Status.SUCCESS or k == n_steps
+            # the samples kept have finite outputs (the initial one is always kept)
+            if (sample_now or stopping) and (status is not Status.NON_FINITE or k == 0):
+                T = flight.record(t, zbar)
+                j = violation(T) if variant == "rigid" and pushed is None else None
+                if j is not None:
+                    pushed = (t, j, float(T[j]))
+            if stopping:
+                break
+            flight.advance(t, dt)
+            steps_done += 1
+            if plant.unstable():
+                status, t_event = Status.INTEGRATOR_FAILURE, t
+                message = (
+                    f"INTEGRATOR_FAILURE at t = {t:.4f} s: MuJoCo met a non-finite acceleration "
+                    "(mjWARN_BADQACC) and reset; the trajectory up to that time is kept. Try a "
+                    "smaller dt."
+                )
+                break
+            if progress is not None:
+                progress((k + 1) * dt)
+        intervals = monitor.finish()
+        t_last = float(flight.samples["t"][-1])
+        if intervals and status in (Status.SUCCESS, Status.CABLE_SLACK):
+            status, t_event = Status.CABLE_SLACK, intervals[0].t_start
+            message = _slack_message(intervals, t_last, tol, options.stop_on_slack)
+        if pushed is not None and status is Status.SUCCESS:
+            status, t_event = MARGIN_STATUS[pushed[1]], pushed[0]
+            message = _push_message(*pushed, t_last)
+        stats: dict[str, Any] = {
+            "plant": f"mujoco-{variant}",
+            "mujoco_version": plant.version,
+            "dt": dt,
+            "control_dt": dt * every_control,
+            "steps": steps_done,
+            "slack_intervals": [(s.cable, s.t_start, s.t_end, s.min_length) for s in intervals],
+        }
+        if variant == "slack":
+            stats["max_cable_stretch_m"] = max(monitor.max_stretch)
+            stats["min_cable_length_m"] = list(monitor.min_length)
+        samples = {key: np.array(values) for key, values in flight.samples.items()}
+        ts, states = samples["t"], samples["state"]
+        applied = {
+            "U": samples["U"],
+            "omega_r": samples["omega_r"],
+            "u": (samples["U"][:, :, None] * thrust_directions(states)).reshape(-1, 6),
+            "tensions": samples["tensions"],
+        }
+        return assemble(
+            Integration(ts, states, status, message, t_event, stats, applied),
+            controller_outputs(controller, params, ts, states),
+            vehicle=True,
+            mode=controller.mode,
+            wall0=wall0,
+            reference=controller.reference,
+            d_i=(params.d1, params.d2),
+        )
+
+
 def fly_mujoco(
     params: SystemParams,
     controller: Controller,
@@ -168,11 +374,10 @@ def fly_mujoco(
 ) -> SimulationResult:
     """tetherbar's controller flying the MuJoCo model of the system.
 
-    At every control update the controller reads MuJoCo's state as ``zbar`` (``z`` from
-    :meth:`MujocoPlant.state`, the thrust directions ``r_i`` from the loop's own state) and
-    returns ``U_i, omega_ri`` (:meth:`Controller.vehicle_command`), held until the next update.
-    Each vehicle applies ``U_i r_i`` (at the step's midpoint direction) and its ``r_i`` turns
-    at ``omega_ri``, integrated exactly over each step.
+    ``tb.simulate(params, controller, zbar0, t_final, sample_dt=sample_dt,
+    plant=MujocoOptions(dt, variant, control_dt, slack_tolerance, stop_on_slack))``, with a
+    step budget of ``MAX_SAMPLES`` steps (the most ``t_final / dt`` may give); see
+    :class:`MujocoClosedLoop` for the loop.
 
     Parameters
     ----------
@@ -223,95 +428,21 @@ def fly_mujoco(
     >>> res.status.name, res.state.shape, res.stats["slack_intervals"]
     ('SUCCESS', (11, 30), [])
     """
-    params = check_params(params)
     if not isinstance(controller, Controller):
         raise TypeError(
             f"controller must be a tetherbar.Controller, got {type(controller).__name__}"
         )
-    variant = check_variant(variant)
-    s0 = check_initial_state(params, "zbar0", zbar0, variant, ZBAR_SIZE)
-    dt, n_steps, every_sample = step_grid(t_final, dt, sample_dt)
-    control = check_number("control_dt", control_dt, optional=True)
-    every_control = 1 if control is None else steps_per("control_dt", control, dt)
-    tol = check_number("slack_tolerance", slack_tolerance)
-
-    wall0 = time.perf_counter()
-    plant = MujocoPlant(params, variant, dt)
-    plant.set_state(s0)
-    flight = _Flight(plant, s0)
-    monitor = SlackMonitor(plant.lengths, tol)
-    zbar = s0
-    status, message, t_event = Status.SUCCESS, "reached t_final", None
-    pushed: tuple[float, int, float] | None = None  # rigid variant: first sample with T_i <= 0
-    steps_done = 0
-    for k in range(n_steps + 1):
-        t = k * dt
-        control_now, sample_now = k % every_control == 0, k % every_sample == 0 or k == n_steps
-        if variant == "slack" or control_now or sample_now:
-            zbar = flight.zbar()
-        if variant == "slack" and monitor.update(t, plant.cable_lengths()) and stop_on_slack:
-            status, t_event = Status.CABLE_SLACK, t
-        if control_now and status is Status.SUCCESS:
-            try:
-                flight.U, flight.omega_r = controller.vehicle_command(t, zbar)
-            except ControlDomainError as exc:
-                t_kept = flight.samples["t"][-1] if k > 0 else t
-                (status, message), t_event = _control_error(controller, exc, t, zbar, t_kept), t
-        stopping = status is not Status.SUCCESS or k == n_steps
-        # the samples kept have finite outputs (the initial one is always kept)
-        if (sample_now or stopping) and (status is not Status.NON_FINITE or k == 0):
-            T = flight.record(t, zbar)
-            j = violation(T) if variant == "rigid" and pushed is None else None
-            if j is not None:
-                pushed = (t, j, float(T[j]))
-        if stopping:
-            break
-        flight.advance(t, dt)
-        steps_done += 1
-        if plant.unstable():
-            status, t_event = Status.INTEGRATOR_FAILURE, t
-            message = (
-                f"INTEGRATOR_FAILURE at t = {t:.4f} s: MuJoCo met a non-finite acceleration "
-                "(mjWARN_BADQACC) and reset; the trajectory up to that time is kept. Try a "
-                "smaller dt."
-            )
-            break
-    intervals = monitor.finish()
-    t_last = float(flight.samples["t"][-1])
-    if intervals and status in (Status.SUCCESS, Status.CABLE_SLACK):
-        status, t_event = Status.CABLE_SLACK, intervals[0].t_start
-        message = _slack_message(intervals, t_last, tol, stop_on_slack)
-    if pushed is not None and status is Status.SUCCESS:
-        status, t_event = MARGIN_STATUS[pushed[1]], pushed[0]
-        message = _push_message(*pushed, t_last)
-    stats: dict[str, Any] = {
-        "plant": f"mujoco-{variant}",
-        "mujoco_version": plant.version,
-        "dt": dt,
-        "control_dt": dt * every_control,
-        "steps": steps_done,
-        "slack_intervals": [(s.cable, s.t_start, s.t_end, s.min_length) for s in intervals],
-    }
-    if variant == "slack":
-        stats["max_cable_stretch_m"] = max(monitor.max_stretch)
-        stats["min_cable_length_m"] = list(monitor.min_length)
-    samples = {key: np.array(values) for key, values in flight.samples.items()}
-    ts, states = samples["t"], samples["state"]
-    applied = {
-        "U": samples["U"],
-        "omega_r": samples["omega_r"],
-        "u": (samples["U"][:, :, None] * thrust_directions(states)).reshape(-1, 6),
-        "tensions": samples["tensions"],
-    }
-    return assemble(
-        Integration(ts, states, status, message, t_event, stats, applied),
-        controller_outputs(controller, params, ts, states),
-        vehicle=True,
-        mode=controller.mode,
-        wall0=wall0,
-        reference=controller.reference,
-        d_i=(params.d1, params.d2),
+    options = MujocoOptions(
+        dt=dt,
+        cables=check_variant(variant),
+        control_dt=control_dt,
+        slack_tolerance=slack_tolerance,
+        stop_on_slack=stop_on_slack,
     )
+    return simulate(
+        params, controller, zbar0, t_final, sample_dt=sample_dt, plant=options,
+        max_steps=MAX_SAMPLES,
+    )  # fmt: skip
 
 
 def controller_outputs(

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from ..control.controller import Controller
 
-__all__ = ["VehicleController", "Plant", "graph", "cache_for", "is_symbolic"]
+__all__ = ["VehicleController", "Plant", "PlantSpec", "graph", "cache_for", "is_symbolic"]
 
 
 @runtime_checkable
@@ -65,11 +65,31 @@ class Plant(Protocol):
     and the budget). The plants: :class:`tetherbar.sim.simulate.IdealPlant` (the paper's
     model), :class:`tetherbar.sim.simulate.RealisticPlant` (with
     :class:`~tetherbar.sim.plant.PlantOptions`), :class:`tetherbar.sim.hybrid.HybridPlant`
-    (slack cables) and :class:`tetherbar.sim.generic.CallablePlant` (any
-    :class:`VehicleController`, on the paper's model).
+    (slack cables), :class:`tetherbar.sim.generic.CallablePlant` (any
+    :class:`VehicleController`, on the paper's model) and the plants a :class:`PlantSpec`
+    builds (MuJoCo: :class:`tetherbar.crosscheck.MujocoOptions`).
     """
 
     def fly(self, controller: Any, s0: NDArray[np.float64], args: Any) -> Any: ...
+
+
+@runtime_checkable
+class PlantSpec(Protocol):
+    """Options, passed as ``plant=`` to :func:`tetherbar.simulate`, that bring their own
+    :class:`Plant` (e.g. :class:`tetherbar.crosscheck.MujocoOptions`, another engine).
+
+    ``check_run(controller, method, args)`` refuses, naming it, every argument of the run it
+    cannot honour (``method`` as passed, ``args`` the arguments checked by
+    :func:`tetherbar.simulate`); ``initial_state(params, zbar0)`` returns the checked initial
+    state; ``build(params)`` the plant that flies the run. :func:`tetherbar.simulate` calls
+    them in that order, and flies only a :class:`tetherbar.Controller` on such a plant.
+    """
+
+    def check_run(self, controller: Any, method: Any, args: Any) -> None: ...
+
+    def initial_state(self, params: Any, zbar0: Any) -> NDArray[np.float64]: ...
+
+    def build(self, params: Any) -> Plant: ...
 
 
 def is_symbolic(controller: Any) -> bool:

@@ -37,7 +37,7 @@ from .generic import CallablePlant
 from .hybrid import HybridPlant
 from .loops import Loop, LoopKind, closed_loop, sample_outputs
 from .plant import PlantOptions, initial_extended_state, plant_functions
-from .protocol import Plant, VehicleController, cache_for, graph, is_symbolic
+from .protocol import Plant, PlantSpec, VehicleController, cache_for, graph, is_symbolic
 from .result import THRUST_LIMIT_ADVICE, THRUST_ZERO_ADVICE, SimulationResult, Status, assemble
 from .solvers import SOLVERS, Adaptive, Euler, ZeroOrderHold
 
@@ -69,7 +69,7 @@ class _Arguments:
     sample_dt: float
     dt: float
     max_step: float
-    plant: PlantOptions | None
+    plant: PlantOptions | PlantSpec | None
     progress: Callable[[float], None] | None
     max_steps: int | None
     max_wall_time: float | None
@@ -79,7 +79,10 @@ class _Arguments:
 
     @property
     def engine(self) -> str:
-        """``"hybrid"``, ``"plant"`` (realistic plant) or ``"loop"`` (the paper's plant)."""
+        """``"hybrid"``, ``"plant"`` (realistic plant), ``"loop"`` (the paper's plant) or
+        ``"spec"`` (a plant of a :class:`~tetherbar.sim.protocol.PlantSpec`, e.g. MuJoCo)."""
+        if isinstance(self.plant, PlantSpec):
+            return "spec"
         if self.plant is not None and self.plant.slack == "hybrid":
             return "hybrid"
         if self.plant is not None and not self.plant.ideal:
@@ -125,9 +128,10 @@ def _arguments(
             "controller must be a tetherbar.Controller or an object with a method "
             f"vehicle_command(t, zbar) -> (U, omega_r), got {type(controller).__name__}"
         )
-    if plant is not None and not isinstance(plant, PlantOptions):
+    if plant is not None and not isinstance(plant, (PlantOptions, PlantSpec)):
         raise TypeError(
-            f"plant must be a tetherbar.PlantOptions or None, got {type(plant).__name__}"
+            "plant must be a tetherbar.PlantOptions, a tetherbar.crosscheck.MujocoOptions or "
+            f"None, got {type(plant).__name__}"
         )
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be a function of t or None, got {type(progress).__name__}")
@@ -151,7 +155,7 @@ def _arguments(
         )
     engine = args.engine
     if not is_symbolic(controller):
-        if engine != "loop" or (plant is not None and not plant.ideal):
+        if engine != "loop" or (isinstance(plant, PlantOptions) and not plant.ideal):
             raise ValueError(
                 f"plant = {plant!r:.80} needs a tetherbar.Controller (its CasADi graphs): a "
                 f"controller of type {type(controller).__name__} is flown on the paper's "
@@ -163,6 +167,9 @@ def _arguments(
                 f"with its graphs): a controller of type {type(controller).__name__} is flown "
                 "by the adaptive integrators; pass method='DOP853', 'RK45' or 'Radau'"
             )
+    if isinstance(plant, PlantSpec):
+        plant.check_run(controller, method, args)
+        return args
     if engine != "loop" and method not in (None, "DOP853"):
         raise ValueError(
             f"method = {method!r} cannot be used with these plant options: the realistic and "
@@ -179,7 +186,11 @@ def _arguments(
         budget.check_fixed(
             int(steps + 1e-9) + 1, args.t_final, f"the Euler scheme with dt = {args.dt:g} s"
         )
-    elif engine == "plant" and args.plant is not None and args.plant.control_rate is not None:
+    elif (
+        engine == "plant"
+        and isinstance(args.plant, PlantOptions)
+        and args.plant.control_rate is not None
+    ):
         plant = args.plant
         periods = args.t_final * plant.control_rate
         _check_samples(periods + 1, f"t_final * PlantOptions.control_rate = {args.t_final:g} s * "
@@ -217,7 +228,7 @@ def simulate(
     sample_dt: float = 0.01,
     dt: float = PAPER_DT,
     max_step: float = math.inf,
-    plant: PlantOptions | None = None,
+    plant: PlantOptions | PlantSpec | None = None,
     progress: Callable[[float], None] | None = None,
     max_steps: int | None = None,
     max_wall_time: float | None = None,
@@ -251,11 +262,14 @@ def simulate(
         Step of the Euler scheme, s; every step is sampled.
     max_step : float
         Largest step of the adaptive integrators, s.
-    plant : PlantOptions, optional
+    plant : PlantOptions or MujocoOptions, optional
         Thrust limits, actuator lags, sampled-data control, measurement noise, wind
         (:mod:`tetherbar.sim.plant`). The result's ``U``, ``omega_r``, ``u`` and ``tensions``
         are then what the plant applied and produced; ``V``, ``W``, errors and margins are the
-        controller's functions of the true state.
+        controller's functions of the true state. A
+        :class:`tetherbar.crosscheck.MujocoOptions` flies the MuJoCo model of the system
+        instead (optional extra ``tetherbar[mujoco]``; any
+        :class:`~tetherbar.sim.protocol.PlantSpec`).
     progress : callable, optional
         ``progress(t)`` is called with the time reached after each accepted step (each Euler
         step, each control period), e.g. to draw a progress bar; it must be cheap.
@@ -292,7 +306,10 @@ def simulate(
         dt=dt, max_step=max_step, plant=plant, progress=progress, max_steps=max_steps,
         max_wall_time=max_wall_time,
     )  # fmt: skip
-    s0 = check_admissible(params, "zbar0", zbar0, ZBAR_SIZE)
+    if isinstance(args.plant, PlantSpec):
+        s0 = args.plant.initial_state(params, zbar0)
+    else:
+        s0 = check_admissible(params, "zbar0", zbar0, ZBAR_SIZE)
     return plant_for(params, controller, args).fly(controller, s0, args)
 
 
@@ -336,12 +353,14 @@ def simulate_fully_actuated(
 
 def plant_for(params: SystemParams, controller: Any, args: _Arguments) -> Plant:
     """The plant a run with these (checked) arguments flies."""
+    if isinstance(args.plant, PlantSpec):
+        return args.plant.build(params)
     if not is_symbolic(controller):
         return CallablePlant(params)
     if args.engine == "hybrid":
         return HybridPlant(params)
     if args.engine == "plant":
-        assert args.plant is not None
+        assert isinstance(args.plant, PlantOptions)
         return RealisticPlant(params, args.plant)
     return IdealPlant(params, "vehicle")
 
