@@ -10,7 +10,8 @@ Modules: :mod:`~tetherbar.sim.simulate` (:func:`simulate`, the ideal and realist
 :mod:`~tetherbar.sim.metrics` (the numbers of a run's summary),
 :mod:`~tetherbar.sim.loops` (closed loops as CasADi functions),
 :mod:`~tetherbar.sim.plant` (plant options), :mod:`~tetherbar.sim.hybrid` (slack cables),
-:mod:`~tetherbar.sim.generic` (any controller, through its Python method).
+:mod:`~tetherbar.sim.generic` (any controller, through its Python method),
+:mod:`~tetherbar.sim.rigid` (rigid vehicles flown by a :class:`tetherbar.TorqueController`).
 """
 
 from .plant import Noise, PlantOptions, Wind, mismatched

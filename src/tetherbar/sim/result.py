@@ -147,6 +147,16 @@ class SimulationResult:
     d_i : tuple of 2 floats or None
         The plant's anchor offsets ``d1, d2``, m (for :attr:`n_i`; None in files written
         before they were recorded).
+    rigid_state : ndarray, shape (N, 48) or None
+        Rigid vehicles only (:class:`tetherbar.TorqueController`, theory §9.1): the 48-state
+        ``(z, R1, R2, Omega1, Omega2)`` at each sample; ``state`` then holds its
+        ``zbar = (z, r1, r2)``, ``omega_r`` the world-frame angular velocities
+        ``R_i Omega_i`` and ``V``, ``W`` the functions ``V1..V5``, ``W1..W5``.
+    torques : ndarray, shape (N, 2, 3) or None
+        Rigid vehicles only: the body torques ``tau_i`` applied, N m.
+    rotation_drift : ndarray, shape (N,) or None
+        Rigid vehicles only: ``max_i |R_i^T R_i - I|`` at each sample (the largest is also
+        ``stats["rotation_drift"]``).
 
     Notes
     -----
@@ -175,6 +185,9 @@ class SimulationResult:
     mode: str
     stats: dict[str, Any] = field(default_factory=dict)
     d_i: tuple[float, float] | None = None
+    rigid_state: NDArray[np.float64] | None = None
+    torques: NDArray[np.float64] | None = None
+    rotation_drift: NDArray[np.float64] | None = None
 
     @property
     def success(self) -> bool:

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..control.controller import Controller
+from ..control.torque import TorqueController
 from ..model import check_admissible
 from ..params import SystemParams
 from ..state import Z_SIZE, ZBAR_SIZE, check_number
@@ -39,6 +40,7 @@ from .loops import Loop, LoopKind, closed_loop, sample_outputs
 from .plant import PlantOptions, initial_extended_state, plant_functions
 from .protocol import Plant, PlantSpec, VehicleController, cache_for, graph, is_symbolic
 from .result import THRUST_LIMIT_ADVICE, THRUST_ZERO_ADVICE, SimulationResult, Status, assemble
+from .rigid import RigidPlant, check_rigid_state
 from .solvers import SOLVERS, Adaptive, Euler, ZeroOrderHold
 
 __all__ = [
@@ -121,12 +123,15 @@ def _arguments(
     one (TypeError for a wrong type, ValueError for a wrong value)."""
     if not isinstance(params, SystemParams):
         raise TypeError(f"params must be a tetherbar.SystemParams, got {type(params).__name__}")
-    if not isinstance(controller, VehicleController) or not callable(
-        getattr(controller, "vehicle_command", None)
+    rigid = isinstance(controller, TorqueController)
+    if not rigid and (
+        not isinstance(controller, VehicleController)
+        or not callable(getattr(controller, "vehicle_command", None))
     ):
         raise TypeError(
-            "controller must be a tetherbar.Controller or an object with a method "
-            f"vehicle_command(t, zbar) -> (U, omega_r), got {type(controller).__name__}"
+            "controller must be a tetherbar.Controller, a tetherbar.TorqueController or an "
+            "object with a method vehicle_command(t, zbar) -> (U, omega_r), got "
+            f"{type(controller).__name__}"
         )
     if plant is not None and not isinstance(plant, (PlantOptions, PlantSpec)):
         raise TypeError(
@@ -154,7 +159,19 @@ def _arguments(
             f"method must be one of {allowed} or None (the mode's default), got {method!r:.80}"
         )
     engine = args.engine
-    if not is_symbolic(controller):
+    if rigid:
+        if plant is not None and not (isinstance(plant, PlantOptions) and plant.ideal):
+            raise ValueError(
+                f"plant = {plant!r:.80} cannot be used with a tetherbar.TorqueController: the "
+                "rigid vehicles are flown on the ideal plant only; omit plant"
+            )
+        if method == "euler":
+            raise ValueError(
+                "method = 'euler' cannot be used with a tetherbar.TorqueController (the rigid "
+                "vehicles are flown by the adaptive integrators); pass method='DOP853', 'RK45' "
+                "or 'Radau'"
+            )
+    elif not is_symbolic(controller):
         if engine != "loop" or (isinstance(plant, PlantOptions) and not plant.ideal):
             raise ValueError(
                 f"plant = {plant!r:.80} needs a tetherbar.Controller (its CasADi graphs): a "
@@ -243,11 +260,16 @@ def simulate(
         A :class:`tetherbar.Controller`, or any object with a method
         ``vehicle_command(t, zbar) -> (U, omega_r)`` (see
         :class:`tetherbar.sim.protocol.VehicleController`: such a controller is flown on the
-        paper's plant by the adaptive integrators, through its Python method).
-    zbar0 : ndarray, shape (30,)
+        paper's plant by the adaptive integrators, through its Python method). A
+        :class:`tetherbar.TorqueController` (step 5, theory §9) flies rigid vehicles
+        (:class:`tetherbar.sim.rigid.RigidPlant`, adaptive integrators, no plant options):
+        the result then also holds ``rigid_state`` (N, 48), ``torques`` (N, 2, 3) and
+        ``rotation_drift`` (N,).
+    zbar0 : ndarray, shape (30,) or (48,)
         Initial state, on the manifold of ``params`` (checked, see
         :func:`tetherbar.model.check_admissible`; use :func:`tetherbar.model.project`
-        otherwise).
+        otherwise); for a :class:`tetherbar.TorqueController` the 48-state
+        ``(z, R1, R2, Omega1, Omega2)``, its rotations on SO(3) (to 1e-9).
     t_final : float
         Duration, s. In paper mode the last sample is at the last multiple of ``dt`` not after
         ``t_final`` (the authors' run: ``t_final = 12.99``, 1300 samples).
@@ -308,6 +330,8 @@ def simulate(
     )  # fmt: skip
     if isinstance(args.plant, PlantSpec):
         s0 = args.plant.initial_state(params, zbar0)
+    elif isinstance(controller, TorqueController):
+        s0 = check_rigid_state(params, "zbar0", zbar0)
     else:
         s0 = check_admissible(params, "zbar0", zbar0, ZBAR_SIZE)
     return plant_for(params, controller, args).fly(controller, s0, args)
@@ -355,6 +379,8 @@ def plant_for(params: SystemParams, controller: Any, args: _Arguments) -> Plant:
     """The plant a run with these (checked) arguments flies."""
     if isinstance(args.plant, PlantSpec):
         return args.plant.build(params)
+    if isinstance(controller, TorqueController):
+        return RigidPlant(params)
     if not is_symbolic(controller):
         return CallablePlant(params)
     if args.engine == "hybrid":

@@ -1,0 +1,154 @@
+"""tb.simulate with a TorqueController: the rigid vehicles (theory §9) on the one engine."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import tetherbar as tb
+from tetherbar import rigid
+from tetherbar.control.torque import TorqueController
+from tetherbar.rigid import VehicleParams
+from tetherbar.state import XR, ZBAR_SIZE, Z, pair
+
+SETUP = tb.paper.setup("exact")
+P, G, REF = SETUP.params, SETUP.gains, SETUP.reference
+VEH = VehicleParams.for_system(P)
+
+
+def heading(t):
+    return (0.3 * np.sin(0.5 * t), -0.3 * np.sin(0.5 * t) + 0.2)
+
+
+@pytest.fixture(scope="module")
+def tc():
+    return TorqueController(P, VEH, G, REF, heading=heading)
+
+
+def initial_state(ctrl):
+    """The paper's initial state, headings off by 0.2 and -0.3 rad, ``Delta_i = 0``."""
+    x = rigid.rigid_state(SETUP.zbar0, np.asarray(heading(0.0)) + [0.2, -0.3])
+    w_d = np.asarray(ctrl.graphs.desired_rate(0.0, x)).ravel()
+    R = rigid.rotations(x)
+    x[XR.Omega1], x[XR.Omega2] = (R[i].T @ pair(w_d)[i] for i in range(2))
+    return x
+
+
+@pytest.fixture(scope="module")
+def run5(tc):
+    return tb.simulate(P, tc, initial_state(tc), 5.0)
+
+
+def test_rigid_run_converges_and_records_the_rigid_state(tc, run5):
+    res, x0 = run5, initial_state(tc)
+    assert res.status is tb.Status.SUCCESS, res.message
+    n = len(res.t)
+    assert n == 501
+    assert res.rigid_state.shape == (n, 48) and res.state.shape == (n, ZBAR_SIZE)
+    assert res.torques.shape == (n, 2, 3) and res.V.shape == (n, 5) and res.W.shape == (n, 5)
+    np.testing.assert_array_equal(res.rigid_state[0], x0)
+    np.testing.assert_allclose(res.state, rigid.zbar_of(res.rigid_state), atol=0)
+    # the recorded torques and world rates are the law's and the state's at each sample
+    for k in (0, 250, n - 1):
+        U, tau = tc.torque_command(res.t[k], res.rigid_state[k])
+        np.testing.assert_allclose(res.torques[k], tau, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(res.U[k], U, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(res.omega_r, rigid.world_rates(res.rigid_state), atol=1e-12)
+    # V5 falls by orders of magnitude, and the errors with it
+    assert res.V[-1, 4] < 1e-3 * res.V[0, 4]
+    assert np.linalg.norm(res.e_p[-1]) < 0.5 * np.linalg.norm(res.e_p[0])
+    phi = tc.diagnostics(res.t[-1], res.rigid_state[-1])["phi"]
+    assert np.abs(phi).max() < 1e-3 * 0.3
+    assert np.abs(res.torques).max() < 2.0  # N m: a 450-mm class quadrotor's
+    # the rotations stay on SO(3) without projection, and the drift is reported
+    drift = rigid.orthogonality_drift(res.rigid_state)
+    np.testing.assert_allclose(res.rotation_drift, drift, rtol=1e-6, atol=1e-16)
+    assert res.stats["rotation_drift"] == pytest.approx(drift.max(), rel=1e-6, abs=1e-16)
+    assert drift.max() < 1e-9
+    assert res.summary()["status"] == "SUCCESS"
+
+
+def test_rigid_run_matches_the_controllers_closed_loop(tc, run5):
+    """The engine's plant is the law's closed loop when the plant's parameters are the
+    controller's: one RK step of each from a sample agrees."""
+    from scipy.integrate import solve_ivp
+
+    x = run5.rigid_state[100]
+    t = run5.t[100]
+    sol = solve_ivp(tc.closed_loop, (t, t + 0.5), x, method="DOP853", rtol=1e-11, atol=1e-11)
+    k = 150
+    np.testing.assert_allclose(sol.y[:, -1], run5.rigid_state[k], rtol=0, atol=1e-7)
+
+
+def test_rigid_run_with_mismatched_plant_flies_the_plants_model(tc):
+    """The plant's parameters drive the motion (not the controller's)."""
+    heavy = tb.sim.mismatched(P, m=0.3)
+    x0 = initial_state(tc)
+    base = tb.simulate(P, tc, x0, 0.3)
+    other = tb.simulate(heavy, tc, x0, 0.3)
+    assert other.status is tb.Status.SUCCESS
+    assert np.abs(other.state[-1] - base.state[-1]).max() > 1e-4
+
+
+def test_rigid_run_stops_at_a_domain_edge_and_keeps_the_trajectory():
+    """A vehicle spun at 400 rad/s cannot be caught before its thrust axis passes its cable's
+    normal plane: the run ends at that edge of step 4's domain (n_i . r_i = 0), located inside
+    the run, and keeps the samples up to it."""
+    ctrl = TorqueController(P, VEH, G, REF)
+    x0 = rigid.rigid_state(SETUP.zbar0, Omega=[[400.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    res = tb.simulate(P, ctrl, x0, 1.0)
+    assert res.status is tb.Status.THROTTLE_UNDEFINED, res.message
+    assert 0.05 < res.t_event < 1.0
+    assert res.t[-1] == pytest.approx(res.t_event) and len(res.t) > 10
+    assert abs(res.n_dot_r[-1]).min() < 1e-6
+    assert res.rigid_state.shape == (len(res.t), 48) and res.torques.shape == (len(res.t), 2, 3)
+    assert np.isfinite(res.rigid_state).all()
+    assert "THROTTLE_UNDEFINED" in res.message
+
+
+def test_rigid_run_budget():
+    ctrl = TorqueController(P, VEH, G, REF)
+    res = tb.simulate(P, ctrl, ctrl.equilibrium(0.0), 5.0, max_steps=5)
+    assert res.status is tb.Status.BUDGET_EXCEEDED
+    assert res.rigid_state.shape[0] == len(res.t) and res.t[-1] < 5.0
+
+
+BAD = [
+    # (argument overrides, exception, the name its message must contain)
+    ({"x0": np.zeros(30)}, ValueError, "zbar0"),
+    ({"x0": "unrotated"}, (TypeError, ValueError), "zbar0"),
+    ({"scale_R": 1.01}, ValueError, "zbar0"),
+    ({"flip_det": True}, ValueError, "zbar0"),
+    ({"shift_p1": 0.1}, ValueError, "zbar0"),
+    ({"method": "euler"}, ValueError, "method"),
+    ({"plant": tb.PlantOptions(thrust_max=30.0)}, ValueError, "plant"),
+    ({"t_final": -1.0}, ValueError, "t_final"),
+]
+
+
+@pytest.mark.parametrize(("case", "exc", "name"), BAD)
+def test_bad_arguments(case, exc, name):
+    ctrl = TorqueController(P, VEH, G, REF)
+    x0 = ctrl.equilibrium(0.0)
+    if "scale_R" in case:
+        x0[XR.R1] *= case["scale_R"]
+    if "flip_det" in case:
+        x0[XR.R2] = -x0[XR.R2]
+    if "shift_p1" in case:
+        x0[Z.p1] += case["shift_p1"]  # vehicle 1 off its cable's length
+    x0 = case.get("x0", x0)
+    kwargs = {k: case[k] for k in ("method", "plant") if k in case}
+    with pytest.raises(exc) as info:
+        tb.simulate(P, ctrl, x0, case.get("t_final", 1.0), **kwargs)
+    assert name in str(info.value)
+
+
+@pytest.mark.slow
+def test_rigid_run_paper_circle_30s(tc):
+    res = tb.simulate(P, tc, initial_state(tc), SETUP.t_final)
+    assert res.status is tb.Status.SUCCESS, res.message
+    assert np.linalg.norm(res.e_p[-1]) < 1e-5
+    phi = tc.diagnostics(res.t[-1], res.rigid_state[-1])["phi"]
+    assert np.abs(phi).max() < 1e-8
+    assert res.V[-1, 4] < 1e-12 * res.V[0, 4]
+    assert res.stats["rotation_drift"] < 1e-8
