@@ -22,6 +22,7 @@ from tetherbar import cli
 from tetherbar import sweeps as sw
 
 AXES = "[axes]\nattitude_error_deg = { values = [0.0, 90.0] }\n"
+BEYOND = "1" + "0" * 400  # an integer beyond float64
 GOOD = f'[sweep]\nname = "ok"\nscenario = "paper-circle"\nt_final = 0.2\n\n{AXES}'
 
 
@@ -104,19 +105,23 @@ FILE_CASES = [
     FileCase(
         "t-final-negative",
         text(f'[sweep]\nscenario = "paper-circle"\nt_final = -1.0\n\n{AXES}'),
-        ("[sweep] t_final", "a finite number > 0", "got -1.0"),
+        ("[sweep] t_final", "= -1.0", "expected a number > 0 and <= 10000"),
     ),
     FileCase(
         "rtol-string",
         with_simulation('rtol = "tight"'),
-        ("[simulation] rtol", "must be a real number", "'tight'"),
+        ("[simulation] rtol", '= "tight"', "expected a number in", "got a string"),
     ),
     FileCase(
         "sample-dt-zero",
         with_simulation("sample_dt = 0.0"),
-        ("[simulation] sample_dt", "a finite number > 0", "got 0.0"),
+        ("[simulation] sample_dt", "= 0.0", "expected a number in [0.0001, 10]"),
     ),
-    FileCase("atol-nan", with_simulation("atol = nan"), ("[simulation] atol", "got nan")),
+    FileCase(
+        "atol-nan",
+        with_simulation("atol = nan"),
+        ("[simulation] atol", "= nan", "expected a number in"),
+    ),
     FileCase(
         "unknown-key-huge",
         with_simulation("a" * 5000 + " = 1"),
@@ -131,6 +136,51 @@ FILE_CASES = [
         "axis-values-huge",
         text(f'[sweep]\nscenario = "paper-circle"\n\n[axes]\nk = {{ values = "{"a" * 5000}" }}\n'),
         ("axis 'k'", "values must be a list of numbers"),
+    ),
+    FileCase(
+        "rtol-too-loose",
+        with_simulation("rtol = 0.5"),
+        ("[simulation] rtol", "= 0.5", "[1e-13, 0.01]", "does not solve the model"),
+    ),
+    FileCase(
+        "compiled-number",
+        with_simulation("compiled = 1"),
+        ("[simulation] compiled", "= 1", 'true, false or "auto"', "got an integer"),
+    ),
+    FileCase(
+        "initial-zero-axis",
+        text(f'[sweep]\nscenario = "paper-circle"\n\n[initial]\ncable_axis = [0, 0, 0]\n\n{AXES}'),
+        ("[initial] cable_axis", "= [0, 0, 0]", "not all zero", "got the zero vector"),
+    ),
+    FileCase(
+        "initial-short-axis",
+        text(f'[sweep]\nscenario = "paper-circle"\n\n[initial]\nattitude_axis = [0, 1]\n\n{AXES}'),
+        ("[initial] attitude_axis", "a list of 3 numbers", "got 2 items"),
+    ),
+    FileCase(
+        "initial-choice",
+        text(f'[sweep]\nscenario = "paper-circle"\n\n[initial]\nthrust = "cabel"\n\n{AXES}'),
+        ("[initial] thrust", '= "cabel"', 'one of "scenario", "cable"', 'did you mean "cable"'),
+    ),
+    FileCase(
+        "description-newline",
+        text(f'[sweep]\nscenario = "paper-circle"\ndescription = "a\\nb"\n\n{AXES}'),
+        ("[sweep] description", "on one line", "a line break"),
+    ),
+    FileCase(
+        "plot-tolerance-negative",
+        text(f'[sweep]\nscenario = "paper-circle"\n\n{AXES}\n[plot]\nposition_tol_m = -0.1\n'),
+        ("[plot] position_tol_m", "= -0.1", "expected a number > 0"),
+    ),
+    FileCase(
+        "axis-value-beyond-float",
+        text(f'[sweep]\nscenario = "paper-circle"\n\n[axes]\nk = {{ values = [0.0, {BEYOND}] }}\n'),
+        ("axis 'k' values[1]", "<an integer of 401 digits>", "expected a number"),
+    ),
+    FileCase(
+        "axis-linspace-inf",
+        text('[sweep]\nscenario = "paper-circle"\n\n[axes]\nk = { linspace = [0.0, inf, 3] }\n'),
+        ("axis 'k' linspace[1]", "= inf", "expected a number"),
     ),
     FileCase(
         "samples-missing",

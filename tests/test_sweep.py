@@ -165,6 +165,79 @@ def test_presets_load() -> None:
         assert d.n_runs > 0 and {"x", "y"} <= set(d.plot)
 
 
+#: The digests of the shipped presets: a stored sweep is resumed only by a definition of the
+#: same digest, so a change of the sweep file's schema or writer must leave them as they are.
+PRESET_DIGESTS = {
+    "cable-map": "57907a0ad5f4162c3072bcc96dc48fec251ae9631f1856190944f4822069f2e2",
+    "k-map": "82d53efd676086f1eaf9a614bda0e190f3596a895d92fc7d8767f5184f8e26f6",
+    "tension-map": "02171555108ce9e45885af24fb203a35ab9680f8cb2b8646419238ee125f720d",
+}
+
+#: k-map's resolved file as the writer before the shared one wrote it (no comments).
+OLD_RESOLVED = """# Resolved sweep file of tetherbar sweep 'k-map' (170 runs).
+# digest 82d53efd676086f1eaf9a614bda0e190f3596a895d92fc7d8767f5184f8e26f6
+[sweep]
+name = "k-map"
+scenario = "paper-circle"
+t_final = 15.0
+description = "separation k x initial bar attitude error (about the vertical)"
+
+[simulation]
+rtol = 1e-06
+atol = 1e-06
+sample_dt = 0.05
+compiled = false
+
+[initial]
+relative_to = "reference"
+velocity = "scenario"
+position_direction = [0.0, 0.0, 1.0]
+attitude_axis = [0.0, 0.0, 1.0]
+cable_axis = [0.0, 1.0, 0.0]
+cable_rate_axis = [0.0, 1.0, 0.0]
+thrust = "scenario"
+
+[axes]
+k = { linspace = [-80.0, 80.0, 17] }
+attitude_error_deg = { linspace = [0.0, 180.0, 10] }
+
+[plot]
+x = "attitude_error_deg"
+y = "k"
+"""
+
+
+@pytest.mark.parametrize("name", sorted(PRESET_DIGESTS))
+def test_preset_digests_are_unchanged(name: str, tmp_path: Path) -> None:
+    d = sw.load_sweep(name)
+    assert d.digest == PRESET_DIGESTS[name]
+    assert sw.load_sweep(_write(tmp_path, d.to_toml())).digest == PRESET_DIGESTS[name]
+
+
+def test_resolved_file_is_written_from_the_sweep_schema(tmp_path: Path) -> None:
+    """Every key of a resolved file but the axes is a row of the schema, with its meaning as a
+    comment; a file of the earlier writer (no comments) reads back to the same sweep."""
+    from tetherbar.sweeps.keys import SWEEP_SCHEMA
+
+    d = sw.load_sweep("k-map")
+    text = d.to_toml()
+    for table, body in tomllib.loads(text).items():
+        for key in body if table != "axes" else ():
+            assert f"{table}.{key}" in SWEEP_SCHEMA
+    assert "rtol = 1e-06  # relative tolerance (adaptive methods)" in text
+    assert "k = { linspace = [-80.0, 80.0, 17] }\n" in text
+    old = sw.load_sweep(_write(tmp_path, OLD_RESOLVED, "old.toml"))
+    assert old.to_dict() == d.to_dict() and old.digest == PRESET_DIGESTS["k-map"]
+
+
+def test_structure_axes_are_written_as_quoted_keys(tmp_path: Path) -> None:
+    text = SMALL.replace("k = { values", "gains.kp = { values = [1.0, 2.0] }\nk = { values")
+    d = sw.load_sweep(_write(tmp_path, text))
+    resolved = d.to_toml()
+    assert '"gains.kp" = { values = [1.0, 2.0] }' in resolved
+    assert sw.load_sweep(_write(tmp_path, resolved, "r.toml")).to_dict() == d.to_dict()
+
+
 # --- initial states ---------------------------------------------------------------------------
 
 

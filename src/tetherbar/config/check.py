@@ -75,7 +75,7 @@ def check_value(key: str, spec: Key, value: Any, note: str = "") -> Any:
         )
 
     if spec.kind == "bool":
-        if not isinstance(value, bool):
+        if not isinstance(value, bool) and not (isinstance(value, str) and value in spec.choices):
             raise fail(_type_name(value))
         return value
     if spec.kind == "str":
@@ -120,7 +120,12 @@ def check_value(key: str, spec: Key, value: Any, note: str = "") -> Any:
     if spec.bounds is not None and not (spec.off and value == 0):
         if not in_bounds(abs(value) if spec.magnitude else value, *spec.bounds):
             raise fail(why=True)
-    return value if spec.kind == "int" else float(value)
+    if spec.kind == "int":
+        return value
+    try:
+        return float(value)
+    except OverflowError:  # an integer beyond float64, in a key without bounds
+        raise fail() from None
 
 
 _KEY_PATH = re.compile(r"^[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*$")

@@ -107,7 +107,8 @@ class Key:
     ``gt``, ``ge``, ``nonzero`` and ``allow_inf`` say what a value means (the sign a mass must
     have); ``bounds = (lo, hi)`` is the closed range a run needs, with the reason in ``why``:
     of ``|value|`` with ``magnitude``, of each entry of a vector, and besides 0 (off) with
-    ``off``. ``max_chars`` bounds a string, which must also be one line.
+    ``off``. ``max_chars`` bounds a string, which must also be one line. The ``choices`` of a
+    ``"bool"`` key are the strings it takes besides true and false (``"auto"``).
     """
 
     kind: Literal["float", "int", "str", "bool", "vec3", "direction"]
@@ -144,6 +145,8 @@ class Key:
                 text += f" of at most {self.max_chars} characters, on one line"
         elif self.kind == "bool":
             text = "true or false"
+            if self.choices:
+                text = "true, false or " + " or ".join(f'"{c}"' for c in self.choices)
         elif self.kind in ("vec3", "direction"):
             text = "a list of 3 numbers"
             if bounds and self.bounds is not None:

@@ -3,10 +3,10 @@
 Reading is the standard library's ``tomllib`` (:func:`loads`, :func:`read_text`: size cap,
 UTF-8 with an optional byte order mark, every failure a :class:`ScenarioError` naming the key
 when it can); writing is the maintained ``tomli-w`` (:func:`value_text` for one value,
-:func:`dumps` for a resolved scenario, each key followed by its meaning from the schema as a
-comment). Vectors are written on one line (``[0.0, 0.0, 0.5]``: tomli-w would spread them over
-five), their items by tomli-w. :func:`show` writes a value for a message, at most about
-:data:`~tetherbar.config.schema.SHOW_CHARS` characters of it.
+:func:`dumps` for a resolved scenario or sweep file, each key followed by its meaning from
+the schema as a comment). Vectors are written on one line (``[0.0, 0.0, 0.5]``: tomli-w
+would spread them over five), their items by tomli-w. :func:`show` writes a value for a
+message, at most about :data:`~tetherbar.config.schema.SHOW_CHARS` characters of it.
 
 >>> print(value_text([0.0, 0.5]), value_text(float("inf")), value_text('a "b"'))
 [0.0, 0.5] inf "a \\"b\\""
@@ -24,7 +24,7 @@ from typing import Any
 import tomli_w
 
 from ..params import count_digits
-from .schema import MAX_FILE_BYTES, SCHEMA, SHOW_CHARS, TABLES, ScenarioError
+from .schema import MAX_FILE_BYTES, SCHEMA, SHOW_CHARS, TABLES, Key, ScenarioError
 
 __all__ = ["value_text", "dumps", "loads", "read_text", "show", "show_name"]
 
@@ -49,17 +49,28 @@ def _key_text(name: str) -> str:
     return tomli_w.dumps({name: 0}).rpartition(" = ")[0]
 
 
-def dumps(values: Mapping[str, Any], header: Sequence[str] = ()) -> str:
-    """A resolved scenario (every key by dotted path, in :data:`SCHEMA`'s order) as TOML: the
-    ``header`` comment lines, the top-level keys, then each table of :data:`TABLES`; each key
-    with its meaning and unit as a comment, on its line when the line stays within 100
-    characters, else on the line before."""
+def dumps(
+    values: Mapping[str, Any],
+    header: Sequence[str] = (),
+    schema: Mapping[str, Key] = SCHEMA,
+    tables: Sequence[str] = TABLES,
+) -> str:
+    """A resolved file (every key by dotted path, in ``schema``'s order) as TOML: the ``header``
+    comment lines, the top-level keys, then each table of ``tables`` that has keys; each key of
+    ``schema`` with its meaning and unit as a comment, on its line when the line stays within
+    100 characters, else on the line before. A key's name is what follows its table's name
+    (``axes.gains.kp`` is ``"gains.kp"`` of ``[axes]``); a table value is written inline
+    (``{ linspace = [0.0, 1.0, 5] }``). A scenario by default; a sweep file with the sweep's
+    schema and tables."""
     lines = [f"# {line}" for line in header]
 
-    def emit(key: str, value: Any) -> None:
-        spec = SCHEMA[key]
+    def emit(key: str, name: str, value: Any) -> None:
+        line = f"{_key_text(name)} = {_inline(value)}"
+        spec = schema.get(key)
+        if spec is None:
+            lines.append(line)
+            return
         doc = spec.doc + (f", {spec.unit}" if spec.unit else "")
-        line = f"{_key_text(key.rpartition('.')[2])} = {value_text(value)}"
         if len(line) + len(doc) + 4 <= 100:
             lines.append(f"{line}  # {doc}")
         else:
@@ -67,13 +78,22 @@ def dumps(values: Mapping[str, Any], header: Sequence[str] = ()) -> str:
 
     for key, value in values.items():
         if "." not in key:
-            emit(key, value)
-    for table in TABLES:
-        lines += ["", f"[{table}]"]
-        for key, value in values.items():
-            if key.startswith(table + "."):
-                emit(key, value)
+            emit(key, key, value)
+    for table in tables:
+        body = [(k, v) for k, v in values.items() if k.startswith(table + ".")]
+        if body:
+            lines += ["", f"[{table}]"]
+        for key, value in body:
+            emit(key, key[len(table) + 1 :], value)
     return "\n".join(lines) + "\n"
+
+
+def _inline(value: Any) -> str:
+    """A value as :func:`value_text` writes it; a table as an inline table."""
+    if isinstance(value, Mapping):
+        items = ", ".join(f"{_key_text(k)} = {_inline(v)}" for k, v in value.items())
+        return "{ " + items + " }"
+    return value_text(value)
 
 
 def show(value: Any, limit: int = SHOW_CHARS) -> str:

@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 
 from ..params import Gains, SystemParams
 from ..state import shorten
-from .errors import did_you_mean, fail, finite
+from .errors import did_you_mean, fail
+from .keys import AXIS_POINT, check
 
 __all__ = ["AXES", "GROUPS", "Axis", "flatten_axes", "parse_axis"]
 
@@ -154,11 +155,13 @@ def parse_axis(source: str, name: str, spec: Any) -> Axis:
             raise fail(source, f"{where}: values must be a list of numbers, got {shorten(arg)}")
         if not arg:
             raise fail(source, f"{where} has an empty grid (values = []); give at least one value")
-        clean: Any = [finite(source, f"{where} values", v) for v in arg]
+        clean: Any = [
+            check(source, f"{where} values[{i}]", AXIS_POINT, v) for i, v in enumerate(arg)
+        ]
     elif kind in ("linspace", "geomspace"):
         if not (isinstance(arg, list) and len(arg) == 3):
             raise fail(source, f"{where}: {kind} must be [start, stop, num], got {shorten(arg)}")
-        start, stop = (finite(source, f"{where} {kind}", v) for v in arg[:2])
+        start, stop = (check(source, f"{where} {kind}[{i}]", AXIS_POINT, arg[i]) for i in (0, 1))
         num = arg[2]
         if isinstance(num, bool) or not isinstance(num, int):
             raise fail(source, f"{where}: {kind} num must be an integer, got {shorten(num)}")
@@ -172,7 +175,7 @@ def parse_axis(source: str, name: str, spec: Any) -> Axis:
     else:
         if not (isinstance(arg, list) and len(arg) == 2):
             raise fail(source, f"{where}: {kind} must be [a, b], got {shorten(arg)}")
-        a, b = (finite(source, f"{where} {kind}", v) for v in arg)
+        a, b = (check(source, f"{where} {kind}[{i}]", AXIS_POINT, arg[i]) for i in (0, 1))
         if kind == "uniform" and not a < b:
             raise fail(source, f"{where}: uniform needs low < high, got [{a!r}, {b!r}]")
         if kind == "normal" and not b > 0:

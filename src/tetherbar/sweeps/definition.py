@@ -24,10 +24,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..config import Setup, value_text
+from ..config.toml import dumps
 from ..params import Gains, SystemParams
 from ..state import shorten
 from .axes import Axis, flatten_axes, parse_axis
-from .errors import SweepError, check_keys, fail, finite, number
+from .errors import SweepError, check_keys, fail
+from .keys import SWEEP_SCHEMA, SWEEP_TABLES, check, resolve_table
 from .perturb import load_base
 
 __all__ = ["COMPILE_THRESHOLD", "SweepDefinition", "load_sweep", "parse_sweep", "presets"]
@@ -38,28 +40,6 @@ __all__ = ["COMPILE_THRESHOLD", "SweepDefinition", "load_sweep", "parse_sweep", 
 #: against 0.35 s interpreted, at the sweep's tolerances).
 COMPILE_THRESHOLD = 50
 
-_TOP_KEYS = ("sweep", "simulation", "initial", "axes", "random", "plot")
-_SWEEP_KEYS = ("name", "scenario", "t_final", "overrides", "description")
-_SIMULATION_DEFAULTS: dict[str, Any] = {
-    "rtol": 1e-6,
-    "atol": 1e-6,
-    "sample_dt": 0.05,
-    "compiled": "auto",
-}
-_INITIAL_DEFAULTS: dict[str, Any] = {
-    "relative_to": "reference",
-    "velocity": "scenario",
-    "position_direction": [0.0, 0.0, 1.0],
-    "attitude_axis": [0.0, 0.0, 1.0],
-    "cable_axis": [0.0, 1.0, 0.0],
-    "cable_rate_axis": [0.0, 1.0, 0.0],
-    "thrust": "scenario",
-}
-_INITIAL_CHOICES = {
-    "relative_to": ("reference", "scenario"),
-    "velocity": ("scenario", "reference"),
-    "thrust": ("scenario", "cable"),
-}
 #: A sweep name: it becomes part of a directory name (``out/sweep-NAME``) and of comments.
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 
@@ -146,10 +126,11 @@ class SweepDefinition:
     def to_toml(self) -> str:
         """The resolved sweep file: a sweep file that :func:`load_sweep` reads back unchanged."""
         header = (
-            f"# Resolved sweep file of tetherbar sweep '{self.name}' ({self.n_runs} runs).\n"
-            f"# digest {self.digest}\n"
+            f"Resolved sweep file of tetherbar sweep '{self.name}' ({self.n_runs} runs).",
+            f"digest {self.digest}",
         )
-        return header + _toml_dumps(self.to_dict())
+        flat = {f"{t}.{k}": v for t, body in self.to_dict().items() for k, v in body.items()}
+        return dumps(flat, header, SWEEP_SCHEMA, SWEEP_TABLES)
 
     def payload(self) -> str:
         """What a worker needs to run any of this sweep's runs (JSON)."""
@@ -200,30 +181,6 @@ class SweepDefinition:
                 values = {a.name: float(v) for a, v in zip(grid, point, strict=True)}
                 values.update({a.name: float(draws[j, q]) for q, a in enumerate(randoms)})
                 yield i * per_point + j, {name: values[name] for name in order}
-
-
-# --- TOML out (the subset a sweep file uses) ------------------------------------------------
-
-
-def _inline(v: Any) -> str:
-    """A TOML value; a table as an inline table (an axis: ``{ linspace = [0.0, 1.0, 5] }``)."""
-    if isinstance(v, Mapping):
-        return "{ " + ", ".join(f"{_toml_key(k)} = {_inline(x)}" for k, x in v.items()) + " }"
-    return value_text(v)
-
-
-def _toml_key(k: str) -> str:
-    bare = k.replace("_", "").replace("-", "").isalnum() and k.isascii()
-    return k if bare else json.dumps(k)
-
-
-def _toml_dumps(doc: Mapping[str, Mapping[str, Any]]) -> str:
-    parts = []
-    for table, body in doc.items():
-        lines = [f"[{table}]"]
-        lines += [f"{_toml_key(k)} = {_inline(v)}" for k, v in body.items()]
-        parts.append("\n".join(lines))
-    return "\n\n".join(parts) + "\n"
 
 
 # --- reading and validating a sweep file ----------------------------------------------------
@@ -302,15 +259,6 @@ def _read_text(path: Path, what: str) -> str:
         ) from exc
 
 
-def _vector(source: str, where: str, v: Any) -> list[float]:
-    if not isinstance(v, list) or len(v) != 3:
-        raise fail(source, f"{where} must be a list of 3 numbers, got {shorten(v)}")
-    vec = [finite(source, where, x) for x in v]
-    if math.hypot(*vec) == 0.0:
-        raise fail(source, f"{where} must be a non-zero vector, got {shorten(v)}")
-    return vec
-
-
 def parse_sweep(
     doc: Mapping[str, Any],
     *,
@@ -323,21 +271,19 @@ def parse_sweep(
     ``base_dir`` resolves a relative scenario path; the base scenario is loaded once here to
     check it and the values of the gains and parameter axes.
     """
-    check_keys(source, "top level", doc, _TOP_KEYS)
-    for key in _TOP_KEYS:
+    check_keys(source, "top level", doc, SWEEP_TABLES)
+    for key in SWEEP_TABLES:
         if key in doc and not isinstance(doc[key], Mapping):
             raise fail(source, f"[{key}] must be a table, got {shorten(doc[key])}")
     sw = doc.get("sweep", {})
-    check_keys(source, "sweep", sw, (*_SWEEP_KEYS, "scenario_sha256"))
+    checked = resolve_table(source, "sweep", sw, skip=("name", "scenario", "overrides"))
     if "scenario" not in sw:
         raise fail(source, '[sweep] needs scenario = "paper-circle" (a preset or a file)')
-    scenario = sw["scenario"]
-    if not isinstance(scenario, str) or not scenario:
-        raise fail(source, f"[sweep] scenario must be a string, got {shorten(scenario)}")
+    scenario = check(source, "[sweep] scenario", SWEEP_SCHEMA["sweep.scenario"], sw["scenario"])
+    if not scenario:
+        raise fail(source, "[sweep] scenario is empty: expected a preset or a scenario file")
     name = _check_name(source, sw.get("name", _safe_name(default_name)))
-    description = sw.get("description", "")
-    if not isinstance(description, str):
-        raise fail(source, f"[sweep] description must be a string, got {shorten(description)}")
+    description = checked["description"]
     overrides = _overrides(source, sw.get("overrides", []))
 
     scenario_text: str | None = None
@@ -352,7 +298,7 @@ def parse_sweep(
             raise fail(source, f"[sweep] scenario {shorten(scenario)}: {exc}") from exc
         scenario_sha = hashlib.sha256(scenario_text.encode()).hexdigest()
         scenario = str(spath.resolve())
-        recorded = sw.get("scenario_sha256")
+        recorded = checked.get("scenario_sha256")
         if recorded is not None and recorded != scenario_sha:
             raise fail(
                 source,
@@ -362,30 +308,9 @@ def parse_sweep(
             )
     base = load_base(scenario, overrides, scenario_text, source)
 
-    t_final = number(source, "[sweep] t_final", sw.get("t_final", base.t_final))
-
-    sim = dict(_SIMULATION_DEFAULTS)
-    check_keys(source, "simulation", doc.get("simulation", {}), tuple(_SIMULATION_DEFAULTS))
-    sim.update(doc.get("simulation", {}))
-    for key in ("rtol", "atol", "sample_dt"):
-        sim[key] = number(source, f"[simulation] {key}", sim[key])
-    if sim["compiled"] not in (True, False, "auto"):
-        got = sim["compiled"]
-        raise fail(
-            source, f'[simulation] compiled must be true, false or "auto", got {shorten(got)}'
-        )
-
-    init = dict(_INITIAL_DEFAULTS)
-    check_keys(source, "initial", doc.get("initial", {}), tuple(_INITIAL_DEFAULTS))
-    init.update(doc.get("initial", {}))
-    for key, choices in _INITIAL_CHOICES.items():
-        if init[key] not in choices:
-            raise fail(
-                source,
-                f"[initial] {key} must be one of {', '.join(choices)}, got {shorten(init[key])}",
-            )
-    for key in ("position_direction", "attitude_axis", "cable_axis", "cable_rate_axis"):
-        init[key] = _vector(source, f"[initial] {key}", init[key])
+    t_final = checked.get("t_final", base.t_final)
+    sim = resolve_table(source, "simulation", doc.get("simulation", {}))
+    init = resolve_table(source, "initial", doc.get("initial", {}))
 
     raw_axes = doc.get("axes", {})
     if not raw_axes:
@@ -406,24 +331,17 @@ def parse_sweep(
         raise fail(source, "params.* sets the plant too: do not combine params.* and plant.*")
 
     rnd = doc.get("random", {})
-    check_keys(source, "random", rnd, ("samples", "seed"))
     samples: int | None = None
     seed: int | None = None
-    if any(a.is_random for a in axes):
-        samples, seed = rnd.get("samples"), rnd.get("seed", 0)
-        for key, v in (("samples", samples), ("seed", seed)):
-            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if key == "samples" else 0):
-                raise fail(
-                    source,
-                    f"[random] {key} must be an integer >= {1 if key == 'samples' else 0} "
-                    f"(random axes: {', '.join(a.name for a in axes if a.is_random)}), "
-                    f"got {shorten(v)}",
-                )
+    randoms = [a.name for a in axes if a.is_random]
+    if randoms:
+        draws = resolve_table(source, "random", rnd, note=f" (random axes: {', '.join(randoms)})")
+        samples, seed = draws["samples"], draws["seed"]
     elif rnd:
+        check_keys(source, "random", rnd, ("samples", "seed"))
         raise fail(source, "[random] is given but no axis is random (uniform or normal)")
 
-    plot = dict(doc.get("plot", {}))
-    check_keys(source, "plot", plot, ("x", "y", "position_tol_m", "theta_tol_deg"))
+    plot = resolve_table(source, "plot", doc.get("plot", {}))
     for key in ("x", "y"):
         if key in plot and plot[key] not in [a.name for a in axes] + columns:
             raise fail(source, f"[plot] {key} = {shorten(plot[key])} is not an axis of this sweep")

@@ -1,15 +1,15 @@
-"""The errors of a sweep, and the checks of a sweep file's values that raise them."""
+"""The errors of a sweep, and the refusal of a sweep file's unknown keys (its values are checked
+against :data:`tetherbar.sweeps.keys.SWEEP_SCHEMA`)."""
 
 from __future__ import annotations
 
 import difflib
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from ..state import check_number, shorten
+from ..state import shorten
 
-__all__ = ["SweepError", "SweepBusyError", "fail", "did_you_mean", "check_keys", "finite", "number"]
+__all__ = ["SweepError", "SweepBusyError", "fail", "did_you_mean", "check_keys"]
 
 
 class SweepError(ValueError):
@@ -40,19 +40,3 @@ def check_keys(source: str, table: str, got: Mapping[str, Any], allowed: Sequenc
                 f"unknown key {shorten(key)} in [{table}]{did_you_mean(key, allowed)}; expected "
                 f"one of {', '.join(allowed)}",
             )
-
-
-def finite(source: str, where: str, v: Any) -> float:
-    """``v`` as a float if it is a finite number (not a bool), else a :class:`SweepError`."""
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise fail(source, f"{where} must be a finite number, got {shorten(v)}")
-    return float(v)
-
-
-def number(source: str, where: str, v: Any, **bounds: Any) -> Any:
-    """``v`` checked by :func:`tetherbar.state.check_number` (``bounds`` are its keywords),
-    its refusal a :class:`SweepError` of ``source`` naming ``where``."""
-    try:
-        return check_number(where, v, **bounds)
-    except (TypeError, ValueError) as exc:
-        raise fail(source, str(exc)) from None
