@@ -69,8 +69,13 @@ Modules
 -------
 :mod:`~tetherbar.sweeps.axes`
     The axes: names, kinds, values.
+:mod:`~tetherbar.sweeps.keys`
+    The sweep file's keys as rows of the scenario schema's ``Key`` (type, unit, bounds,
+    default, meaning), checked by ``tetherbar.config.check.check_value``; ``rtol``, ``atol``,
+    ``sample_dt`` and ``t_final`` take the bounds of the scenario's integrator and duration.
 :mod:`~tetherbar.sweeps.definition`
-    The sweep file: schema, loading, validation, the runs' numbering and digest.
+    The sweep file: loading, validation, the runs' numbering and digest; the resolved file is
+    written by ``tetherbar.config.toml.dumps``, each key with its meaning as a comment.
 :mod:`~tetherbar.sweeps.perturb`
     The base scenario, and a run's gains, parameters and initial state.
 :mod:`~tetherbar.sweeps.worker`
