@@ -21,6 +21,8 @@ import datetime as _dt
 import hashlib
 import inspect
 import re
+import shutil
+import subprocess
 import tempfile
 import textwrap
 from collections.abc import Sequence
@@ -32,10 +34,11 @@ import casadi as ca
 
 from . import __version__
 from .control.controller import DOMAIN_TOLERANCE, Controller
+from .control.torque import TorqueController
 from .params import Gains, SystemParams, describe
 from .reference import PoseReference
 from .sim.margins import CONTROLLER_MARGINS, Margin
-from .state import Z_SIZE, ZBAR, ZBAR_SIZE
+from .state import Z_SIZE, ZBAR, ZBAR_SIZE, shorten
 
 __all__ = ["export_c", "C_FLAGS"]
 
@@ -60,20 +63,31 @@ _STATE_DOC = {
 
 
 def export_c(
-    controller: Controller, out_dir: str | Path, *, name: str = "tetherbar_controller"
+    controller: Controller | TorqueController,
+    out_dir: str | Path,
+    *,
+    name: str = "tetherbar_controller",
+    compiler: str | None = None,
 ) -> list[Path]:
     """Write the exact-mode controller as self-contained C; return the files written.
 
     Parameters
     ----------
-    controller : Controller
+    controller : Controller or TorqueController
         An exact-mode controller (``mode="exact"``): paper mode's finite differences are a
-        reproduction device, not a controller to fly, and are not exported.
+        reproduction device, not a controller to fly, and are not exported. A
+        :class:`~tetherbar.TorqueController` (step 5, theory §9) is exported as
+        ``NAME_torque_command(t, x[48], U, tau, margins)`` instead (see
+        :func:`tetherbar.export_torque.export_torque_c`).
     out_dir : str or Path
         Directory to write to (created if missing); existing files of the same names are
         replaced.
     name : str
         Prefix of the files and of every C symbol, a C identifier of at most 48 characters.
+    compiler : str, optional
+        A C compiler (``"gcc"``, a path): when given, the written files are compiled with it
+        under :data:`C_FLAGS` as a check, and the export fails if they do not compile without
+        a warning or if the compiler is not found.
 
     Returns
     -------
@@ -83,9 +97,13 @@ def export_c(
     Raises
     ------
     TypeError
-        ``controller`` is not a :class:`~tetherbar.Controller`.
+        ``controller`` is not a :class:`~tetherbar.Controller` or a
+        :class:`~tetherbar.TorqueController`.
     ValueError
-        The controller is in paper mode, or ``name`` is not a C identifier.
+        The controller is in paper mode, ``name`` is not a C identifier, or ``compiler`` is
+        not found.
+    RuntimeError
+        ``compiler`` given and the code does not compile cleanly with it.
 
     Notes
     -----
@@ -107,36 +125,29 @@ def export_c(
     ['tetherbar_controller.h', 'tetherbar_controller.c', 'tetherbar_controller_casadi.c', \
 'tetherbar_controller_casadi.h', 'README.txt']
     """
+    if isinstance(controller, TorqueController):
+        from .export_torque import export_torque_c
+
+        return export_torque_c(controller, out_dir, name=name, compiler=compiler)
     if not isinstance(controller, Controller):
         raise TypeError(
-            f"controller must be a tetherbar.Controller, got {type(controller).__name__}"
+            "controller must be a tetherbar.Controller or a tetherbar.TorqueController, got "
+            f"{type(controller).__name__}"
         )
     if controller.mode != "exact":
         raise ValueError(
             f"export_c exports exact mode only, got a controller in mode {controller.mode!r}; "
             "build it with Controller(..., mode='exact')"
         )
-    if not isinstance(name, str) or not _IDENTIFIER.fullmatch(name):
-        raise ValueError(
-            f"name must be a C identifier of at most 48 characters (letters, digits, '_', not "
-            f"starting with a digit), got {name!r}"
-        )
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-
+    check_name(name)
+    cc = find_compiler(compiler)
     cs = f"{name}_casadi"
-    vehicle = _dense_renamed(controller.graphs.vehicle, f"{cs}_vehicle")
-    ucl = _dense_renamed(controller.graphs.ucl_checked, f"{cs}_ucl")
-    with tempfile.TemporaryDirectory() as tmp:
-        gen = ca.CodeGenerator(f"{cs}.c", {"with_header": True})
-        gen.add(vehicle)
-        gen.add(ucl)
-        gen.generate(tmp + "/")
-        casadi_c = _silence_unused_parameters((Path(tmp) / f"{cs}.c").read_text())
-        casadi_h = (Path(tmp) / f"{cs}.h").read_text()
-    digest = hashlib.sha256(casadi_c.encode()).hexdigest()
-
-    info = _Info(controller, name, digest)
+    casadi_c, casadi_h = generate_casadi(
+        cs,
+        [_dense_renamed(controller.graphs.vehicle, f"{cs}_vehicle"),
+         _dense_renamed(controller.graphs.ucl_checked, f"{cs}_ucl")],
+    )  # fmt: skip
+    info = _Info(controller, name, hashlib.sha256(casadi_c.encode()).hexdigest())
     files = {
         f"{name}.h": _header(info),
         f"{name}.c": _wrapper(info),
@@ -144,11 +155,66 @@ def export_c(
         f"{cs}.h": casadi_h,
         "README.txt": _readme(info),
     }
+    return write_files(out_dir, files, cc)
+
+
+def check_name(name: object) -> None:
+    """Raise ``ValueError`` unless ``name`` is a C identifier of at most 48 characters."""
+    if not isinstance(name, str) or not _IDENTIFIER.fullmatch(name):
+        raise ValueError(
+            f"name must be a C identifier of at most 48 characters (letters, digits, '_', not "
+            f"starting with a digit), got {shorten(name)}"
+        )
+
+
+def find_compiler(compiler: str | None) -> str | None:
+    """The full path of ``compiler`` (``None`` stays ``None``); ``ValueError`` if not found."""
+    if compiler is None:
+        return None
+    found = shutil.which(compiler) if isinstance(compiler, str) and compiler else None
+    if found is None:
+        raise ValueError(
+            f"compiler {shorten(compiler)} not found (not an executable on PATH nor a path to "
+            "one): install a C99 compiler (e.g. gcc) or pass compiler=None to skip the check"
+        )
+    return found
+
+
+def generate_casadi(cs: str, functions: Sequence[ca.Function]) -> tuple[str, str]:
+    """CasADi's generated ``cs.c`` (unused parameters silenced) and ``cs.h`` for ``functions``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{cs}.c", {"with_header": True})
+        for f in functions:
+            gen.add(f)
+        gen.generate(tmp + "/")
+        casadi_c = _silence_unused_parameters((Path(tmp) / f"{cs}.c").read_text())
+        casadi_h = (Path(tmp) / f"{cs}.h").read_text()
+    return casadi_c, casadi_h
+
+
+def write_files(out_dir: str | Path, files: dict[str, str], compiler: str | None) -> list[Path]:
+    """Write ``files`` (name -> text) into ``out_dir`` (created); with ``compiler``, compile
+    every ``.c`` under :data:`C_FLAGS` (``-c``, into a temporary directory) as a check."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     written = []
     for fname, text in files.items():
         path = out / fname
         path.write_text(text)
         written.append(path)
+    if compiler is not None:
+        with tempfile.TemporaryDirectory() as tmp:
+            for src in (p for p in written if p.suffix == ".c"):
+                proc = subprocess.run(
+                    [compiler, *C_FLAGS, "-I", str(out), "-c", str(src), "-o",
+                     str(Path(tmp) / (src.stem + ".o"))],
+                    capture_output=True, text=True,
+                )  # fmt: skip
+                if proc.returncode != 0 or proc.stderr.strip():
+                    raise RuntimeError(
+                        f"{src.name} does not compile cleanly with {compiler} "
+                        f"{' '.join(C_FLAGS)}: {shorten(proc.stderr, 400)}"
+                    )
     return written
 
 

@@ -8,6 +8,13 @@ the same parameters, gains and reference, and the command says so.
 
 ``SCENARIO`` is a scenario file or a preset, read by :func:`tetherbar.config.load_scenario`.
 
+``--torque`` exports step 5's torque-level law instead (theory §9,
+``NAME_torque_command(t, x[48], U, tau, margins)``): a :class:`~tetherbar.TorqueController` on
+the scenario's parameters, gains and reference, with the default vehicles scaled to its
+masses (:meth:`VehicleParams.for_system`), the default :class:`~tetherbar.control.torque.RateGains`
+and zero desired headings. A scenario that carries vehicles (a ``vehicles`` attribute of the
+loaded scenario) is exported at that level without the flag, with its vehicles.
+
 Writing into an existing ``DIR`` replaces these files (the same names for the same ``--name``);
 other files are left alone.
 
@@ -23,7 +30,9 @@ from collections.abc import Sequence
 
 from ...config import load_scenario
 from ...control import Controller
+from ...control.torque import TorqueController
 from ...export import export_c
+from ...rigid import VehicleParams
 from ..exits import UsageError, output_dir, shorten, show_path
 from ._shared import Command, add_out_dir, add_scenario_arguments
 
@@ -50,11 +59,17 @@ def arguments(p: argparse.ArgumentParser) -> None:
         default="tetherbar_controller",
         help="prefix of the files and C symbols (default: tetherbar_controller)",
     )
+    p.add_argument(
+        "--torque",
+        action="store_true",
+        help="export step 5's torque-level law for rigid vehicles (t, x[48]) -> (U, tau, "
+        "margins), with the default vehicles and rate gains",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Export the controller of ``args.scenario`` to ``args.out``."""
-    controller = controller_for(args.scenario, args.overrides)
+    controller = controller_for(args.scenario, args.overrides, torque=args.torque)
     out = output_dir(args.out)
     try:
         files = export_c(controller, out, name=args.name)
@@ -69,8 +84,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def controller_for(scenario: str, overrides: Sequence[str] = ()) -> Controller:
-    """The exact-mode controller of a scenario file or preset, with ``key=value`` overrides."""
+def controller_for(
+    scenario: str, overrides: Sequence[str] = (), *, torque: bool = False
+) -> Controller | TorqueController:
+    """The exact-mode controller of a scenario file or preset, with ``key=value`` overrides:
+    step 4's, or step 5's (:class:`TorqueController`) with ``torque`` or when the scenario
+    carries vehicles."""
     try:
         s = load_scenario(scenario, list(overrides))
     except (ValueError, LookupError, OSError) as exc:
@@ -81,4 +100,12 @@ def controller_for(scenario: str, overrides: Sequence[str] = ()) -> Controller:
             "on its parameters, gains and reference (export is exact mode only)",
             file=sys.stderr,
         )
+    vehicles = getattr(s, "vehicles", None)
+    if torque or vehicles is not None:
+        if not isinstance(vehicles, VehicleParams):
+            vehicles = VehicleParams.for_system(s.params)
+        try:
+            return TorqueController(s.params, vehicles, s.gains, s.build_reference())
+        except ValueError as exc:
+            raise UsageError(f"{scenario}: {exc}") from exc
     return Controller(s.params, s.gains, s.build_reference(), mode="exact", throttle=s.throttle)
