@@ -223,6 +223,11 @@ class PoseReference:
                     return f"{symbol}{mark}(t) = {np.array2string(values, precision=4)}"
         return None
 
+    @property
+    def period(self) -> float | None:
+        """The reference's period, s, if it is known to be periodic (``None`` otherwise)."""
+        return None
+
     def describe(self) -> dict[str, Any]:
         """Parameters of the reference, for reports and scenario files."""
         return {"kind": self.name}
@@ -255,6 +260,11 @@ class Circle(PoseReference):
             direction=lambda t: [s * np.cos(rate * t), s * np.sin(rate * t), 0.0 * t],
             name="circle",
         )
+
+    @property
+    def period(self) -> float:
+        """One lap, ``2 pi/|w|``, s."""
+        return 2 * math.pi / abs(self.rate)
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "circle", "radius": self.radius, "rate": self.rate, "height": self.height}
@@ -296,6 +306,11 @@ class FigureEight(PoseReference):
             direction=direction,
             name="figure-eight",
         )
+
+    @property
+    def period(self) -> float:
+        """One lap, ``2 pi/|w|``, s."""
+        return 2 * math.pi / abs(self.rate)
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "figure-eight", "size": self.size, "rate": self.rate, "height": self.height}
