@@ -36,7 +36,8 @@ theme:
         name: Light mode
 
 hooks:
-  # docs/cli.md from `tetherbar <command> --help`; the KaTeX files fetched by docs/build.sh
+  # docs/cli.md from `tetherbar <command> --help`; the KaTeX files fetched by docs/build.sh;
+  # the tutorials run, their figures added to the site
   - docs/hooks/build_hooks.py
 
 markdown_extensions:
@@ -54,6 +55,10 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.inlinehilite
   - pymdownx.superfences
+  # the tutorials' pages show their scripts' sections and printed output (docs/tutorials/)
+  - pymdownx.snippets:
+      base_path: [docs/tutorials, build/docs-tutorials]
+      check_paths: true
 
 # KaTeX, served from the site itself (docs/hooks/build_hooks.py adds assets/katex/)
 extra_css:
@@ -87,6 +92,13 @@ plugins:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Tutorials:
+      - tutorials/index.md
+      - 1. Reproduce the paper: tutorials/01_reproduce_the_paper.md
+      - 2. Your own reference: tutorials/02_your_own_reference.md
+      - 3. Tune the gains: tutorials/03_tune_the_gains.md
+      - 4. Map a region: tutorials/04_map_a_region.md
+      - 5. The controller in C: tutorials/05_export_to_c.md
   - The theory:
       - The mathematics: theory.md
       - Notation: notation.md

@@ -26,8 +26,9 @@ class Helix(tb.reference.PoseReference):
     floats and on CasADi symbols: the controller differentiates them exactly.
     """
 
-    def __init__(self, radius: float = 1.5, rate: float = 0.4, height: float = 0.5,
-                 climb: float = 0.05) -> None:  # fmt: skip
+    def __init__(
+        self, radius: float = 1.5, rate: float = 0.4, height: float = 0.5, climb: float = 0.05
+    ) -> None:
         self.radius, self.rate, self.height, self.climb = radius, rate, height, climb
         super().__init__(
             position=lambda t: [
@@ -41,8 +42,13 @@ class Helix(tb.reference.PoseReference):
         )
 
     def describe(self) -> dict[str, float | str]:
-        return {"kind": "helix", "radius": self.radius, "rate": self.rate,
-                "height": self.height, "climb": self.climb}  # fmt: skip
+        return {
+            "kind": "helix",
+            "radius": self.radius,
+            "rate": self.rate,
+            "height": self.height,
+            "climb": self.climb,
+        }
 
 
 helix = Helix()
@@ -63,11 +69,15 @@ params = tb.SystemParams.paper()
 ctrl = tb.Controller(params, tb.Gains.paper(params), helix, mode="exact")
 pose = helix.evaluate(0.0, order=0)
 up = [0.0, 0.0, 1.0]  # cables vertical, thrusts along the cables, everything at rest
-start = tb.transforms.admissible_state(params, pose["p"][0] - [0.0, 0.0, 0.3], pose["n"][0],
-                                       up, up, r=[up, up])  # fmt: skip
+start = tb.transforms.admissible_state(
+    params, pose["p"][0] - [0.0, 0.0, 0.3], pose["n"][0], up, up, r=[up, up]
+)
 run = tb.simulate(params, ctrl, start, 12.0)
-print(run.status.name, f"|e_p| {np.linalg.norm(run.e_p[0]):.2f} m -> "
-      f"{np.linalg.norm(run.e_p[-1]):.1e} m in {run.t[-1]:.0f} s")  # fmt: skip
+print(
+    run.status.name,
+    f"|e_p| {np.linalg.norm(run.e_p[0]):.2f} m -> "
+    f"{np.linalg.norm(run.e_p[-1]):.1e} m in {run.t[-1]:.0f} s",
+)
 # --8<-- [end:fly]
 
 # --8<-- [start:figures]

@@ -36,16 +36,21 @@ for label, kp in CASES.items():
 
 # --8<-- [start:table]
 for label, run in runs.items():
-    print(f"{label:26s} {run.status.name:18s} ends {run.t[-1]:5.2f} s  "
-          f"well-posedness slack {slack[label]:6.2f} m/s^2  "
-          f"min n.r {run.n_dot_r.min():.3f}  min |T_cl| {run.T_cl_norm.min():.2f} N  "
-          f"V4: {run.V[0, 3]:.2g} -> {run.V[-1, 3]:.2g}")  # fmt: skip
+    print(
+        f"{label:26s} {run.status.name:18s} ends {run.t[-1]:5.2f} s  "
+        f"well-posedness slack {slack[label]:6.2f} m/s^2  "
+        f"min n.r {run.n_dot_r.min():.3f}  min |T_cl| {run.T_cl_norm.min():.2f} N  "
+        f"V4: {run.V[0, 3]:.2g} -> {run.V[-1, 3]:.2g}"
+    )
 print(runs["kp = 25 (too aggressive)"].message)
 # --8<-- [end:table]
 
 # --8<-- [start:figures]
-for name, draw in (("position_error", plot_position_error), ("lyapunov", plot_lyapunov),
-                   ("margins", plot_margins)):  # fmt: skip
+for name, draw in (
+    ("position_error", plot_position_error),
+    ("lyapunov", plot_lyapunov),
+    ("margins", plot_margins),
+):
     fig = Figure(figsize=(7.0, 2.8), layout="constrained")
     ax = fig.add_subplot()
     for (label, run), dash in zip(runs.items(), ("-", "-.", ":"), strict=True):

@@ -34,8 +34,10 @@ print(f"{report.completed} runs in {report.wall_time_s:.1f} s ({report.skipped} 
 rows = sweeps.read_rows(out / "sweep")
 print(Counter(row["status"] for row in rows))
 worst = min(rows, key=lambda row: row["min_tension_N"])
-print(f"smallest tension {worst['min_tension_N']:.2f} N at cable angle "
-      f"{worst['cable_angle_deg']:g} deg, rate {worst['cable_rate_rad_s']:g} rad/s")  # fmt: skip
+print(
+    f"smallest tension {worst['min_tension_N']:.2f} N at cable angle "
+    f"{worst['cable_angle_deg']:g} deg, rate {worst['cable_rate_rad_s']:g} rad/s"
+)
 # --8<-- [end:rows]
 
 # --8<-- [start:map]

@@ -40,8 +40,7 @@ driver = out / "c" / "driver.c"
 shutil.copyfile(Path(__file__).with_name("05_driver.c"), driver)
 sources = [str(driver)] + [str(p) for p in files if p.suffix == ".c"]
 exe = out / "c" / "driver"
-subprocess.run([*cc, *C_FLAGS, "-I", str(out / "c"), *sources, "-o", str(exe), "-lm"],
-               check=True)  # fmt: skip
+subprocess.run([*cc, *C_FLAGS, "-I", str(out / "c"), *sources, "-o", str(exe), "-lm"], check=True)
 # --8<-- [end:compile]
 
 # --8<-- [start:states]
@@ -59,12 +58,19 @@ lines.append("0.0 " + " ".join(repr(float(x)) for x in bad))
 # --8<-- [end:states]
 
 # --8<-- [start:call]
-printed = subprocess.run([str(exe), str(out / "c" / "states.txt")], check=True,
-                         capture_output=True, text=True).stdout  # fmt: skip
+printed = subprocess.run(
+    [str(exe), str(out / "c" / "states.txt")], check=True, capture_output=True, text=True
+).stdout
 rows = np.array([[float(v) for v in line.split()] for line in printed.splitlines()])
 codes, U_c, omega_c = rows[:, 0].astype(int), rows[:, 1:3], rows[:, 3:9]
-print("return codes:", codes[:-1].max(), "inside the domain;", codes[-1], "for the bad state",
-      "(TETHERBAR_CONTROLLER_THROTTLE_2 = 2)")  # fmt: skip
+print(
+    "return codes:",
+    codes[:-1].max(),
+    "inside the domain;",
+    codes[-1],
+    "for the bad state",
+    "(TETHERBAR_CONTROLLER_THROTTLE_2 = 2)",
+)
 # --8<-- [end:call]
 
 # --8<-- [start:compare]
