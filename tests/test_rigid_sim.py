@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -9,6 +10,13 @@ import tetherbar as tb
 from tetherbar import rigid
 from tetherbar.control.torque import TorqueController
 from tetherbar.rigid import VehicleParams
+from tetherbar.sim.rotors import (
+    DEFAULT_THRUST_TO_WEIGHT,
+    RotorOptions,
+    Rotors,
+    allocate,
+    allocation_matrix,
+)
 from tetherbar.state import XR, ZBAR_SIZE, Z, pair
 
 SETUP = tb.paper.setup("exact")
@@ -152,3 +160,103 @@ def test_rigid_run_paper_circle_30s(tc):
     assert np.abs(phi).max() < 1e-8
     assert res.V[-1, 4] < 1e-12 * res.V[0, 4]
     assert res.stats["rotation_drift"] < 1e-8
+
+
+# --- the rotor-level plant ------------------------------------------------------------------
+
+ROT = RotorOptions.for_system(P)
+
+
+def _alloc(rot, U, tau):
+    f, alpha, beta = allocate(rot, ca.DM(U), ca.DM(tau))
+    return np.asarray(f, dtype=float).ravel(), float(alpha), float(beta)
+
+
+def test_default_rotors_are_sized_for_the_system():
+    span = abs(P.d1) + abs(P.d2)
+    shares = (P.m * abs(P.d2) / span, P.m * abs(P.d1) / span)
+    for rot, m_i, share in zip(ROT.rotors, (P.m1, P.m2), shares, strict=True):
+        ratio = rot.max_thrust / ((m_i + share) * P.g)
+        assert 2.0 <= ratio <= 2.5
+        assert ratio == pytest.approx(DEFAULT_THRUST_TO_WEIGHT, rel=1e-12)
+        assert 0.030 <= rot.motor_time_constant <= 0.050
+        assert rot.thrust_range[0] < (m_i + share) * P.g / 4 < rot.thrust_range[1]
+
+
+def test_allocation_exact_inside_the_limits():
+    rot = ROT.rotors[0]
+    M = allocation_matrix(rot)
+    U, tau = 15.0, [0.3, -0.2, 0.05]
+    f, alpha, beta = _alloc(rot, U, tau)
+    assert alpha == 1.0 and beta == 1.0
+    np.testing.assert_allclose(M @ f, [U, *tau], rtol=1e-12, atol=1e-12)
+
+
+def test_allocation_cuts_yaw_before_roll_and_pitch():
+    rot = ROT.rotors[0]
+    M = allocation_matrix(rot)
+    lo, hi = rot.thrust_range
+    U, tau = 15.0, [0.5, 0.4, 0.8]  # the yaw torque is beyond the rotors' drag
+    f, alpha, beta = _alloc(rot, U, tau)
+    assert alpha == 1.0 and 0.0 <= beta < 1.0
+    assert f.min() >= lo - 1e-9 and f.max() <= hi + 1e-9
+    out = M @ f
+    np.testing.assert_allclose(out[:3], [U, *tau[:2]], rtol=1e-12)  # thrust, roll, pitch kept
+    assert 0.0 < out[3] < tau[2]  # yaw cut, same sign
+    # roll and pitch beyond the limits: cut along their direction, thrust kept; the yaw gets
+    # only what the rotors have left (some, in the direction that unloads the rotor at its limit)
+    f, alpha, beta = _alloc(rot, U, [5.0, -2.5, 0.1])
+    out = M @ f
+    assert alpha < 1.0 and 0.0 <= beta < 1.0
+    assert 0.0 <= out[3] < 0.1
+    assert out[0] == pytest.approx(U, rel=1e-12)
+    np.testing.assert_allclose(out[1:3] / alpha, [5.0, -2.5], rtol=1e-9)
+    assert f.min() >= lo - 1e-9 and f.max() <= hi + 1e-9
+
+
+def test_rotor_plant_run(tc):
+    x0 = initial_state(tc)
+    res = tb.simulate(P, tc, x0, 3.0, plant=ROT)
+    assert res.status is tb.Status.SUCCESS, res.message
+    n = len(res.t)
+    assert res.rotor_speeds.shape == (n, 2, 4) and res.rigid_state.shape == (n, 48)
+    for i, rot in enumerate(ROT.rotors):
+        w = res.rotor_speeds[:, i]
+        assert w.min() >= rot.speed_min - 1e-6 and w.max() <= rot.speed_max + 1e-6
+        applied = (allocation_matrix(rot) @ (rot.k_f * w.T**2)).T
+        np.testing.assert_allclose(applied[:, 0], res.U[:, i], rtol=1e-12)
+        np.testing.assert_allclose(applied[:, 1:], res.torques[:, i], rtol=1e-10, atol=1e-12)
+    # the motors start in steady state on the command at x0
+    U0, tau0 = tc.torque_command(0.0, x0)
+    np.testing.assert_allclose(res.U[0], U0, rtol=1e-9)
+    assert res.V[-1, 4] < 1e-2 * res.V[0, 4]
+    assert 0.0 <= res.stats["yaw_saturated_fraction"] <= 1.0
+    assert res.stats["roll_pitch_saturated_fraction"] == 0.0
+    assert res.stats["rotation_drift"] < 1e-9
+
+
+ROTOR_BAD = [
+    # (make the call, exception, the name its message must contain)
+    (lambda: Rotors(speed_min=2000.0), ValueError, "Rotors.speed_min"),
+    (lambda: Rotors(k_f=-1.0), ValueError, "Rotors.k_f"),
+    (lambda: Rotors(motor_time_constant=float("nan")), ValueError, "Rotors.motor_time_constant"),
+    (lambda: RotorOptions(rotors=(Rotors(),)), TypeError, "RotorOptions.rotors"),
+    (lambda: RotorOptions.for_system(P, thrust_to_weight=0.5), ValueError, "thrust_to_weight"),
+    (lambda: tb.simulate(P, tb.Controller(P, G, REF), SETUP.zbar0, 1.0, plant=ROT),
+     ValueError, "RotorOptions"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("call", "exc", "name"), ROTOR_BAD)
+def test_rotor_bad_arguments(call, exc, name):
+    with pytest.raises(exc) as info:
+        call()
+    assert name in str(info.value)
+
+
+@pytest.mark.slow
+def test_rotor_plant_paper_circle_30s(tc):
+    res = tb.simulate(P, tc, initial_state(tc), SETUP.t_final, plant=ROT)
+    assert res.status is tb.Status.SUCCESS, res.message
+    assert np.linalg.norm(res.e_p[-1]) < 1e-4
+    assert res.V[-1, 4] < 1e-9 * res.V[0, 4]

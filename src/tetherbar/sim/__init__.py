@@ -11,18 +11,22 @@ Modules: :mod:`~tetherbar.sim.simulate` (:func:`simulate`, the ideal and realist
 :mod:`~tetherbar.sim.loops` (closed loops as CasADi functions),
 :mod:`~tetherbar.sim.plant` (plant options), :mod:`~tetherbar.sim.hybrid` (slack cables),
 :mod:`~tetherbar.sim.generic` (any controller, through its Python method),
-:mod:`~tetherbar.sim.rigid` (rigid vehicles flown by a :class:`tetherbar.TorqueController`).
+:mod:`~tetherbar.sim.rigid` (rigid vehicles flown by a :class:`tetherbar.TorqueController`),
+:mod:`~tetherbar.sim.rotors` (the rotor-level plant: X quadrotors, motor lag, allocation).
 """
 
 from .plant import Noise, PlantOptions, Wind, mismatched
 from .protocol import VehicleController
 from .result import SimulationResult, Status
+from .rotors import RotorOptions, Rotors
 from .simulate import PAPER_DT, simulate, simulate_fully_actuated
 
 __all__ = [
     "PAPER_DT",
     "Noise",
     "PlantOptions",
+    "RotorOptions",
+    "Rotors",
     "SimulationResult",
     "Status",
     "VehicleController",

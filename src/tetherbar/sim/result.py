@@ -157,6 +157,9 @@ class SimulationResult:
     rotation_drift : ndarray, shape (N,) or None
         Rigid vehicles only: ``max_i |R_i^T R_i - I|`` at each sample (the largest is also
         ``stats["rotation_drift"]``).
+    rotor_speeds : ndarray, shape (N, 2, 4) or None
+        Rotor-level plant only (:class:`tetherbar.sim.rotors.RotorOptions`): the rotor
+        speeds, rad/s.
 
     Notes
     -----
@@ -188,6 +191,7 @@ class SimulationResult:
     rigid_state: NDArray[np.float64] | None = None
     torques: NDArray[np.float64] | None = None
     rotation_drift: NDArray[np.float64] | None = None
+    rotor_speeds: NDArray[np.float64] | None = None
 
     @property
     def success(self) -> bool:

@@ -32,13 +32,15 @@ from ..control.torque import TorqueController
 from ..model import check_admissible
 from ..params import SystemParams
 from ..rigid import orthogonality_drift, zbar_of
-from ..state import X_RIGID_SIZE, XR, ZBAR, ZBAR_SIZE, check_vector
+from ..state import X_RIGID_SIZE, XR, ZBAR, ZBAR_SIZE, check_vector, pair
 from ..symbolic import dynamics as dyn
 from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.geometry import row_major
 from .events import Probe, Stage, Supervision
 from .protocol import cache_for
 from .result import Integration, SimulationResult, Status, assemble
+from .rotors import N_ROTORS, RotorOptions, allocate, allocation_matrix
+from .solvers import Adaptive
 
 __all__ = ["RigidPlant", "ROTATION_TOLERANCE", "check_rigid_state"]
 
@@ -74,16 +76,52 @@ class _RigidLoop:
     monitor: FastFunction
     torque: FastFunction
     sample: ca.Function
+    initial: FastFunction | None = None
 
 
-def _build(controller: TorqueController, params: SystemParams) -> _RigidLoop:
+def _rotor_plant(rotors: RotorOptions, w: Any, U: Any, tau: Any) -> Any:
+    """What the rotors apply and how their speeds move: ``(U, tau, w', w_c, alpha, beta)``."""
+    assert rotors.rotors is not None
+    U_app, tau_app, w_dot, w_cmd, alphas, betas = [], [], [], [], [], []
+    for i, rot in enumerate(rotors.rotors):
+        f_des, alpha, beta = allocate(rot, U[i], pair(tau)[i])
+        wc = ca.sqrt(f_des / rot.k_f)
+        wi = w[4 * i : 4 * i + 4]
+        applied = ca.mtimes(ca.DM(allocation_matrix(rot)), rot.k_f * wi**2)
+        U_app.append(applied[0])
+        tau_app.append(applied[1:4])
+        w_dot.append((wc - wi) / rot.motor_time_constant)
+        w_cmd.append(wc)
+        alphas.append(alpha)
+        betas.append(beta)
+    return (ca.vertcat(*U_app), ca.vertcat(*tau_app), ca.vertcat(*w_dot), ca.vertcat(*w_cmd),
+            ca.vertcat(*alphas), ca.vertcat(*betas))  # fmt: skip
+
+
+def _build(
+    controller: TorqueController, params: SystemParams, rotors: RotorOptions | None
+) -> _RigidLoop:
     """``rhs``, ``monitor`` (the 8 margins of :data:`tetherbar.sim.margins.MARGINS`),
-    ``torque`` (``U``, ``tau``) and the named ``sample`` outputs of the closed loop."""
+    ``torque`` (``U``, ``tau``) and the named ``sample`` outputs of the closed loop; with
+    ``rotors``, the state is extended by the 8 rotor speeds and ``initial(t, x)`` gives the
+    speeds commanded at ``x``."""
     t = ca.SX.sym("t")
-    x = ca.SX.sym("x", X_RIGID_SIZE)
+    size = X_RIGID_SIZE + (N_ROTORS if rotors is not None else 0)
+    s = ca.SX.sym("s", size)
+    x = s[:X_RIGID_SIZE]
     law = controller.graphs.torque(t=t, x=x)
     U, tau = law["U"], law["tau"]
+    extra: dict[str, Any] = {}
+    initial = None
+    w_dot = None
+    if rotors is not None:
+        w = s[X_RIGID_SIZE:]
+        U, tau, w_dot, w_cmd, alpha, beta = _rotor_plant(rotors, w, U, tau)
+        extra = {"rotor_speeds": w, "alpha": alpha, "beta": beta}
+        initial = FastFunction(ca.Function("rotor_initial", [t, s], [w_cmd]))
     x_dot = dyn.vector_field_rigid(params, controller.vehicles, x, U, tau)
+    if w_dot is not None:
+        x_dot = ca.vertcat(x_dot, w_dot)
     zbar = dyn.zbar_of(x)
     z = x[XR.z]
     u = ca.vertcat(U[0] * zbar[ZBAR.r1], U[1] * zbar[ZBAR.r2])
@@ -102,25 +140,30 @@ def _build(controller: TorqueController, params: SystemParams) -> _RigidLoop:
         "ref_p": controller.reference.position(t), "ref_n": controller.reference.direction(t),
         "drift": ca.mmax(ca.fabs(dyn.constraint_residual(params, zbar))),
         "rotation_drift": ca.mmax(ca.fabs(ca.vertcat(row_major(gram[0]), row_major(gram[1])))),
+        **extra,
     }  # fmt: skip
     fast = compile_function if controller.compiled else (lambda fn: fn)
-    rhs = ca.Function("rigid_rhs", [t, x], [x_dot], ["t", "x"], ["x_dot"])
-    mon = ca.Function("rigid_monitor", [t, x], [monitor], ["t", "x"], ["margins"])
-    torque = ca.Function("rigid_torque", [t, x], [U, tau], ["t", "x"], ["U", "tau"])
-    sample = ca.Function("rigid_sample", [t, x], list(outputs.values()), ["t", "x"], list(outputs))
+    rhs = ca.Function("rigid_rhs", [t, s], [x_dot], ["t", "x"], ["x_dot"])
+    mon = ca.Function("rigid_monitor", [t, s], [monitor], ["t", "x"], ["margins"])
+    torque = ca.Function("rigid_torque", [t, s], [U, tau], ["t", "x"], ["U", "tau"])
+    sample = ca.Function("rigid_sample", [t, s], list(outputs.values()), ["t", "x"], list(outputs))
     return _RigidLoop(
         rhs=FastFunction(fast(rhs)),
         monitor=FastFunction(fast(mon)),
         torque=FastFunction(torque),
         sample=fast(sample),
+        initial=initial,
     )
 
 
-def _loop(controller: TorqueController, params: SystemParams) -> _RigidLoop:
+def _loop(
+    controller: TorqueController, params: SystemParams, rotors: RotorOptions | None
+) -> _RigidLoop:
     cache = cache_for(controller, "rigid")
-    if params not in cache:
-        cache[params] = _build(controller, params)
-    loop: _RigidLoop = cache[params]
+    key = (params, rotors)
+    if key not in cache:
+        cache[key] = _build(controller, params, rotors)
+    loop: _RigidLoop = cache[key]
     return loop
 
 
@@ -164,12 +207,16 @@ class RigidPlant:
     """
 
     params: SystemParams
+    rotors: RotorOptions | None = None
 
     def fly(
         self, controller: TorqueController, x0: NDArray[np.float64], args: Any
     ) -> SimulationResult:
         wall0 = time.perf_counter()
-        loop = _loop(controller, self.params)
+        loop = _loop(controller, self.params, self.rotors)
+        if loop.initial is not None:  # the motors start at the speeds commanded at x0
+            w0 = loop.initial(0.0, np.concatenate([x0, np.zeros(N_ROTORS)]))[0]
+            x0 = np.concatenate([x0, w0])
 
         def rotations(t: float, s: NDArray[np.float64]) -> Any:
             return s[XR.R1.start : XR.Omega2.stop]
@@ -183,7 +230,9 @@ class RigidPlant:
         ]  # fmt: skip
         probe = Probe(controller.reference, stages, XR.z.stop)
         supervision = Supervision(args.budget(), probe, args.progress)
-        run = args.adaptive().integrate(loop.rhs, loop.monitor, x0, args.t_final, supervision)
+        adaptive = Adaptive(args.method or "DOP853", args.rtol, args.atol, args.sample_dt,
+                            args.max_step)  # fmt: skip
+        run = adaptive.integrate(loop.rhs, loop.monitor, x0, args.t_final, supervision)
         outputs = _sample(loop, run)
         edge = _heading_edge(run.t, outputs["heading_margin"], run.t_event)
         if edge is not None:
@@ -191,10 +240,16 @@ class RigidPlant:
             run.status = Status.ILL_POSED
             run.t, run.states = run.t[:keep], run.states[:keep]
             outputs = {k: v[:keep] for k, v in outputs.items()}
-        rigid_states = run.states
+        rigid_states = run.states[:, :X_RIGID_SIZE]
         rot = outputs["rotation_drift"][:, 0]
+        if self.rotors is not None and len(run.t):
+            cut = {"roll_pitch": outputs["alpha"] < 1.0 - 1e-12,
+                   "yaw": outputs["beta"] < 1.0 - 1e-12}  # fmt: skip
+            for name, mask in cut.items():
+                run.stats[f"{name}_saturated_fraction"] = float(mask.any(axis=1).mean())
+            run.stats["plant"] = "rotors: " + repr(self.rotors)
         run.stats["rotation_drift"] = float(rot.max()) if len(rot) else 0.0
-        run.stats["plant"] = "rigid"
+        run.stats.setdefault("plant", "rigid")
         run.states = zbar_of(rigid_states) if len(rigid_states) else np.zeros((0, ZBAR_SIZE))
         result = assemble(
             run, outputs, vehicle=True, mode="exact", wall0=wall0,
@@ -204,5 +259,7 @@ class RigidPlant:
         result.rigid_state = rigid_states[:keep]
         result.torques = outputs["tau"][:keep].reshape(-1, 2, 3)
         result.rotation_drift = rot[:keep]
+        if self.rotors is not None:
+            result.rotor_speeds = outputs["rotor_speeds"][:keep].reshape(-1, 2, 4)
         result.wall_time_s = time.perf_counter() - wall0
         return result

@@ -41,6 +41,7 @@ from .plant import PlantOptions, initial_extended_state, plant_functions
 from .protocol import Plant, PlantSpec, VehicleController, cache_for, graph, is_symbolic
 from .result import THRUST_LIMIT_ADVICE, THRUST_ZERO_ADVICE, SimulationResult, Status, assemble
 from .rigid import RigidPlant, check_rigid_state
+from .rotors import RotorOptions
 from .solvers import SOLVERS, Adaptive, Euler, ZeroOrderHold
 
 __all__ = [
@@ -160,10 +161,13 @@ def _arguments(
         )
     engine = args.engine
     if rigid:
-        if plant is not None and not (isinstance(plant, PlantOptions) and plant.ideal):
+        if plant is not None and not (
+            (isinstance(plant, PlantOptions) and plant.ideal) or isinstance(plant, RotorOptions)
+        ):
             raise ValueError(
                 f"plant = {plant!r:.80} cannot be used with a tetherbar.TorqueController: the "
-                "rigid vehicles are flown on the ideal plant only; omit plant"
+                "rigid vehicles are flown on the ideal plant or on rotors "
+                "(tetherbar.sim.rotors.RotorOptions); omit plant or pass RotorOptions"
             )
         if method == "euler":
             raise ValueError(
