@@ -5,6 +5,8 @@
 #    build/docs-vendor/) and unpack its dist files, which the site serves itself: the maths
 #    renders offline. docs/hooks/build_hooks.py adds them to the site and writes cli.md.
 # 2. mkdocs build --strict: a broken link, a missing reference or a docstring warning fails.
+#    The hooks run the tutorials (docs/tutorials/NN_name.py, about 30 s in all) into
+#    build/docs-tutorials/ and add their figures to the site; a tutorial that fails fails too.
 # 3. Fail if any built page loads a script, stylesheet or font from a remote server.
 #
 # Usage: docs/build.sh            (PYTHON=path/to/python to use another environment)
