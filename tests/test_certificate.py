@@ -79,6 +79,8 @@ def test_argmins_lie_on_their_boundary_and_are_admissible(cert, ctrl) -> None:
         assert np.abs(tb.model.constraint_residual(ctrl.params, zb[ZBAR.z])).max() < 1e-7
         assert 0.0 <= m.t <= 15.0
         d = ctrl.diagnostics(m.t, zb)
+        assert sum(m.terms.values()) == pytest.approx(m.value, rel=1e-8)
+        assert m.dominant in m.terms
         if m.kind.startswith("n"):
             i = int(m.kind[1]) - 1
             assert abs(d["n_dot_r"][i]) < 1e-7

@@ -41,6 +41,8 @@ FORCE_FLOOR = 1e-3
 #: Two local minima of one kind are the same if their values agree to this relative tolerance
 #: (a symmetric reference, such as the circle, gives one minimum at every reference time).
 SAME_VALUE = 1e-6
+#: The terms of V4 (theory §5): V1, V2 - V1, V3 - V2, V4 - V3.
+TERMS = ("bar", "cable directions", "cable rates", "thrust directions")
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,9 @@ class LocalMinimum:
     t : float
         Reference time, s.
     zbar : ndarray, shape (30,)
+    terms : dict
+        The terms of ``V4`` there, by name (:data:`TERMS`): those of the minimised function
+        only (``"bar"`` for ``T_icl``; all but ``"thrust directions"`` for ``ucl_i``).
     """
 
     boundary: str
@@ -68,6 +73,12 @@ class LocalMinimum:
     V4: float
     t: float
     zbar: NDArray[np.float64]
+    terms: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def dominant(self) -> str:
+        """The name of the largest term of the minimised function at this minimum."""
+        return max(self.terms, key=lambda k: self.terms[k])
 
 
 @dataclass(frozen=True)
@@ -341,9 +352,11 @@ def certify(
             w = np.asarray(sol["x"], dtype=float).ravel()
             w[0] = min(max(w[0], window[0]), window[1])  # IPOPT may overstep a bound by 1e-8
             zb = _zbar(controller, prob.kind, w)
-            v4 = float(np.asarray(controller.graphs.lyapunov(w[0], zb)[0])[3, 0])
-            v4 = v4 if prob.kind.startswith("n") else math.nan
-            m = LocalMinimum(prob.boundary, prob.kind, float(sol["f"]), v4, float(w[0]), zb)
+            V = np.asarray(controller.graphs.lyapunov(w[0], zb)[0], dtype=float).ravel()
+            count = {"n": 4, "u": 3, "T": 1}[prob.kind[0]]
+            terms = dict(zip(TERMS[:count], np.diff(np.r_[0.0, V])[:count].tolist(), strict=True))
+            v4 = float(V[3]) if count == 4 else math.nan
+            m = LocalMinimum(prob.boundary, prob.kind, float(sol["f"]), v4, float(w[0]), zb, terms)
             if not any(_same(m, o) for o in found):
                 found.append(m)
     found.sort(key=lambda m: m.value)

@@ -66,7 +66,8 @@ def describe_minimum(cert: Certificate, boundary: str) -> str:
     }[best.kind[0]]
     return (
         f"{what} while the bar turns at {turn:.3g} rad/s and moves at {speed:.3g} m/s "
-        f"(t = {best.t:.3g} s)"
+        f"(t = {best.t:.3g} s); the {best.dominant} term of V4 dominates "
+        f"({best.terms[best.dominant]:.4g} of {best.value:.4g})"
     )
 
 
