@@ -12,6 +12,7 @@ import statistics
 import time
 
 import numpy as np
+import torque_controller
 from _machine import cpu_model
 
 import tetherbar as tb
@@ -72,6 +73,8 @@ def main() -> None:
         print(f"| {label} | {vals[0]:.3f} | {vals[1]:.3f} (real-time x{rtf:.0f}) | {target} |"
               f"  <!-- {nfev} evaluations -->")  # fmt: skip
     _ = np
+    print("\n## step 5, the torque-level law (benchmarks/torque_controller.py)\n")
+    torque_controller.main()
 
 
 if __name__ == "__main__":

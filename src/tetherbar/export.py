@@ -221,13 +221,18 @@ def write_files(out_dir: str | Path, files: dict[str, str], compiler: str | None
 # --- code generation helpers ------------------------------------------------------------------
 
 
-def _dense_renamed(function: ca.Function, name: str) -> ca.Function:
-    """``function`` under ``name`` with every output dense (structural zeros written as 0)."""
+def _dense_renamed(function: ca.Function, name: str, *, cse: bool = False) -> ca.Function:
+    """``function`` under ``name`` with every output dense (structural zeros written as 0).
+
+    With ``cse``, structurally identical subexpressions are computed once (``casadi.cse``):
+    the same operations on the same operands, so the same values to the last bit, in fewer
+    instructions (a third of them for step 5's graph, whose directional derivatives repeat
+    step 4's terms)."""
     ins = function.sx_in()
-    outs = function.call(ins)
-    return ca.Function(
-        name, ins, [ca.densify(o) for o in outs], function.name_in(), function.name_out()
-    )
+    outs = [ca.densify(o) for o in function.call(ins)]
+    if cse:
+        outs = ca.cse(outs)
+    return ca.Function(name, ins, outs, function.name_in(), function.name_out())
 
 
 _DEFINITION = re.compile(r"^(?:static |CASADI_SYMBOL_EXPORT )?[A-Za-z_][\w\s\*]*?\b\w+\((.+)\) \{$")

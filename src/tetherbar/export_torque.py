@@ -72,7 +72,7 @@ def export_torque_c(
     cc = find_compiler(compiler)
     cs = f"{name}_casadi"
     casadi_c, casadi_h = generate_casadi(
-        cs, [_dense_renamed(controller.graphs.torque, f"{cs}_torque")]
+        cs, [_dense_renamed(controller.graphs.torque, f"{cs}_torque", cse=True)]
     )
     info = _Info(controller.step4, name, hashlib.sha256(casadi_c.encode()).hexdigest())
     files = {
