@@ -25,11 +25,14 @@ print(paper.name, paper.mode, paper_run.status.name, f"{paper_run.t[-1]:.2f} s")
 # --8<-- [end:paper]
 
 # --8<-- [start:compare]
-# The authors' stored run, sample for sample: the largest deviation over every column.
+# The authors' stored run, sample for sample: the largest deviation in each column.
 authors = tb.paper.load_authors_run()
 dev = deviation_from_authors(paper_run, authors)
-worst = max(dev["max_abs_deviation"].items(), key=lambda kv: kv[1] or 0.0)
-print(f"{dev['samples']} samples compared; largest deviation {worst[1]:.2g} ({worst[0]})")
+print(f"{dev['samples']} samples compared; largest |ours - theirs| per column:")
+for column, value in dev["max_abs_deviation"].items():
+    print(f"  {column:10s} {value:.1e}  (their largest |value| {dev['max_abs_value'][column]:.3g})")
+worst = max(value for value in dev["max_abs_deviation"].values() if value is not None)
+print(f"largest deviation {worst:.1e}")
 # --8<-- [end:compare]
 
 # --8<-- [start:exact]
