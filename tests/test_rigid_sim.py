@@ -76,6 +76,22 @@ def test_rigid_run_converges_and_records_the_rigid_state(tc, run5):
     assert res.summary()["status"] == "SUCCESS"
 
 
+def test_identity_along_the_engines_run(tc, run5):
+    """dV5/dt = W5 (theory §9.5) at the samples of the engine's run, to 1e-9 relative."""
+    t, x = ca.SX.sym("t"), ca.SX.sym("x", 48)
+    V, W = tc.graphs.lyapunov(t, x)
+    dV = ca.jtimes(V[4], ca.vertcat(t, x), ca.vertcat(1, tc.graphs.closed_loop(t, x)))
+    fn = ca.Function("identity", [t, x], [dV, W[4]])
+    errs = []
+    for tk, xk in zip(run5.t[1::25], run5.rigid_state[1::25], strict=True):
+        xp = rigid.project_rotations(xk)
+        xp[XR.z] = tb.model.project(P, xp[XR.z])
+        dV5, W5 = (float(v) for v in fn(tk, xp))
+        assert W5 < 0.0
+        errs.append(abs(dV5 - W5) / abs(W5))
+    assert max(errs) < 1e-9, max(errs)
+
+
 def test_rigid_run_matches_the_controllers_closed_loop(tc, run5):
     """The engine's plant is the law's closed loop when the plant's parameters are the
     controller's: one RK step of each from a sample agrees."""
