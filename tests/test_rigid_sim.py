@@ -10,6 +10,7 @@ import tetherbar as tb
 from tetherbar import rigid
 from tetherbar.control.torque import TorqueController
 from tetherbar.rigid import VehicleParams
+from tetherbar.sim.rigid import heading_edge
 from tetherbar.sim.rotors import (
     DEFAULT_THRUST_TO_WEIGHT,
     RotorOptions,
@@ -276,3 +277,14 @@ def test_rotor_plant_paper_circle_30s(tc):
     assert res.status is tb.Status.SUCCESS, res.message
     assert np.linalg.norm(res.e_p[-1]) < 1e-4
     assert res.V[-1, 4] < 1e-9 * res.V[0, 4]
+
+
+def test_heading_edge_cuts_the_run_at_the_first_undefined_heading():
+    ts = np.arange(5) * 0.1
+    margin = np.array([[1.0, 1.0], [0.5, 0.9], [0.3, 1e-14], [0.2, 0.0], [np.nan, 1.0]])
+    keep, message, t = heading_edge(ts, margin, None)
+    assert (keep, t) == (2, pytest.approx(0.2))
+    assert message.startswith("ILL_POSED at t = 0.2000 s") and "vehicle 2" in message
+    assert "up to t = 0.1000 s" in message
+    assert heading_edge(ts, margin, 0.15) is None  # the run had ended before
+    assert heading_edge(ts, np.ones((5, 2)), None) is None

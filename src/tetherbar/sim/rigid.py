@@ -42,7 +42,7 @@ from .result import Integration, SimulationResult, Status, assemble
 from .rotors import N_ROTORS, RotorOptions, allocate, allocation_matrix
 from .solvers import Adaptive
 
-__all__ = ["RigidPlant", "ROTATION_TOLERANCE", "check_rigid_state"]
+__all__ = ["RigidPlant", "ROTATION_TOLERANCE", "check_rigid_state", "heading_edge"]
 
 #: Largest ``max |R_i^T R_i - I|`` accepted in an initial state (use
 #: :func:`tetherbar.rigid.project_rotations` to put a state on SO(3)).
@@ -175,7 +175,7 @@ def _sample(loop: _RigidLoop, run: Integration) -> dict[str, Any]:
     return {f.name_out(i): np.asarray(ca.densify(res[i])).T for i in range(f.n_out())}
 
 
-def _heading_edge(
+def heading_edge(
     ts: NDArray[np.float64], margin: NDArray[np.float64], t_event: float | None
 ) -> tuple[int, str, float] | None:
     """The first sample where a desired heading axis is undefined, if any: the samples to
@@ -234,7 +234,7 @@ class RigidPlant:
                             args.max_step)  # fmt: skip
         run = adaptive.integrate(loop.rhs, loop.monitor, x0, args.t_final, supervision)
         outputs = _sample(loop, run)
-        edge = _heading_edge(run.t, outputs["heading_margin"], run.t_event)
+        edge = heading_edge(run.t, outputs["heading_margin"], run.t_event)
         if edge is not None:
             keep, run.message, run.t_event = edge
             run.status = Status.ILL_POSED
