@@ -55,9 +55,9 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.inlinehilite
   - pymdownx.superfences
-  # the tutorials' pages show their scripts' sections and printed output (docs/tutorials/)
+  # the tutorials' pages show their scripts' sections (docs/tutorials/)
   - pymdownx.snippets:
-      base_path: [docs/tutorials, build/docs-tutorials]
+      base_path: [docs/tutorials]
       check_paths: true
 
 # KaTeX, served from the site itself (docs/hooks/build_hooks.py adds assets/katex/)
@@ -108,6 +108,7 @@ nav:
   - Robustness and baselines: robustness.md
   - Sweeps: sweeps.md
   - The tension map: tension-map.md
+  - Certified taut cables: certificate.md
   - The controller as C: c-export.md
   - Speed: speed.md
   - Reliability: reliability.md

@@ -82,3 +82,5 @@ def test_every_tutorial_has_a_page_in_the_nav() -> None:
         assert page.is_file(), f"{script.name} has no page {page.name}"
         assert f"tutorials/{page.name}" in nav, f"{page.name} is not in mkdocs.yml's nav"
         assert f"]({page.name})" in index, f"tutorials/index.md does not link {page.name}"
+        # the docs build replaces this line with what the script printed
+        assert f"<!-- output of {script.name} -->" in page.read_text(), page.name

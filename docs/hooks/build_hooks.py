@@ -7,10 +7,10 @@
   ``build/docs-vendor/``, or ``$TETHERBAR_DOCS_VENDOR``) are added to the site under
   ``assets/katex/``, so the maths renders offline, from the site itself.
 - The tutorials (``docs/tutorials/NN_name.py``) are run at build time, each into
-  ``tutorials/figures/NN_name/`` under ``build/docs-tutorials/``, with what it printed in
-  ``output.txt``; their figures are added to the site, where the tutorial pages embed them
-  (and include ``output.txt`` through ``pymdownx.snippets``). A tutorial that fails fails the
-  build.
+  ``tutorials/figures/NN_name/`` of a folder of this build only (under ``build/``, removed at
+  the end, so that two builds at once do not share it); their figures are added to the site,
+  where the tutorial pages embed them, and a line ``<!-- output of NN_name.py -->`` of a page
+  becomes what that script printed. A tutorial that fails fails the build.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -101,9 +102,10 @@ def vendor_dir() -> Path:
     return Path(os.environ.get("TETHERBAR_DOCS_VENDOR", ROOT / "build" / "docs-vendor"))
 
 
-#: Where the tutorials write at build time: a base path of ``pymdownx.snippets`` in
-#: ``mkdocs.yml``, from which the pages include what each tutorial printed.
-TUTORIALS_BUILD = ROOT / "build" / "docs-tutorials"
+#: What each tutorial printed in this build, by script name; and the folder it wrote to.
+_OUTPUTS: dict[str, str] = {}
+_RUNS: list[Path] = []
+_OUTPUT_LINE = re.compile(r"^<!-- output of (\S+) -->$", re.MULTILINE)
 
 
 #: The tutorial scripts, in their order: ``docs/tutorials/NN_name.py``.
@@ -112,24 +114,26 @@ TUTORIAL = re.compile(r"\d\d_[a-z0-9_]+\.py")
 TUTORIAL_TIMEOUT_S = 300
 
 
-def run_tutorials(root: Path) -> list[Path]:
-    """Run every tutorial into ``root/tutorials/figures/NN_name/`` (emptied first); the files
-    they wrote, ``output.txt`` (what each printed) included."""
+def run_tutorials(root: Path) -> tuple[list[Path], dict[str, str]]:
+    """Run every tutorial into ``root/tutorials/figures/NN_name/``; the files they wrote and
+    what each printed, by script name."""
     scripts = sorted(
         p for p in (ROOT / "docs" / "tutorials").iterdir() if TUTORIAL.fullmatch(p.name)
     )
     if not scripts:
         raise PluginError("no tutorial found under docs/tutorials/ (NN_name.py)")
     written: list[Path] = []
+    printed: dict[str, str] = {}
     for script in scripts:
-        out = root / "tutorials" / "figures" / script.stem
-        shutil.rmtree(out, ignore_errors=True)
+        # run from root with a relative folder: what the script prints names no temporary path
+        relative = Path("tutorials", "figures", script.stem)
+        out = root / relative
         out.mkdir(parents=True)
         start = time.perf_counter()
         try:
             done = subprocess.run(
-                [sys.executable, str(script), str(out)],
-                cwd=ROOT,
+                [sys.executable, str(script), str(relative)],
+                cwd=root,
                 capture_output=True,
                 text=True,
                 timeout=TUTORIAL_TIMEOUT_S,
@@ -140,15 +144,42 @@ def run_tutorials(root: Path) -> list[Path]:
             raise PluginError(
                 f"tutorial {script.name} exited with {done.returncode}:\n{done.stderr[-2000:]}"
             )
-        (out / "output.txt").write_text(done.stdout)
+        printed[script.name] = done.stdout
         log.info("tutorial %s: %.1f s", script.name, time.perf_counter() - start)
         written += [p for p in sorted(out.rglob("*")) if p.is_file()]
-    return written
+    return written, printed
 
 
 # What the tutorials' pages embed; the rest of what they write (C sources, a sweep's database)
-# stays in the build folder.
-_SHOWN = {".png", ".svg", ".txt"}
+# is not part of the site.
+_SHOWN = {".png", ".svg"}
+
+
+def on_page_markdown(markdown: str, page: Any, **kwargs: Any) -> str:
+    """``<!-- output of NN_name.py -->`` on a line: what that tutorial printed, as text."""
+
+    def output(match: re.Match[str]) -> str:
+        name = match.group(1)
+        if name not in _OUTPUTS:
+            raise PluginError(
+                f"{page.file.src_uri}: no tutorial {name!r} ran (known: {sorted(_OUTPUTS)})"
+            )
+        return f"```text\n{_OUTPUTS[name].rstrip()}\n```"
+
+    return _OUTPUT_LINE.sub(output, markdown)
+
+
+def _remove_runs() -> None:
+    while _RUNS:
+        shutil.rmtree(_RUNS.pop(), ignore_errors=True)
+
+
+def on_post_build(config: Any) -> None:
+    _remove_runs()
+
+
+def on_build_error(error: Exception) -> None:
+    _remove_runs()
 
 
 def on_files(files: Files, config: Any) -> Files:
@@ -172,8 +203,13 @@ def on_files(files: Files, config: Any) -> Files:
                 )
             )
     # last: the KaTeX check above fails fast, before the tutorials run
-    root = TUTORIALS_BUILD
-    for path in run_tutorials(root):
+    (ROOT / "build").mkdir(exist_ok=True)
+    root = Path(tempfile.mkdtemp(prefix="docs-tutorials-", dir=ROOT / "build"))
+    _RUNS.append(root)
+    written, printed = run_tutorials(root)
+    _OUTPUTS.clear()
+    _OUTPUTS.update(printed)
+    for path in written:
         if path.suffix in _SHOWN and path.parent.name != "c":
             files.append(
                 File(
