@@ -77,6 +77,8 @@ class MujocoOptions:
     stop_on_slack : bool
         Stop when a cable goes slack (default: fly on and report it).
 
+    Notes
+    -----
     Of :func:`tetherbar.simulate`'s own arguments MuJoCo honours ``t_final``, ``sample_dt``,
     ``progress``, ``max_steps`` (checked before the run: the steps are fixed) and
     ``max_wall_time``; ``method``, ``rtol``, ``atol``, ``max_step`` and ``dt`` (the adaptive

@@ -157,6 +157,8 @@ class RotorOptions:
         Vehicle 1's and vehicle 2's rotors. Default: :meth:`for_system` of the paper's
         parameters.
 
+    Notes
+    -----
     The result's ``U``, ``u``, ``torques`` and ``tensions`` are what the rotors produced;
     ``rotor_speeds`` (N, 2, 4) the speeds, rad/s; ``stats`` holds the fractions of samples
     with the roll/pitch or the yaw torque cut (``roll_pitch_saturated_fraction``,
