@@ -109,6 +109,7 @@ nav:
   - Sweeps: sweeps.md
   - The tension map: tension-map.md
   - Certified taut cables: certificate.md
+  - Rigid vehicles: rigid-vehicles.md
   - The controller as C: c-export.md
   - Speed: speed.md
   - Reliability: reliability.md
