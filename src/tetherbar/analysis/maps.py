@@ -13,6 +13,17 @@ A run's outcome (:func:`outcome`):
 - ``THROTTLE_UNDEFINED``: ``n_i . r_i`` reached zero;
 - ``ILL_POSED``: a desired cable (or vehicle) force vanished;
 - ``failure``: the integrator failed or the run raised (``ERROR``).
+
+With the certificate's columns (a sweep with ``[simulation] certify = true``), a run's class
+(:func:`certificate_class`, docs/certificate.md):
+
+- ``certified at t = 0``: ``V4(0) < level`` at a start inside the domain;
+- ``certified after entry``: not at the start, but the run entered ``{V4 < level}``;
+- ``taut, never certified``: reached ``t_final`` inside the domain without entering the set;
+- ``left the domain``: a tension, the throttle law or a desired force failed (or the run
+  failed otherwise).
+
+Rows of a sweep without those columns (or of an older store) have no class (``None``).
 """
 
 from __future__ import annotations
@@ -29,7 +40,10 @@ __all__ = [
     "OUTCOMES",
     "POSITION_TOL_M",
     "THETA_TOL_DEG",
+    "CERTIFICATE_CLASSES",
     "axis_label",
+    "certificate_class",
+    "has_certificate",
     "column_name",
     "grid_cells",
     "outcome",
@@ -44,6 +58,13 @@ OUTCOMES = (
     "THROTTLE_UNDEFINED",
     "ILL_POSED",
     "failure",
+)
+#: Classes of :func:`certificate_class`, in legend order.
+CERTIFICATE_CLASSES = (
+    "certified at t = 0",
+    "certified after entry",
+    "taut, never certified",
+    "left the domain",
 )
 #: Default tolerances of "converged": final ``|e_p|`` (m) and final ``theta`` (deg).
 POSITION_TOL_M = 0.01
@@ -64,6 +85,26 @@ def outcome(
     if status in ("CABLE_SLACK", "THROTTLE_UNDEFINED", "ILL_POSED"):
         return str(status)
     return "failure"
+
+
+def certificate_class(row: Row) -> str | None:
+    """The certificate class of one run (see the module docstring); ``None`` when the row has
+    no certificate (a sweep without ``certify = true``, an old store, a run that raised)."""
+    certified = row.get("certified")
+    if certified is None:
+        return None
+    if certified:
+        return "certified at t = 0"
+    if row.get("entry_time_s") is not None:
+        return "certified after entry"
+    if row.get("status") == "SUCCESS":
+        return "taut, never certified"
+    return "left the domain"
+
+
+def has_certificate(rows: Sequence[Row]) -> bool:
+    """Whether any row carries the certificate's columns (with a value)."""
+    return any(r.get("certified") is not None for r in rows)
 
 
 def column_name(name: str) -> str:
@@ -120,6 +161,7 @@ _RESULT_NAMES = (
     "status", "t_event_s", "t_end_s", "final_position_error_m", "peak_position_error_m",
     "final_theta_deg", "min_tension_N", "min_T_cl_norm_N", "min_n_dot_r",
     "max_constraint_drift", "wellposedness_slack", "steps", "nfev", "wall_time_s", "message",
+    "certified", "entry_time_s", "certificate_level",
 )  # fmt: skip
 
 

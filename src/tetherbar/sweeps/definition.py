@@ -310,6 +310,17 @@ def parse_sweep(
 
     t_final = checked.get("t_final", base.t_final)
     sim = resolve_table(source, "simulation", doc.get("simulation", {}))
+    if not sim.get("certify", False):
+        # left out when false: the digest of a sweep without the certificate is unchanged
+        sim.pop("certify", None)
+        if "certify_starts" in sim:
+            raise fail(source, "[simulation] certify_starts is given but certify is not true")
+    elif base.mode != "exact" or base.throttle != "cascade":
+        raise fail(
+            source,
+            "[simulation] certify = true needs the scenario's controller in exact mode with the "
+            f"cascade throttle, got mode={shorten(base.mode)}, throttle={shorten(base.throttle)}",
+        )
     init = resolve_table(source, "initial", doc.get("initial", {}))
 
     raw_axes = doc.get("axes", {})

@@ -43,6 +43,12 @@ SWEEP_SCHEMA: dict[str, Key] = {
     "simulation.sample_dt": dataclasses.replace(SCHEMA["integrator.sample_dt"], default=0.05),
     "simulation.compiled": Key("bool", 'evaluate the law as compiled C; "auto": from 50 runs '
                                "per structure on", default="auto", choices=("auto",)),
+    "simulation.certify": Key("bool", "add the columns certified (V4(0) < level) and "
+                              "entry_time_s (docs/certificate.md)", default=None,
+                              default_doc="false"),
+    "simulation.certify_starts": Key("int", "IPOPT starts per boundary problem of the "
+                                     "certificate (simulation.certify)", default=None,
+                                     default_doc="2", ge=1),
     "initial.relative_to": Key("str", "what the state axes move away from", default="reference",
                                choices=("reference", "scenario")),
     "initial.velocity": Key("str", "the initial velocities", default="scenario",

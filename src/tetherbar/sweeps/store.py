@@ -22,7 +22,7 @@ from typing import Any
 from ..state import shorten
 from .definition import SweepDefinition
 from .errors import SweepBusyError, SweepError
-from .worker import ERROR_STATUS, RESULT_COLUMNS
+from .worker import ERROR_STATUS, result_columns
 
 __all__ = [
     "DB_NAME",
@@ -50,7 +50,10 @@ class Store:
 
     def __init__(self, path: Path, definition: SweepDefinition) -> None:
         self.path = path
-        self.columns = ["run_id", *definition.columns, *(n for n, _ in RESULT_COLUMNS)]
+        self.result_columns = result_columns(definition.simulation)
+        self.columns = ["run_id", *definition.columns, *(n for n, _ in self.result_columns)]
+        #: The certificates of the runs' controllers, by level (meta ``certificates``).
+        self.certificates: dict[str, Any] = {}
         _check_sqlite_file(path, missing_ok=True)
         try:
             self.db = sqlite3.connect(path)
@@ -95,9 +98,11 @@ class Store:
             stored = [r[1] for r in db.execute("PRAGMA table_info(runs)")]
             if stored != self.columns:
                 raise _not_a_sweep(self.path, "its table runs has other columns than this sweep's")
+            with contextlib.suppress(TypeError, ValueError):
+                self.certificates = dict(json.loads(meta.get("certificates") or "{}"))
             return
         cols = [f"{_quote(c)} REAL" for c in definition.columns]
-        cols += [f"{_quote(n)} {t}" for n, t in RESULT_COLUMNS]
+        cols += [f"{_quote(n)} {t}" for n, t in self.result_columns]
         with db:
             db.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT)")
             db.execute(f"CREATE TABLE runs (run_id INTEGER PRIMARY KEY, {', '.join(cols)})")
@@ -118,8 +123,15 @@ class Store:
         return {r[0] for r in self.db.execute(q, (ERROR_STATUS,))}
 
     def insert(self, row: Mapping[str, Any]) -> None:
+        cert = row.get("certificate")
         with self.db:
             self.db.execute(self._insert, [row.get(c) for c in self.columns])
+            if isinstance(cert, Mapping) and repr(cert.get("level")) not in self.certificates:
+                self.certificates[repr(cert.get("level"))] = dict(cert)
+                self.db.execute(
+                    "INSERT OR REPLACE INTO meta VALUES (?, ?)",
+                    ("certificates", json.dumps(self.certificates)),
+                )
 
     def close(self) -> None:
         # back to a rollback journal: the WAL is folded in and removed, one file remains

@@ -33,6 +33,9 @@ from .perturb import initial_state, load_base, structure
 
 __all__ = [
     "RESULT_COLUMNS",
+    "CERTIFICATE_COLUMNS",
+    "CERTIFY_STARTS",
+    "result_columns",
     "ERROR_STATUS",
     "SUMMARY_KEYS",
     "Worker",
@@ -59,6 +62,26 @@ RESULT_COLUMNS: tuple[tuple[str, str], ...] = (
     ("wall_time_s", "REAL"),
     ("message", "TEXT"),
 )
+#: Columns added when the sweep file asks for the certificate (``[simulation] certify = true``):
+#: ``certified`` is 1 when ``V4(0) < level`` at a start inside the domain, ``entry_time_s`` the
+#: first sample time of the run in that set (null: never), ``certificate_level`` the level of
+#: the run's controller (docs/certificate.md).
+CERTIFICATE_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("certified", "INTEGER"),
+    ("entry_time_s", "REAL"),
+    ("certificate_level", "REAL"),
+)
+#: IPOPT starts per boundary problem of a sweep's certificate (``[simulation] certify_starts``).
+CERTIFY_STARTS = 2
+
+
+def result_columns(simulation: Mapping[str, Any]) -> tuple[tuple[str, str], ...]:
+    """The result columns of a sweep with this ``[simulation]`` table: :data:`RESULT_COLUMNS`,
+    then :data:`CERTIFICATE_COLUMNS` when it has ``certify = true``."""
+    extra = CERTIFICATE_COLUMNS if simulation.get("certify", False) else ()
+    return RESULT_COLUMNS + extra
+
+
 #: Status of a run whose simulation raised (the exception's text is the row's message).
 ERROR_STATUS = "ERROR"
 #: The columns taken from :meth:`tetherbar.sim.result.SimulationResult.summary` whose names
@@ -150,6 +173,26 @@ class Worker:
         self.initial = d["initial"]
         self.axes = [Axis(name, spec) for name, spec in d["axes"].items()]
         self.controllers: OrderedDict[tuple[Any, ...], Controller] = OrderedDict()
+        self.columns = result_columns(self.simulation)
+        self.certificates: OrderedDict[tuple[Any, ...], Any] = OrderedDict()
+
+    def certificate(self, params: SystemParams, gains: Gains, ctrl: Controller) -> Any:
+        """The certificate of the controller of ``(params, gains)``, computed once per worker
+        (its level depends on the controller only, not on the initial state)."""
+        from ..analysis.certificate import certify
+
+        key = (params, gains)
+        if key in self.certificates:
+            self.certificates.move_to_end(key)
+            return self.certificates[key]
+        starts = int(self.simulation.get("certify_starts", CERTIFY_STARTS))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cert = certify(ctrl, seed=0, horizon=self.t_final, starts=starts)
+        self.certificates[key] = cert
+        while len(self.certificates) > self.MAX_CONTROLLERS:
+            self.certificates.popitem(last=False)
+        return cert
 
     def controller(self, params: SystemParams, gains: Gains, plant: SystemParams) -> Controller:
         key = (params, gains, plant)
@@ -202,8 +245,21 @@ class Worker:
                     **{k: b.options[k] for k in ("method", "dt", "max_step")},
                 )
             row.update(result_row(res, ctrl.well_posedness.rigorous_slack))
+            if len(self.columns) > len(RESULT_COLUMNS):
+                cert = self.certificate(params, gains, ctrl)
+                entry = cert.entry_time(res)
+                row.update(
+                    certified=int(cert.certifies(0.0, zbar0)),
+                    entry_time_s=entry,
+                    certificate_level=_finite(cert.level),
+                )
+                # for the store's meta table (not a column)
+                row["certificate"] = {
+                    k: v for k, v in cert.to_dict().items() if k not in ("minima", "argmins")
+                }
         except Exception as exc:  # noqa: BLE001 - a run's failure is data, kept in its row
-            row.update({name: None for name, _ in RESULT_COLUMNS})
+            row.update({name: None for name, _ in self.columns})
+            row.pop("certificate", None)
             row.update(status=ERROR_STATUS, message=f"{type(exc).__name__}: {exc}")
         row["wall_time_s"] = time.perf_counter() - wall0
         return row
@@ -227,7 +283,8 @@ def run_task(payload: str, run_id: int, inputs: Mapping[str, float]) -> dict[str
     Returns
     -------
     dict
-        ``run_id``, the inputs by column and :data:`RESULT_COLUMNS`.
+        ``run_id``, the inputs by column and :func:`result_columns` (with the certificate's
+        columns, the key ``certificate``: its levels, for the store's meta table).
     """
     cache: OrderedDict[str, Worker] | None = getattr(_LOCAL, "workers", None)
     if cache is None:

@@ -19,19 +19,29 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from ..analysis.maps import (
+    CERTIFICATE_CLASSES,
     OUTCOMES,
     POSITION_TOL_M,
     THETA_TOL_DEG,
     Row,
     axis_label,
+    certificate_class,
     column_name,
     grid_cells,
+    has_certificate,
     outcome,
     select_rows,
 )
 from .style import PAGE_WIDTH_IN, new_axes
 
-__all__ = ["OUTCOME_COLORS", "outcome_map", "quantity_map", "sweep_figure"]
+__all__ = [
+    "CERTIFICATE_COLORS",
+    "OUTCOME_COLORS",
+    "certificate_map",
+    "outcome_map",
+    "quantity_map",
+    "sweep_figure",
+]
 
 #: Colour of each outcome (:data:`tetherbar.analysis.maps.OUTCOMES`).
 OUTCOME_COLORS = {
@@ -41,6 +51,14 @@ OUTCOME_COLORS = {
     "THROTTLE_UNDEFINED": "#ff7f0e",
     "ILL_POSED": "#9467bd",
     "failure": "#7f7f7f",
+}
+
+#: Colour of each certificate class (:data:`tetherbar.analysis.maps.CERTIFICATE_CLASSES`).
+CERTIFICATE_COLORS = {
+    "certified at t = 0": "#1f77b4",
+    "certified after entry": "#9ecae1",
+    "taut, never certified": "#fdd49e",
+    "left the domain": "#d62728",
 }
 
 
@@ -85,17 +103,31 @@ def outcome_map(
     """
     ax, xs, ys, chosen = _start(ax, rows, x, y, where)
     names = [outcome(r, position_tol_m, theta_tol_deg) for r in chosen]
-    index = {name: i for i, name in enumerate(OUTCOMES)}
-    cmap = ListedColormap([OUTCOME_COLORS[o] for o in OUTCOMES])
-    norm = BoundaryNorm(np.arange(len(OUTCOMES) + 1) - 0.5, cmap.N)
+    _classes(ax, chosen, xs, ys, names, {o: OUTCOME_COLORS[o] for o in OUTCOMES})
+    ax.set_title(title or f"outcome of {len(chosen)} runs")
+    return ax
+
+
+def _classes(
+    ax: Axes,
+    chosen: Sequence[Row],
+    xs: str,
+    ys: str,
+    names: Sequence[str],
+    colors: Mapping[str, str],
+) -> None:
+    """Draw each run's class (``names``, in the order of ``chosen``) as cells or dots, with a
+    legend of the classes that occur and their counts."""
+    order = list(colors)
+    index = {name: i for i, name in enumerate(order)}
+    cmap = ListedColormap([colors[o] for o in order])
+    norm = BoundaryNorm(np.arange(len(order) + 1) - 0.5, cmap.N)
     grid = grid_cells(chosen, xs, ys)
     if grid is not None:
-        xe, ye, cells = grid
+        xe, ye, _ = grid
+        code = {(r[xs], r[ys]): index[n] for r, n in zip(chosen, names, strict=True)}
         xv, yv = np.unique([r[xs] for r in chosen]), np.unique([r[ys] for r in chosen])
-        codes = np.array(
-            [[index[outcome(cells[(a, b)], position_tol_m, theta_tol_deg)] for a in xv]
-             for b in yv]
-        )  # fmt: skip
+        codes = np.array([[code[(a, b)] for a in xv] for b in yv])
         ax.pcolormesh(xe, ye, codes, cmap=cmap, norm=norm, edgecolors="white", linewidth=0.3)
     else:
         ax.scatter(
@@ -103,16 +135,39 @@ def outcome_map(
             cmap=cmap, norm=norm, s=18, edgecolors="none",
         )  # fmt: skip
     counts = Counter(names)
-    handles = [
-        Patch(facecolor=OUTCOME_COLORS[o], label=f"{o} ({counts[o]})")
-        for o in OUTCOMES
-        if counts[o]
-    ]
+    handles = [Patch(facecolor=colors[o], label=f"{o} ({counts[o]})") for o in order if counts[o]]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small",
               frameon=False)  # fmt: skip
     ax.set_xlabel(axis_label(xs))
     ax.set_ylabel(axis_label(ys))
-    ax.set_title(title or f"outcome of {len(chosen)} runs")
+
+
+def certificate_map(
+    rows: Sequence[Row],
+    x: str,
+    y: str,
+    *,
+    ax: Axes | None = None,
+    where: Mapping[str, float] | None = None,
+    title: str | None = None,
+) -> Axes:
+    """Each run's :func:`~tetherbar.analysis.maps.certificate_class` over axes ``x`` and
+    ``y``: certified at t = 0, certified after entry, taut but never certified, left the
+    domain (docs/certificate.md). The rows need the certificate's columns (a sweep with
+    ``[simulation] certify = true``); a row without them (a run that raised) is left out.
+
+    Parameters and return value as for :func:`outcome_map`.
+    """
+    ax, xs, ys, chosen = _start(ax, rows, x, y, where)
+    if not has_certificate(chosen):
+        raise ValueError(
+            "these rows have no certificate columns (certified, entry_time_s): run the sweep "
+            "with [simulation] certify = true"
+        )
+    kept = [r for r in chosen if certificate_class(r) is not None]
+    names = [str(certificate_class(r)) for r in kept]
+    _classes(ax, kept, xs, ys, names, {c: CERTIFICATE_COLORS[c] for c in CERTIFICATE_CLASSES})
+    ax.set_title(title or "V4 sublevel-set certificate")
     return ax
 
 
@@ -177,9 +232,16 @@ def sweep_figure(
     title: str | None = None,
 ) -> Figure:
     """The outcome map and the minimum-tension map side by side (what ``tetherbar sweep``
-    writes as ``map.png``)."""
-    fig = Figure(figsize=(PAGE_WIDTH_IN, 3.0), layout="constrained")
-    a, b = fig.subplots(1, 2)
+    writes as ``map.png``); with the certificate's columns, the certificate map
+    (:func:`certificate_map`) between them."""
+    certified = has_certificate(select_rows(rows, x, y, where))
+    if certified:
+        fig = Figure(figsize=(1.5 * PAGE_WIDTH_IN, 3.0), layout="constrained")
+        a, c, b = fig.subplots(1, 3)
+        certificate_map(rows, x, y, ax=c, where=where)
+    else:
+        fig = Figure(figsize=(PAGE_WIDTH_IN, 3.0), layout="constrained")
+        a, b = fig.subplots(1, 2)
     outcome_map(rows, x, y, ax=a, where=where, position_tol_m=position_tol_m,
                 theta_tol_deg=theta_tol_deg)  # fmt: skip
     quantity_map(rows, x, y, "min_tension_N", ax=b, where=where,
