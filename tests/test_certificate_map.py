@@ -170,8 +170,20 @@ def test_without_certify_the_columns_and_digest_are_unchanged(tmp_path: Path) ->
     assert not has_certificate(rows) and certificate_class(rows[0]) is None
 
 
-def test_certify_starts_without_certify_is_refused(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("edit", "word"),
+    [
+        (("certify = true\n", ""), "certify_starts"),
+        (
+            ('"initial.kind=equilibrium"', '"initial.kind=equilibrium", "mode=paper"'),
+            "mode='paper'",
+        ),
+        (('"initial.kind=equilibrium"', '"initial.kind=equilibrium", "throttle=naive"'), "naive"),
+    ],
+)
+def test_refusals(tmp_path: Path, edit: tuple[str, str], word: str) -> None:
     path = tmp_path / "bad.toml"
-    path.write_text(GRID.replace("certify = true\n", ""))
-    with pytest.raises(sw.SweepError, match="certify_starts"):
+    path.write_text(GRID.replace(*edit))
+    with pytest.raises(sw.SweepError, match="simulation") as info:
         sw.load_sweep(path)
+    assert word in str(info.value)
