@@ -288,3 +288,24 @@ def test_heading_edge_cuts_the_run_at_the_first_undefined_heading():
     assert "up to t = 0.1000 s" in message
     assert heading_edge(ts, margin, 0.15) is None  # the run had ended before
     assert heading_edge(ts, np.ones((5, 2)), None) is None
+
+
+def test_scenario_with_vehicles_and_rotors_flies_what_the_api_flies():
+    """A scenario with [vehicles] (initial_rates = "desired") and [rotors] is the
+    TorqueController on RotorOptions.for_system from the paper's state with the desired rates:
+    the same run."""
+    from tetherbar.config import parse_scenario
+
+    s = parse_scenario({"duration": 0.3, "vehicles": {"initial_rates": "desired"}, "rotors": {}})
+    ctrl = TorqueController(P, VEH, G, REF)
+    x0 = rigid.rigid_state(SETUP.zbar0)
+    w_d = np.asarray(ctrl.graphs.desired_rate(0.0, x0)).ravel()
+    R = rigid.rotations(x0)
+    x0[XR.Omega1], x0[XR.Omega2] = (R[i].T @ pair(w_d)[i] for i in range(2))
+    np.testing.assert_array_equal(s.initial_state(), x0)
+    want = tb.simulate(P, ctrl, x0, 0.3, plant=ROT)
+    got = s.simulate()
+    assert got.status is want.status is tb.Status.SUCCESS
+    np.testing.assert_array_equal(got.t, want.t)
+    np.testing.assert_array_equal(got.rigid_state, want.rigid_state)
+    np.testing.assert_array_equal(got.rotor_speeds, want.rotor_speeds)

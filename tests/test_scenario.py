@@ -25,6 +25,9 @@ from tetherbar.cli.commands._shared import ProgressBar
 from tetherbar.config import ScenarioError, load_scenario, parse_scenario, value_text
 
 PRESETS = ["figure-eight", "hover-step", "paper-circle", "paper-fig4", "point-to-point"]
+#: The paper's circle with rigid vehicles on the rotor plant, from the paper's state with the
+#: desired body rates: every other key of [vehicles] and [rotors] at its default.
+RIGID = {"vehicles": {"initial_rates": "desired"}, "rotors": {}}
 
 
 def _error(data: dict[str, Any], overrides: list[str] | None = None) -> ScenarioError:
@@ -362,6 +365,9 @@ def test_resolved_toml_documents_every_key() -> None:
     text = s.to_toml()
     for key in sc.SCHEMA:
         table, _, name = key.rpartition(".")
+        if table in sc.OPTIONAL_TABLES:
+            assert f"[{table}]" not in text
+            continue
         if table == "initial" and name != "kind":
             continue  # the preset starts from the paper's state: no pose keys
         if table == "reference" and name not in s.reference:
@@ -369,6 +375,122 @@ def test_resolved_toml_documents_every_key() -> None:
         assert f"\n{name} = " in text, key
     assert "[plant]" in text
     assert max(len(line) for line in text.splitlines()) <= 100
+    rigid = parse_scenario(RIGID).to_toml()
+    for key in sc.SCHEMA:
+        table, _, name = key.rpartition(".")
+        if table in sc.OPTIONAL_TABLES:
+            assert f"\n{name} = " in rigid, key
+    assert max(len(line) for line in rigid.splitlines()) <= 100
+
+
+# --- rigid vehicles: the [vehicles] and [rotors] tables ------------------------------------------
+
+
+def test_rigid_scenario_round_trips_through_to_toml() -> None:
+    s = parse_scenario(RIGID)
+    text = s.to_toml()
+    again = parse_scenario(tomllib.loads(text), name="other")
+    assert again == s and again.to_toml() == text
+    assert "[vehicles]" in text and "[rotors]" in text
+
+
+def test_scenarios_without_vehicles_have_no_rigid_tables() -> None:
+    s = load_scenario("hover-step", ["duration=0.5"])
+    assert s.vehicles is None and s.rotors is None and not s.rigid
+    assert "vehicles" not in s.to_dict() and "rotors" not in s.to_dict()
+    assert isinstance(s.controller(), tb.Controller)
+    assert s.initial_state().shape == (state.ZBAR_SIZE,)
+    assert s.with_overrides(["gains.kp=2.0"]).vehicles is None
+
+
+def test_vehicles_table_builds_the_torque_controller() -> None:
+    from tetherbar import rigid
+
+    s = parse_scenario(
+        {"vehicles": {"inertia1": [[0.02, 0.001, 0.0], [0.001, 0.02, 0.0], [0.0, 0.0, 0.03]],
+                      "k_w": 50.0, "k_Vpsi": 1e5, "psi1": 0.4, "psi2": -0.7}},
+    )  # fmt: skip
+    assert s.rigid and s.rotors is None and s.rotor_options() is None
+    ctrl = s.controller()
+    assert isinstance(ctrl, tb.TorqueController)
+    assert ctrl.vehicles.J(0)[0][1] == 0.001 and ctrl.vehicles.J(1)[2][2] == 0.0275  # m2 = 1.5
+    assert (ctrl.rate_gains.k_w, ctrl.rate_gains.k_Vpsi, ctrl.rate_gains.k_psi) == (50.0, 1e5, 5.0)
+    x0 = s.initial_state(ctrl)
+    assert x0.shape == (state.X_RIGID_SIZE,)
+    np.testing.assert_array_equal(rigid.zbar_of(x0), s.zbar_state())
+    np.testing.assert_array_equal(s.zbar_state(), load_scenario("paper-circle").initial_state())
+    np.testing.assert_array_equal(rigid.body_rates(x0), 0.0)
+    b = rigid.heading_axes(x0)  # r_i = e3: the heading axis is (cos psi, sin psi, 0)
+    np.testing.assert_allclose(b[0], [math.cos(0.4), math.sin(0.4), 0.0], atol=1e-15)
+    np.testing.assert_allclose(b[1], [math.cos(-0.7), math.sin(-0.7), 0.0], atol=1e-15)
+    np.testing.assert_allclose(ctrl.diagnostics(0.0, x0)["phi"], 0.0, atol=1e-12)
+    # the desired rates: no rate error at t = 0 (and not zero rates)
+    x1 = s.with_overrides(["vehicles.initial_rates=desired"]).initial_state(ctrl)
+    w_d = np.asarray(ctrl.graphs.desired_rate(0.0, x1), dtype=float).ravel()
+    np.testing.assert_allclose(rigid.world_rates(x1).ravel(), w_d, atol=1e-12)
+    assert np.abs(w_d).max() > 0.1
+    # the equilibrium start is the torque controller's own
+    x2 = s.with_overrides(["initial.kind=equilibrium"]).initial_state(ctrl)
+    np.testing.assert_array_equal(x2, ctrl.equilibrium(0.0))
+
+
+def test_rotors_table_flies_the_rotor_plant() -> None:
+    s = parse_scenario(RIGID, ["duration=0.2"])
+    opts = s.rotor_options()
+    assert opts is not None and opts == tb.sim.RotorOptions.for_system(s.params)
+    res = s.simulate()
+    assert res.status is tb.Status.SUCCESS and res.rotor_speeds is not None
+    assert res.rigid_state is not None and res.rigid_state.shape == (len(res.t), 48)
+    exact = s.with_overrides(["rotors.enabled=false"])
+    assert exact.rotor_options() is None
+    res2 = exact.simulate()
+    assert res2.rotor_speeds is None and res2.rigid_state is not None
+    assert not np.array_equal(res.rigid_state[-1], res2.rigid_state[-1])
+    slow = parse_scenario({"rotors": {"motor_time_constant": 0.08, "speed_max": 1500.0,
+                                      "idle_fraction": 0.2}})  # fmt: skip
+    r1 = slow.rotor_options().rotors[0]  # type: ignore[union-attr]
+    assert (r1.motor_time_constant, r1.speed_max, r1.speed_min) == (0.08, 1500.0, 300.0)
+    # k_f follows speed_max: the same top thrust (thrust to weight 2.2)
+    assert r1.max_thrust == pytest.approx(opts.rotors[0].max_thrust, rel=1e-12)  # type: ignore[index]
+    # a [rotors] table alone flies the default rigid vehicles
+    alone = parse_scenario({"rotors": {}})
+    assert alone.rigid and alone.vehicles == parse_scenario(RIGID).vehicles | {
+        "initial_rates": "zero"
+    }
+
+
+RIGID_BAD = [
+    # (overrides on RIGID, the key the message must name, a phrase it must contain)
+    (["mode=paper"], "mode", 'expected "exact"'),
+    (["throttle=naive"], "throttle", 'expected "cascade"'),
+    (["integrator.method=euler"], "integrator.method", "adaptive"),
+    (["plant.thrust_max=30.0"], "plant.thrust_max", "rigid vehicles"),
+    (["plant.mismatch_m=0.1"], "plant.mismatch_m", "rigid vehicles"),
+    (["vehicles.inertia1=[1.0, 1.0, 5.0]"], "vehicles.inertia1", "triangle"),
+    (["vehicles.inertia2=[[1.0, 2.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]"],
+     "vehicles.inertia2", "symmetric"),
+    (["vehicles.inertia1=[1.0, 1.0]"], "vehicles.inertia1", "3 rows of 3"),
+    (["vehicles.inertia1=[[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]"], "vehicles.inertia1", "row"),
+    (["vehicles.inertia1=[1.0, [1.0], 1.0]"], "vehicles.inertia1", "3 rows of 3"),
+    (["vehicles.inertia1=[1e-9, 1e-9, 1e-9]"], "vehicles.inertia1", "principal moments in"),
+    (["vehicles.k_w=0.0"], "vehicles.k_w", "[0.001, 1000]"),
+    (["vehicles.psi1=1000.0"], "vehicles.psi1", "typo"),
+    (["vehicles.initial_rates=rest"], "vehicles.initial_rates", '"zero"'),
+    (["rotors.idle_fraction=0.95"], "rotors.idle_fraction", "room"),
+    (["rotors.k_f1=nan"], "rotors.k_f1", "rotors.k_f1 = nan"),
+    (["rotors.enabled=1"], "rotors.enabled", "true or false"),
+    (["rotors.speed=1.0"], "rotors.speed", "unknown key"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("overrides", "key", "says"), RIGID_BAD)
+def test_rigid_tables_refuse_bad_values(overrides: list[str], key: str, says: str) -> None:
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(RIGID, overrides)
+    message = str(info.value)
+    assert info.value.key == key, message
+    assert says in message and key in message, message
+    assert "\n" not in message and len(message) < 400, message
 
 
 # --- the progress callback of tb.simulate -------------------------------------------------------

@@ -4,13 +4,17 @@
 Run it only to pin the numbers of a deliberate change of behaviour, and say so in the commit:
 
     .venv/bin/python tests/data/make_preset_numbers.py
+    .venv/bin/python tests/data/make_preset_numbers.py --only NAME [NAME ...]
 
-For each preset it records how the run ended and, once a second on the sample grid, the state,
-the thrusts and the tensions, plus the summary's errors and margins.
+``--only`` recomputes the named presets (a new one, say) and keeps every other preset's pinned
+numbers as they are in the file. For each preset it records how the run ended and, once a
+second on the sample grid, the state, the thrusts and the tensions (for rigid vehicles also the
+48-entry state), plus the summary's errors and margins.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 from pathlib import Path
@@ -41,18 +45,33 @@ def numbers(name: str) -> dict[str, Any]:
         "t": res.t[every].tolist(),
         "state": res.state[every].tolist(),
         "U": None if res.U is None else res.U[every].tolist(),
+        **({} if res.rigid_state is None else {"rigid_state": res.rigid_state[every].tolist()}),
         "tensions": res.tensions[every].tolist(),
         "summary": {k: summary[k] for k in SUMMARY_KEYS if k in summary},
     }
 
 
 def main() -> None:
-    data = {
-        "made_by": "tests/data/make_preset_numbers.py",
-        "tetherbar": tb.__version__,
-        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-        "presets": {name: numbers(name) for name in preset_names()},
-    }
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        metavar="NAME",
+        choices=preset_names(),
+        help="recompute these presets only, keep the others' pinned numbers",
+    )
+    args = parser.parse_args()
+    if args.only:
+        data = json.loads(OUT.read_text())
+        data["presets"].update({name: numbers(name) for name in args.only})
+        data["presets"] = dict(sorted(data["presets"].items()))
+    else:
+        data = {
+            "made_by": "tests/data/make_preset_numbers.py",
+            "tetherbar": tb.__version__,
+            "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+            "presets": {name: numbers(name) for name in preset_names()},
+        }
     OUT.write_text(json.dumps(data, indent=1) + "\n")
     print(f"wrote {OUT}")
 

@@ -29,6 +29,7 @@ from .schema import (
     MAX_OVERRIDE_CHARS,
     MAX_SAMPLES,
     MAX_STEP4_GAIN,
+    OPTIONAL_TABLES,
     SCHEMA,
     TABLES,
     Key,
@@ -40,6 +41,7 @@ from .toml import value_text
 __all__ = [
     "SCHEMA",
     "TABLES",
+    "OPTIONAL_TABLES",
     "MAX_SAMPLES",
     "MAX_DURATION",
     "MAX_CONTROL_PERIODS",

@@ -89,6 +89,27 @@ def check_value(key: str, spec: Key, value: Any, note: str = "") -> Any:
         if any(ord(c) < 0x20 or ord(c) == 0x7F for c in value):
             raise fail("a line break or another control character")
         return value
+    if spec.kind == "inertia":
+        rows = (
+            value if isinstance(value, list) and all(isinstance(v, list) for v in value) else None
+        )
+        if (
+            not isinstance(value, list)
+            or len(value) != 3
+            or (rows is None and any(isinstance(v, list) for v in value))
+        ):
+            raise fail(_type_name(value) if not isinstance(value, list) else "another shape")
+        flat_values = [v for row in rows for v in row] if rows is not None else value
+        if rows is not None and any(len(row) != 3 for row in rows):
+            raise fail("a row that is not 3 numbers")
+        if not all(_is_number(v) and _finite(v) for v in flat_values):
+            raise fail("an entry that is not a finite number")
+        moments = [rows[k][k] for k in range(3)] if rows is not None else flat_values
+        if spec.bounds is not None and not all(in_bounds(v, *spec.bounds) for v in moments):
+            raise fail(why=True)
+        if rows is not None:
+            return [[float(v) for v in row] for row in rows]
+        return [float(v) for v in value]
     if spec.kind in ("vec3", "direction"):
         if not isinstance(value, list) or len(value) != 3:
             raise fail(_type_name(value) if not isinstance(value, list) else f"{len(value)} items")

@@ -4,8 +4,8 @@ A single key's type and bounds are checked against the schema (:mod:`.check`); t
 need the resolved values together: the step-4 correction's gain (:func:`check_step4`), the
 run's size and the ``[plant]`` table as a whole (:func:`check_run_size`), an initial pose the
 throttle law can start from (:func:`check_pose`), and the well-posedness condition
-(:func:`check_well_posed`, theory §7). The key a message names is :func:`given_key`: the one
-the user gave last of those involved.
+(:func:`check_well_posed`, theory §7), and the rigid vehicles' tables (:func:`check_rigid`).
+The key a message names is :func:`given_key`: the one the user gave last of those involved.
 """
 
 from __future__ import annotations
@@ -17,13 +17,21 @@ import numpy as np
 
 from ..control.wellposedness import WellPosedness
 from ..params import Gains, ParamsError, SystemParams
-from .schema import MAX_CONTROL_PERIODS, MAX_SAMPLES, MAX_STEP4_GAIN, ScenarioError
+from ..rigid import VehicleParams
+from .schema import MAX_CONTROL_PERIODS, MAX_SAMPLES, MAX_STEP4_GAIN, SCHEMA, ScenarioError
 from .toml import show
 
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["given_key", "check_step4", "check_run_size", "check_pose", "check_well_posed"]
+__all__ = [
+    "given_key",
+    "check_step4",
+    "check_run_size",
+    "check_pose",
+    "check_well_posed",
+    "check_rigid",
+]
 
 
 def given_key(keys: Sequence[str], given: Mapping[str, int], default: str) -> str:
@@ -170,3 +178,54 @@ def check_well_posed(
         "tetherbar check SCENARIO prints the table",
         key,
     )
+
+
+def check_rigid(
+    scenario: Scenario,
+    resolved: Mapping[str, Any],
+    given: Mapping[str, int],
+    note: Callable[[str], str],
+) -> None:
+    """The ``[vehicles]`` and ``[rotors]`` tables as a whole: rigid vehicles fly step 5 in exact
+    mode with the cascade throttle, on the ideal plant or the rotors, with an adaptive
+    integrator; the inertias and the rotors pass their own checks."""
+    for key, wanted in (("mode", "exact"), ("throttle", "cascade")):
+        if resolved[key] != wanted:
+            raise ScenarioError(
+                f'{key} = "{resolved[key]}"{note(key)}: expected "{wanted}" with a [vehicles] '
+                "table (step 5 builds on step 4's exact law and cascade throttle)",
+                key,
+            )
+    if resolved["integrator.method"] == "euler":
+        key = "integrator.method"
+        raise ScenarioError(
+            f'{key} = "euler"{note(key)}: expected an adaptive method (DOP853, RK45, Radau) '
+            "with a [vehicles] table: rigid vehicles are integrated adaptively",
+            key,
+        )
+    if scenario.plant_options() is not None or scenario.plant_params() != scenario.params:
+        defaults = {k: SCHEMA[k].default for k in resolved if k.startswith("plant.")}
+        changed = [k for k in defaults if resolved[k] != defaults[k]]
+        key = given_key(changed, given, changed[0] if changed else "plant.slack")
+        raise ScenarioError(
+            f"{key} = {show(resolved[key])}{note(key)}: expected the default with a [vehicles] "
+            "table: rigid vehicles fly on the ideal plant or on the [rotors] table's rotors",
+            key,
+        )
+    for i in (0, 1):
+        key = f"vehicles.inertia{i + 1}"
+        try:
+            VehicleParams(inertia=(resolved[key], resolved[key]))
+        except (TypeError, ValueError) as exc:
+            how = note(key) if key in given else " (the default)"
+            message = (
+                str(exc)
+                .replace("VehicleParams.inertia[0]", "it")
+                .replace("VehicleParams.inertia[1]", "it")
+            )
+            raise ScenarioError(f"{key} = {show(resolved[key])}{how}: {message}", key) from None
+    if scenario.rotors is not None:
+        try:
+            scenario.rotor_options()
+        except (TypeError, ValueError) as exc:
+            raise ScenarioError(f"rotors: {exc}", "rotors.enabled") from None

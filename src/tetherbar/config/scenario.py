@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control import Controller
+from ..control.torque import TorqueController
 from ..control.wellposedness import WellPosedness, well_posedness
 from ..params import Gains, ParamsError, SystemParams
 from ..reference import Circle, FigureEight, Hover, PointToPoint, PoseReference, ReferenceError_
@@ -68,12 +69,21 @@ from .check import (
     parse_override,
 )
 from .presets import not_found, preset_names, preset_text
-from .rules import check_pose, check_run_size, check_step4, check_well_posed, given_key
-from .schema import GAIN_NAMES, PARAM_NAMES, SCHEMA, TABLES, ScenarioError
+from .rules import (
+    check_pose,
+    check_rigid,
+    check_run_size,
+    check_step4,
+    check_well_posed,
+    given_key,
+)
+from .schema import GAIN_NAMES, OPTIONAL_TABLES, PARAM_NAMES, SCHEMA, TABLES, ScenarioError
 from .toml import dumps, loads, read_text, show, value_text
 
 if TYPE_CHECKING:
+    from ..rigid import VehicleParams
     from ..sim.plant import PlantOptions
+    from ..sim.rotors import RotorOptions
 
 __all__ = [
     "Scenario",
@@ -136,6 +146,13 @@ class Scenario:
     plant : dict
         The ``[plant]`` table: thrust limit, lags, sampled-data control, noise, wind,
         parameter mismatch, slack-cable handling (all off by default).
+    vehicles : dict or None
+        The ``[vehicles]`` table (inertias, step 5's gains, the headings): the vehicles are
+        rigid bodies flown by :class:`tetherbar.TorqueController` on a 48-entry state. ``None``
+        (no such table): the point-mass vehicles of step 4, as before.
+    rotors : dict or None
+        The ``[rotors]`` table (needs ``[vehicles]``): with ``enabled`` the vehicles fly on the
+        rotor-level plant (:class:`tetherbar.sim.RotorOptions`).
     source : str
         Where the scenario was read from (not part of its value).
     """
@@ -152,6 +169,8 @@ class Scenario:
     initial: dict[str, Any]
     integrator: dict[str, Any]
     plant: dict[str, Any] = field(default_factory=dict)
+    vehicles: dict[str, Any] | None = None
+    rotors: dict[str, Any] | None = None
     source: str = field(default="", compare=False)
 
     # -- values ----------------------------------------------------------------------------
@@ -161,8 +180,8 @@ class Scenario:
         out: dict[str, Any] = {k: getattr(self, k) for k in TOP_KEYS}
         out.update({f"params.{k}": getattr(self.params, k) for k in PARAM_NAMES})
         out.update({f"gains.{k}": getattr(self.gains, k) for k in GAIN_NAMES})
-        for table in ("reference", "initial", "integrator", "plant"):
-            out.update({f"{table}.{k}": v for k, v in getattr(self, table).items()})
+        for table in ("reference", "initial", "integrator", "plant", *OPTIONAL_TABLES):
+            out.update({f"{table}.{k}": v for k, v in (getattr(self, table) or {}).items()})
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -172,7 +191,8 @@ class Scenario:
             if "." not in key:
                 nested[key] = value
         for t in TABLES:
-            nested[t] = {}
+            if t not in OPTIONAL_TABLES or getattr(self, t) is not None:
+                nested[t] = {}
         for key, value in self.values().items():
             table, _, name = key.rpartition(".")
             if table:
@@ -195,25 +215,117 @@ class Scenario:
         """The reference the ``[reference]`` table describes."""
         return build_reference(self.reference)
 
-    def controller(self, *, compiled: bool | None = None) -> Controller:
-        """The controller: ``params``, ``gains``, the reference, ``mode`` and ``throttle``."""
+    @property
+    def rigid(self) -> bool:
+        """The vehicles are rigid bodies (the scenario has a ``[vehicles]`` table)."""
+        return self.vehicles is not None
+
+    def vehicle_params(self) -> VehicleParams:
+        """The ``[vehicles]`` table's inertias as :class:`tetherbar.VehicleParams`."""
+        from ..rigid import VehicleParams
+
+        if self.vehicles is None:
+            raise ValueError(f"{self.name}: the scenario has no [vehicles] table")
+        return VehicleParams(inertia=(self.vehicles["inertia1"], self.vehicles["inertia2"]))
+
+    def headings(self) -> tuple[float, float]:
+        """``(psi*_1, psi*_2)``, rad: the ``[vehicles]`` table's constant headings."""
+        v = self.vehicles or {}
+        return float(v.get("psi1", 0.0)), float(v.get("psi2", 0.0))
+
+    def rotor_options(self) -> RotorOptions | None:
+        """The ``[rotors]`` table as :class:`tetherbar.sim.RotorOptions` (``None``: no table,
+        or ``enabled = false``: the torques act exactly)."""
+        from ..sim.rotors import RotorOptions, Rotors
+
+        r = self.rotors
+        if r is None or not r["enabled"]:
+            return None
+        common = {k: r[k] for k in ("arm_length", "motor_time_constant", "speed_max")}
+        common["speed_min"] = r["idle_fraction"] * r["speed_max"]
+        return RotorOptions(
+            rotors=(
+                Rotors(k_f=r["k_f1"], k_m=r["k_m1"], **common),
+                Rotors(k_f=r["k_f2"], k_m=r["k_m2"], **common),
+            )
+        )
+
+    def controller(self, *, compiled: bool | None = None) -> Controller | TorqueController:
+        """The controller: ``params``, ``gains``, the reference, ``mode`` and ``throttle``; with a
+        ``[vehicles]`` table, :class:`tetherbar.TorqueController` (step 5 and the yaw law) with
+        that table's inertias, gains and headings."""
+        use_c = self.compiled if compiled is None else compiled
+        if self.vehicles is not None:
+            v = self.vehicles
+            psi = self.headings()
+            return TorqueController(
+                self.params,
+                self.vehicle_params(),
+                self.gains,
+                self.build_reference(),
+                heading=None if psi == (0.0, 0.0) else (lambda t: psi),
+                compiled=use_c,
+                k_w=v["k_w"],
+                k_Vw=v["k_Vw"],
+                k_psi=v["k_psi"],
+                k_Vpsi=v["k_Vpsi"],
+            )
         return Controller(
             self.params,
             self.gains,
             self.build_reference(),
             mode=self.mode,
             throttle=self.throttle,
-            compiled=self.compiled if compiled is None else compiled,
+            compiled=use_c,
         )
 
-    def initial_state(self, controller: Controller | None = None) -> NDArray[np.float64]:
+    def initial_state(
+        self, controller: Controller | TorqueController | None = None
+    ) -> NDArray[np.float64]:
         """``zbar0`` (30,): the ``[initial]`` table's state (``equilibrium`` needs the controller,
-        built here if not given)."""
+        built here if not given). With a ``[vehicles]`` table, the 48-entry state: ``z`` of that
+        state, each ``R_i`` with the thrust axis ``r_i`` and the heading ``psi*_i`` (zero yaw
+        error, :func:`tetherbar.rigid.rigid_state`), ``Omega_i = 0`` or, with
+        ``vehicles.initial_rates = "desired"``, the desired rates (``equilibrium``: the torque
+        controller's)."""
+        from ..rigid import rigid_state
+
+        kind = self.initial["kind"]
+        if kind == "equilibrium":
+            ctrl = controller if controller is not None else self.controller()
+            return np.asarray(ctrl.equilibrium(0.0), dtype=float).copy()
+        zbar0 = self.zbar_state()
+        if self.vehicles is None:
+            return zbar0
+        x0 = rigid_state(zbar0, self.headings())
+        if self.vehicles["initial_rates"] == "desired":
+            x0 = self._desired_rates(x0, controller)
+        return x0
+
+    def _desired_rates(
+        self, x0: NDArray[np.float64], controller: Controller | TorqueController | None
+    ) -> NDArray[np.float64]:
+        """``x0`` with ``Omega_i = R_i^T omega_di(0, x0)``: no rate error at the start."""
+        from ..rigid import rotations
+        from ..state import XR, pair
+
+        ctrl = controller if isinstance(controller, TorqueController) else self.controller()
+        assert isinstance(ctrl, TorqueController)
+        w_d = pair(np.asarray(ctrl.graphs.desired_rate(0.0, x0), dtype=float).ravel())
+        R = rotations(x0)
+        x = x0.copy()
+        x[XR.Omega1], x[XR.Omega2] = R[0].T @ w_d[0], R[1].T @ w_d[1]
+        return x
+
+    def zbar_state(self) -> NDArray[np.float64]:
+        """``zbar0`` (30,) of a ``paper`` or ``pose`` initial state (for a rigid scenario: its
+        ``(z, r_1, r_2)`` part); the ``equilibrium`` one is the step-4 controller's."""
         kind = self.initial["kind"]
         if kind == "paper":
             return paper_state(self.params)
         if kind == "equilibrium":
-            ctrl = controller if controller is not None else self.controller()
+            ctrl = Controller(self.params, self.gains, self.build_reference(), mode=self.mode,
+                              throttle=self.throttle)  # fmt: skip
             return np.asarray(ctrl.equilibrium(0.0), dtype=float).copy()
         return pose_state(self.params, self.initial)
 
@@ -224,7 +336,7 @@ class Scenario:
             params=self.params,
             gains=self.gains,
             reference=self.build_reference(),
-            zbar0=self.initial_state(),
+            zbar0=self.zbar_state() if self.rigid else self.initial_state(),
             t_final=self.duration,
             mode=self.mode,
             throttle=self.throttle,
@@ -302,7 +414,7 @@ class Scenario:
     def simulate(
         self,
         *,
-        controller: Controller | None = None,
+        controller: Controller | TorqueController | None = None,
         progress: Callable[[float], None] | None = None,
     ) -> SimulationResult:
         """Run the scenario: :func:`tetherbar.simulate` with its controller, initial state,
@@ -322,14 +434,19 @@ class Scenario:
         if plant_params != self.params:
             zbar0 = np.asarray(project(plant_params, zbar0), dtype=float)
         options = self.simulate_options()
-        plant = self.plant_options()
-        if plant is not None:
+        plant: PlantOptions | RotorOptions | None = self.plant_options()
+        if self.rigid:
+            options.pop("dt")
+            plant = self.rotor_options()
+            if plant is not None:
+                options["plant"] = plant
+        elif plant is not None:
             options.pop("method")
             options.pop("dt")
             options["plant"] = plant
         return simulate(
             plant_params,
-            ctrl,
+            ctrl,  # type: ignore[arg-type]  # simulate takes a TorqueController too
             zbar0,
             self.duration,
             progress=progress,
@@ -512,7 +629,12 @@ def _parse(
     resolved: dict[str, Any] = {}
     params: SystemParams | None = None
     gains: Gains | None = None
+    present = {t for t in OPTIONAL_TABLES if isinstance(raw.get(t), dict)}
+    if "rotors" in present:
+        present.add("vehicles")  # the rotors fly rigid vehicles: the default ones if not given
     for key, spec in SCHEMA.items():
+        if key.partition(".")[0] in OPTIONAL_TABLES and key.partition(".")[0] not in present:
+            continue
         if key.startswith("gains.") and params is None:
             params = _make(SystemParams, "params", resolved, given)
         if key.startswith("reference.") and gains is None:
@@ -558,9 +680,13 @@ def _parse(
         initial=initial,
         integrator=table("integrator"),
         plant=table("plant"),
+        vehicles=table("vehicles") if "vehicles" in present else None,
+        rotors=table("rotors") if "rotors" in present else None,
         source=source,
     )
     check_run_size(scenario, given, note)
+    if present:
+        check_rigid(scenario, resolved, given, note)
     return scenario
 
 

@@ -18,11 +18,15 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from ..control.torque import RateGains
 from ..params import Gains, SystemParams, paper_separation
+from ..rigid import INERTIA_RANGE, VehicleParams
+from ..sim.rotors import DEFAULT_DRAG_RATIO, DEFAULT_SPEED_MAX, RotorOptions, Rotors
 
 __all__ = [
     "SCHEMA",
     "TABLES",
+    "OPTIONAL_TABLES",
     "REFERENCE_KINDS",
     "INITIAL_KINDS",
     "METHODS",
@@ -44,7 +48,11 @@ __all__ = [
 ]
 
 #: Tables of a scenario file, in the order they are resolved and written.
-TABLES = ("params", "gains", "reference", "initial", "integrator", "plant")
+TABLES = ("params", "gains", "reference", "initial", "integrator", "plant", "vehicles", "rotors")
+#: The optional tables: resolved (and written) only when the file has them. ``[vehicles]`` makes
+#: the vehicles rigid bodies flown by step 5 (``tetherbar.TorqueController``), ``[rotors]`` flies
+#: them on the rotor-level plant.
+OPTIONAL_TABLES = ("vehicles", "rotors")
 REFERENCE_KINDS = ("circle", "figure-eight", "hover", "point-to-point")
 INITIAL_KINDS = ("paper", "equilibrium", "pose")
 METHODS = ("DOP853", "RK45", "Radau", "euler")
@@ -99,7 +107,8 @@ class Key:
     """One key of the schema: its type, range, default and meaning.
 
     ``kind`` is ``"float"``, ``"int"``, ``"str"``, ``"bool"``, ``"vec3"`` (3 finite numbers) or
-    ``"direction"`` (3 finite numbers, not all zero; normalised where it is used). ``default`` is a
+    ``"direction"`` (3 finite numbers, not all zero; normalised where it is used), ``"inertia"``
+    (3 principal moments, or a 3x3 matrix as 3 rows of 3 numbers). ``default`` is a
     value, or a function of the keys resolved so far (``default_doc`` then says what it is).
     ``only_for = (selector, values)`` makes the key valid only when the selector key (e.g.
     ``reference.kind``) has one of ``values``.
@@ -111,7 +120,7 @@ class Key:
     ``"bool"`` key are the strings it takes besides true and false (``"auto"``).
     """
 
-    kind: Literal["float", "int", "str", "bool", "vec3", "direction"]
+    kind: Literal["float", "int", "str", "bool", "vec3", "direction", "inertia"]
     doc: str
     default: Any = REQUIRED
     default_doc: str | None = None
@@ -147,6 +156,10 @@ class Key:
             text = "true or false"
             if self.choices:
                 text = "true, false or " + " or ".join(f'"{c}"' for c in self.choices)
+        elif self.kind == "inertia":
+            text = "a list of 3 numbers or 3 rows of 3 numbers"
+            if bounds and self.bounds is not None:
+                text += f", the moments in [{_num(self.bounds[0])}, {_num(self.bounds[1])}]"
         elif self.kind in ("vec3", "direction"):
             text = "a list of 3 numbers"
             if bounds and self.bounds is not None:
@@ -253,6 +266,51 @@ _SEED = (0, 2**63 - 1)
 _SEED_WHY = "a seed of at most 64 bits"
 _MISMATCH = (-1.0, 10.0)
 _MISMATCH_WHY = "a plant over 11 times the controller's is not a mismatch"
+
+_RATE_GAINS = RateGains()
+_ROTORS = Rotors()
+_RATE = (1e-3, 1e3)
+_RATE_WHY = "as the other rates: under 1e-3 1/s nothing converges, over 1e3 1/s the run is stiff"
+_WEIGHT = (1e-6, 1e9)
+_WEIGHT_WHY = "as the other Lyapunov weights"
+_HEADING = (-100.0, 100.0)
+_HEADING_WHY = "an angle beyond 16 turns is a typo (degrees for radians)"
+_INERTIA_WHY = (
+    f"symmetric positive definite, a rigid body's (triangle inequality), the moments in "
+    f"[{INERTIA_RANGE[0]:g}, {INERTIA_RANGE[1]:g}] kg m^2: a toy to a helicopter"
+)
+
+
+def _params(r: Resolved) -> SystemParams:
+    return SystemParams(**{k: r[f"params.{k}"] for k in PARAM_NAMES})
+
+
+def _inertia(i: int) -> Callable[[Resolved], list[float]]:
+    """The default frame's principal moments for the scenario's vehicle mass ``m{i+1}``."""
+
+    def default(r: Resolved) -> list[float]:
+        J = VehicleParams.for_system(_params(r)).J(i)
+        return [J[0][0], J[1][1], J[2][2]]
+
+    return default
+
+
+def _k_f(i: int) -> Callable[[Resolved], float]:
+    """``k_f`` of vehicle ``i``: thrust to weight 2.2 (bar share included) at ``speed_max``."""
+
+    def default(r: Resolved) -> float:
+        k_f = RotorOptions.for_system(_params(r)).rotors[i].k_f  # type: ignore[index]
+        return float(k_f * (DEFAULT_SPEED_MAX / r["rotors.speed_max"]) ** 2)
+
+    return default
+
+
+def _k_m(i: int) -> Callable[[Resolved], float]:
+    def default(r: Resolved) -> float:
+        return float(DEFAULT_DRAG_RATIO * r[f"rotors.k_f{i + 1}"])
+
+    return default
+
 
 #: The schema: every key of a scenario file, by dotted path, in the order of resolution.
 SCHEMA: dict[str, Key] = {
@@ -412,6 +470,63 @@ SCHEMA: dict[str, Key] = {
                                    "controller's (parameter mismatch)", default=0.0, gt=-1.0,
                                    bounds=_MISMATCH, why=_MISMATCH_WHY)
         for n in ("m", "J", "m1", "m2", "d1", "d2", "l1", "l2")
+    },
+    **{
+        f"vehicles.inertia{i + 1}": Key("inertia", f"inertia J_{i + 1} of vehicle {i + 1} in its "
+                                        "body frame (principal moments or a 3x3 matrix)",
+                                        default=_inertia(i), unit="kg m^2",
+                                        default_doc=f"a 450-mm quadrotor scaled to m{i + 1}",
+                                        why=_INERTIA_WHY)
+        for i in (0, 1)
+    },
+    "vehicles.k_w": Key("float", "step 5: rate-loop gain", default=_RATE_GAINS.k_w, unit="1/s",
+                        gt=0.0, bounds=_RATE, why=_RATE_WHY),
+    "vehicles.k_Vw": Key("float", "step 5: weight of the rate error in V5",
+                         default=_RATE_GAINS.k_Vw, gt=0.0, bounds=_WEIGHT, why=_WEIGHT_WHY),
+    "vehicles.k_psi": Key("float", "yaw gain", default=_RATE_GAINS.k_psi, unit="1/s", gt=0.0,
+                          bounds=_RATE, why=_RATE_WHY),
+    "vehicles.k_Vpsi": Key("float", "weight of the yaw error in V5", default=_RATE_GAINS.k_Vpsi,
+                           gt=0.0, bounds=_WEIGHT, why=_WEIGHT_WHY),
+    "vehicles.psi1": Key("float", "desired heading psi*_1 of vehicle 1 (constant)", default=0.0,
+                         unit="rad", bounds=_HEADING, why=_HEADING_WHY),
+    "vehicles.psi2": Key("float", "desired heading psi*_2 of vehicle 2 (constant)", default=0.0,
+                         unit="rad", bounds=_HEADING, why=_HEADING_WHY),
+    "vehicles.initial_rates": Key("str", "initial body rates: zero, or desired (omega_i = "
+                                  "omega_di: no rate error at t = 0)",
+                                  default="zero", choices=("zero", "desired")),
+    "rotors.enabled": Key("bool", "fly the rotor-level plant (false: torques applied exactly)",
+                          default=True),
+    "rotors.arm_length": Key("float", "arm length, centre to each rotor (X frame)",
+                             default=_ROTORS.arm_length, unit="m", gt=0.0, bounds=(1e-3, 10.0),
+                             why="from a 2-mm toy to a 20-m frame"),
+    "rotors.motor_time_constant": Key("float", "motor lag T_m: w' = (w_c - w)/T_m",
+                                      default=_ROTORS.motor_time_constant, unit="s", gt=0.0,
+                                      bounds=_LAG, why="a lag under 1 ms makes the run stiff, "
+                                      "over 10 s the vehicles never respond"),
+    "rotors.speed_max": Key("float", "largest rotor speed", default=_ROTORS.speed_max,
+                            unit="rad/s", gt=0.0, bounds=(1.0, 1e5),
+                            why="1e5 rad/s is beyond any motor"),
+    "rotors.idle_fraction": Key("float", "smallest rotor speed (idle) as a fraction of "
+                                "speed_max", default=_ROTORS.speed_min / _ROTORS.speed_max,
+                                ge=0.0, bounds=(0.0, 0.9),
+                                why="0 is a motor that stops; above 0.9 the rotors have no room "
+                                "left to make torques"),
+    **{
+        f"rotors.k_f{i + 1}": Key("float", f"thrust coefficient of vehicle {i + 1}'s rotors: "
+                                  "f = k_f w^2", default=_k_f(i), unit="N/(rad/s)^2", gt=0.0,
+                                  default_doc="thrust to weight 2.2 with the bar's share, at "
+                                  "speed_max", bounds=(1e-12, 1.0),
+                                  why="k_f w_max^2 must lift the vehicle: out of this range no "
+                                  "rotor of a multirotor is")
+        for i in (0, 1)
+    },
+    **{
+        f"rotors.k_m{i + 1}": Key("float", f"drag-torque coefficient of vehicle {i + 1}'s "
+                                  "rotors", default=_k_m(i), unit="N m/(rad/s)^2", gt=0.0,
+                                  default_doc="0.016 m times k_f", bounds=(1e-15, 1.0),
+                                  why="the yaw torque a rotor's drag gives is a small fraction "
+                                  "of its thrust times a metre")
+        for i in (0, 1)
     },
 }  # fmt: skip
 

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ...analysis.certificate import Certificate, certify
+from ...control import Controller
 from ...state import bar_angular_velocity, bar_velocity, show_path
 from ..exits import EXIT_OK, UsageError
 from ._shared import Command, add_out_dir, add_scenario_arguments, jsonable, load, number
@@ -77,6 +78,11 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--out must be a directory path, got ''")
     scenario = load(args)
     ctrl = scenario.controller()
+    if not isinstance(ctrl, Controller):
+        raise UsageError(
+            "certify checks step 4's law: a scenario with a [vehicles] table (rigid vehicles) "
+            "has none; remove the [vehicles] and [rotors] tables"
+        )
     if ctrl.mode != "exact":
         raise UsageError(
             f"mode must be 'exact' for a certificate (dV4/dt = W4 holds only there), got "
