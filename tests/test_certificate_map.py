@@ -103,7 +103,7 @@ def _check_sample(definition: sw.SweepDefinition, rows: list[dict[str, Any]]) ->
         assert bool(r["certified"]) == (v0 < cert.level and cert.in_domain(0.0, zbar0)), r
         if r["certified"]:
             assert r["status"] == "SUCCESS", f"a certified start left the domain: {r}"
-            assert r["min_tension_N"] > 0 and r["min_n_dot_r"] > 0
+            assert r["tension_min_N"] > 0 and r["min_n_dot_r"] > 0
             assert r["entry_time_s"] == 0.0
         elif r["entry_time_s"] is not None:
             assert r["entry_time_s"] > 0.0

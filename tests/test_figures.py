@@ -136,7 +136,7 @@ def _sweep_rows() -> list[dict[str, Any]]:
         rows.append({"run_id": k, "attitude_error_deg": a, "cable_rate_rad_s": b,
                      "status": "SUCCESS" if a < 20 else "CABLE_SLACK",
                      "final_position_error_m": 0.001 * (1 + a), "final_theta_deg": 0.1,
-                     "min_tension_N": 2.0 - 0.1 * a})  # fmt: skip
+                     "tension_min_N": 2.0 - 0.1 * a})  # fmt: skip
     return rows
 
 

@@ -35,7 +35,7 @@ def test_grid_rows_and_tables(setup, tmp_path):
                               compiled=False)  # fmt: skip
     assert [r["level"] for r in rows] == ["-", "16", "+50%"]
     assert rows[0]["status"] == "SUCCESS"
-    assert rows[1]["min_tension_N"] != rows[0]["min_tension_N"]
+    assert rows[1]["tension_min_N"] != rows[0]["tension_min_N"]
     csv_path, md_path = rb.write_table(rows, tmp_path / "robustness")
     with csv_path.open() as f:
         back = list(csv.DictReader(f))

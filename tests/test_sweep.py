@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -298,7 +299,7 @@ def test_rows_in_process(small_file: Path, reference_rows: list[dict]) -> None:
     for r in reference_rows:
         left = r["status"] != "SUCCESS"
         assert (r["t_event_s"] is not None) == left
-        assert r["t_end_s"] == pytest.approx(r["t_event_s"] if left else 2.0)
+        assert r["t_final_s"] == pytest.approx(r["t_event_s"] if left else 2.0)
         if left:
             assert r["cable_rate_rad_s"] == 6.0
             if "ceases to exist" in r["message"]:
@@ -310,7 +311,7 @@ def test_rows_in_process(small_file: Path, reference_rows: list[dict]) -> None:
                 # margin there is zero to within the integrator's own accuracy, its rtol
                 assert abs(r["min_n_dot_r"]) <= rtol
         else:
-            assert r["min_tension_N"] > 0 and r["min_n_dot_r"] > 0 and r["min_T_cl_norm_N"] > 0
+            assert r["tension_min_N"] > 0 and r["min_n_dot_r"] > 0 and r["min_T_cl_norm_N"] > 0
         assert r["peak_position_error_m"] >= r["final_position_error_m"] >= 0
         assert r["wall_time_s"] > 0
 
@@ -465,3 +466,59 @@ def test_outcome_map_draws_one_cell_per_run(reference_rows: list[dict]) -> None:
 def test_resolved_sweep_file_is_written(stored: Path) -> None:
     text = (stored / sw.RESOLVED_NAME).read_text()
     assert tomllib.loads(text)["sweep"]["name"] == "small"
+
+
+def test_store_with_the_previous_column_names_resumes_under_the_summary_names(
+    stored: Path, small_file: Path, tmp_path: Path
+) -> None:
+    """A store written before the result columns took the summary's names (``t_end_s``,
+    ``min_tension_N``, ``steps``, ``nfev``) reads back, and resumes, under the new names."""
+    out = tmp_path / "old"
+    out.mkdir()
+    shutil.copy(stored / sw.DB_NAME, out / sw.DB_NAME)
+    with sqlite3.connect(out / sw.DB_NAME) as conn:
+        for old, new in sw.store.RENAMED_COLUMNS.items():
+            conn.execute(f'ALTER TABLE runs RENAME COLUMN "{new}" TO "{old}"')
+        digest = dict(conn.execute("SELECT key, value FROM meta"))["digest"]
+    conn.close()
+    expected = sw.read_rows(stored)
+    assert {"t_final_s", "tension_min_N", "stats_steps", "stats_nfev"} <= set(expected[0])
+    assert sw.read_rows(out) == expected  # read-only: translated, the file is left as it was
+    old_csv = sw.export_rows(out, out=tmp_path / "old.csv")
+    assert old_csv.read_text() == sw.export_rows(stored, out=tmp_path / "new.csv").read_text()
+    report = sw.run_sweep(sw.load_sweep(small_file), out, workers=0)
+    assert report.skipped == N_SMALL and report.completed == 0
+    with sqlite3.connect(f"file:{out / sw.DB_NAME}?mode=ro", uri=True) as conn:
+        columns = [r[1] for r in conn.execute("PRAGMA table_info(runs)")]
+        meta = dict(conn.execute("SELECT key, value FROM meta"))
+    conn.close()
+    assert not set(sw.store.RENAMED_COLUMNS) & set(columns)
+    assert set(sw.store.RENAMED_COLUMNS.values()) <= set(columns)
+    assert meta["digest"] == digest == sw.load_sweep(small_file).digest
+    assert sw.read_rows(out) == expected
+    # the renamed table takes new rows under the new names
+    store = sw.store.Store(out / sw.DB_NAME, sw.load_sweep(small_file))
+    try:
+        store.insert(expected[0] | {"tension_min_N": 1.5})
+    finally:
+        store.close()
+    assert sw.read_rows(out)[0]["tension_min_N"] == 1.5
+
+
+def test_store_with_both_old_and_new_names_is_not_renamed(
+    stored: Path, small_file: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "mixed"
+    out.mkdir()
+    shutil.copy(stored / sw.DB_NAME, out / sw.DB_NAME)
+    with sqlite3.connect(out / sw.DB_NAME) as conn:
+        conn.execute('ALTER TABLE runs RENAME COLUMN "stats_steps" TO "steps"')
+        conn.execute('ALTER TABLE runs RENAME COLUMN "stats_nfev" TO "nfev"')
+        conn.execute('ALTER TABLE runs RENAME COLUMN "t_final_s" TO "t_end_s"')
+    conn.close()
+    with pytest.raises(sw.SweepError, match="other columns than this sweep's"):
+        sw.store.Store(out / sw.DB_NAME, sw.load_sweep(small_file))
+    with sqlite3.connect(f"file:{out / sw.DB_NAME}?mode=ro", uri=True) as conn:
+        columns = [r[1] for r in conn.execute("PRAGMA table_info(runs)")]
+    conn.close()
+    assert "tension_min_N" in columns and "t_end_s" in columns  # left as it was

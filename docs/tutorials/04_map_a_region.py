@@ -33,9 +33,9 @@ print(f"{report.completed} runs in {report.wall_time_s:.1f} s ({report.skipped} 
 # One row of plain numbers per run: its axes' values, status, errors, margins, wall time.
 rows = sweeps.read_rows(out / "sweep")
 print(Counter(row["status"] for row in rows))
-worst = min(rows, key=lambda row: row["min_tension_N"])
+worst = min(rows, key=lambda row: row["tension_min_N"])
 print(
-    f"smallest tension {worst['min_tension_N']:.2f} N at cable angle "
+    f"smallest tension {worst['tension_min_N']:.2f} N at cable angle "
     f"{worst['cable_angle_deg']:g} deg, rate {worst['cable_rate_rad_s']:g} rad/s"
 )
 # --8<-- [end:rows]

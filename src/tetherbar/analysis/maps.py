@@ -116,10 +116,12 @@ _UNITS = (("_rad_s", "rad/s"), ("_deg", "deg"), ("_m", "m"), ("_N", "N"), ("_s",
 
 
 def axis_label(column: str) -> str:
-    """An axis label with its unit, from the column's suffix: ``min_tension_N`` ->
-    ``min tension (N)``."""
+    """An axis label with its unit, from the column's suffix: ``final_theta_deg`` ->
+    ``final theta (deg)`` (``tension_min_N``: ``min tension (N)``)."""
     if column in ("k", "gains_k"):
         return "k (1/s^2)"
+    if column == "tension_min_N":
+        return "min tension (N)"
     for suffix, unit in _UNITS:
         if column.endswith(suffix):
             return f"{column[: -len(suffix)].replace('_', ' ')} ({unit})"
@@ -158,9 +160,10 @@ def select_rows(
 
 
 _RESULT_NAMES = (
-    "status", "t_event_s", "t_end_s", "final_position_error_m", "peak_position_error_m",
-    "final_theta_deg", "min_tension_N", "min_T_cl_norm_N", "min_n_dot_r",
-    "max_constraint_drift", "wellposedness_slack", "steps", "nfev", "wall_time_s", "message",
+    "status", "t_event_s", "t_final_s", "final_position_error_m", "peak_position_error_m",
+    "final_theta_deg", "tension_min_N", "min_T_cl_norm_N", "min_n_dot_r",
+    "max_constraint_drift", "wellposedness_slack", "stats_steps", "stats_nfev", "wall_time_s",
+    "message",
     "certified", "entry_time_s", "certificate_level",
 )  # fmt: skip
 

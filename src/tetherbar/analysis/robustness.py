@@ -74,11 +74,11 @@ def row_of(result: SimulationResult, **labels: Any) -> dict[str, Any]:
     row: dict[str, Any] = dict(labels)
     row.update({
         "status": result.status.name,
-        "t_end_s": float(result.t[-1]),
+        "t_final_s": float(result.t[-1]),
         "final_position_error_m": float(ep[-1]),
         "peak_position_error_second_half_m": float(ep[half].max()) if half.any() else math.nan,
         "final_theta_deg": float(np.degrees(result.theta[-1])),
-        "min_tension_N": float(result.tensions.min()),
+        "tension_min_N": float(result.tensions.min()),
         "min_n_dot_r": float(result.n_dot_r.min()) if result.n_dot_r is not None else math.nan,
         "min_T_cl_norm_N": float(result.T_cl_norm.min()),
         "wall_time_s": round(result.wall_time_s, 3),

@@ -28,6 +28,7 @@ __all__ = [
     "DB_NAME",
     "LOCK_NAME",
     "SCHEMA_VERSION",
+    "RENAMED_COLUMNS",
     "Store",
     "directory_lock",
     "iter_rows",
@@ -43,6 +44,15 @@ DB_NAME = "runs.sqlite"
 LOCK_NAME = "runs.lock"
 #: Bump when the row layout changes: a database of another version is not resumed.
 SCHEMA_VERSION = 1
+#: Result columns renamed to the names of the run's summary: old name -> new name. A store
+#: written with the old names has them renamed in place when it is resumed, and reads back
+#: under the new names.
+RENAMED_COLUMNS: dict[str, str] = {
+    "t_end_s": "t_final_s",
+    "min_tension_N": "tension_min_N",
+    "steps": "stats_steps",
+    "nfev": "stats_nfev",
+}
 
 
 class Store:
@@ -95,7 +105,7 @@ class Store:
                     f"{str(meta.get('digest'))[:12]}; this one is {definition.digest[:12]}): "
                     "a sweep resumes only with the same definition; use a new --out"
                 )
-            stored = [r[1] for r in db.execute("PRAGMA table_info(runs)")]
+            stored = _rename_old_columns(db)
             if stored != self.columns:
                 raise _not_a_sweep(self.path, "its table runs has other columns than this sweep's")
             with contextlib.suppress(TypeError, ValueError):
@@ -138,6 +148,28 @@ class Store:
         with contextlib.suppress(sqlite3.DatabaseError):
             self.db.execute("PRAGMA journal_mode=DELETE")
         self.db.close()
+
+
+def _rename_old_columns(db: sqlite3.Connection) -> list[str]:
+    """Rename in place, in one transaction, the result columns of a store written with the
+    old names (:data:`RENAMED_COLUMNS`): only when all of them are there and none of the new
+    ones. Returns the columns of ``runs`` afterwards."""
+    stored = [r[1] for r in db.execute("PRAGMA table_info(runs)")]
+    if set(RENAMED_COLUMNS) <= set(stored) and not set(RENAMED_COLUMNS.values()) & set(stored):
+        with db:  # one transaction: sqlite3 opens none by itself before ALTER TABLE
+            db.execute("BEGIN")
+            for old, new in RENAMED_COLUMNS.items():
+                db.execute(f"ALTER TABLE runs RENAME COLUMN {_quote(old)} TO {_quote(new)}")
+        stored = [r[1] for r in db.execute("PRAGMA table_info(runs)")]
+    return stored
+
+
+def _read_names(names: list[str]) -> list[str]:
+    """The columns of a store read back: the old result names (:data:`RENAMED_COLUMNS`) under
+    the new ones, when all of them are there and none of the new (a store not yet resumed)."""
+    if set(RENAMED_COLUMNS) <= set(names) and not set(RENAMED_COLUMNS.values()) & set(names):
+        return [RENAMED_COLUMNS.get(n, n) for n in names]
+    return names
 
 
 def _quote(name: str) -> str:
@@ -227,7 +259,7 @@ def iter_rows(path: str | os.PathLike[str]) -> Iterator[dict[str, Any]]:
     conn = _connect_ro(_db_path(path))
     try:
         cur = conn.execute("SELECT * FROM runs ORDER BY run_id")
-        names = [d[0] for d in cur.description]
+        names = _read_names([d[0] for d in cur.description])
         for values in cur:
             yield dict(zip(names, values, strict=True))
     finally:
@@ -284,8 +316,10 @@ def export_rows(
     conn = _connect_ro(db)
     try:
         cur = conn.execute("SELECT * FROM runs ORDER BY run_id")
-        names = [d[0] for d in cur.description]
-        types = {r[1]: r[2] for r in conn.execute("PRAGMA table_info(runs)")}
+        stored = [d[0] for d in cur.description]
+        names = _read_names(stored)
+        declared = {r[1]: r[2] for r in conn.execute("PRAGMA table_info(runs)")}
+        types = {n: declared.get(old, "") for n, old in zip(names, stored, strict=True)}
         if fmt == "csv":
             with open(target, "w", newline="") as f:
                 w = csv.writer(f)

@@ -37,28 +37,30 @@ __all__ = [
     "CERTIFY_STARTS",
     "result_columns",
     "ERROR_STATUS",
-    "SUMMARY_KEYS",
     "Worker",
     "build_lock",
     "run_task",
     "atexit_in_child",
 ]
 
-#: Columns of a row after the run id and the inputs: (name, SQLite type).
+#: Columns of a row after the run id and the inputs: (name, SQLite type). Each is named as in
+#: :meth:`tetherbar.sim.result.SimulationResult.summary` (``stats_steps`` and ``stats_nfev``
+#: from its solver statistics), but ``wellposedness_slack``, the controller's, and
+#: ``wall_time_s``, the whole run's.
 RESULT_COLUMNS: tuple[tuple[str, str], ...] = (
     ("status", "TEXT"),
     ("t_event_s", "REAL"),
-    ("t_end_s", "REAL"),
+    ("t_final_s", "REAL"),
     ("final_position_error_m", "REAL"),
     ("peak_position_error_m", "REAL"),
     ("final_theta_deg", "REAL"),
-    ("min_tension_N", "REAL"),
+    ("tension_min_N", "REAL"),
     ("min_T_cl_norm_N", "REAL"),
     ("min_n_dot_r", "REAL"),
     ("max_constraint_drift", "REAL"),
     ("wellposedness_slack", "REAL"),
-    ("steps", "INTEGER"),
-    ("nfev", "INTEGER"),
+    ("stats_steps", "INTEGER"),
+    ("stats_nfev", "INTEGER"),
     ("wall_time_s", "REAL"),
     ("message", "TEXT"),
 )
@@ -84,15 +86,6 @@ def result_columns(simulation: Mapping[str, Any]) -> tuple[tuple[str, str], ...]
 
 #: Status of a run whose simulation raised (the exception's text is the row's message).
 ERROR_STATUS = "ERROR"
-#: The columns taken from :meth:`tetherbar.sim.result.SimulationResult.summary` whose names
-#: there differ: column -> summary key (the other result columns have the same name there,
-#: ``wellposedness_slack`` is the controller's and ``wall_time_s`` the whole run's).
-SUMMARY_KEYS: dict[str, str] = {
-    "t_end_s": "t_final_s",
-    "min_tension_N": "tension_min_N",
-    "steps": "stats_steps",
-    "nfev": "stats_nfev",
-}
 
 
 def _finite(x: Any) -> float | None:
@@ -110,7 +103,7 @@ def result_row(res: SimulationResult, wellposedness_slack: float) -> dict[str, A
     for name, sql_type in RESULT_COLUMNS:
         if name == "wall_time_s":
             continue
-        value = summary.get(SUMMARY_KEYS.get(name, name))
+        value = summary.get(name)
         if sql_type == "REAL":
             row[name] = _finite(value)
         elif sql_type == "INTEGER":

@@ -175,7 +175,7 @@ def quantity_map(
     rows: Sequence[Row],
     x: str,
     y: str,
-    column: str = "min_tension_N",
+    column: str = "tension_min_N",
     *,
     ax: Axes | None = None,
     where: Mapping[str, float] | None = None,
@@ -244,7 +244,7 @@ def sweep_figure(
         a, b = fig.subplots(1, 2)
     outcome_map(rows, x, y, ax=a, where=where, position_tol_m=position_tol_m,
                 theta_tol_deg=theta_tol_deg)  # fmt: skip
-    quantity_map(rows, x, y, "min_tension_N", ax=b, where=where,
+    quantity_map(rows, x, y, "tension_min_N", ax=b, where=where,
                  title="minimum tension over the run")  # fmt: skip
     if title:
         fig.suptitle(title)
