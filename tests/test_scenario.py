@@ -24,7 +24,8 @@ from tetherbar import state
 from tetherbar.cli.commands._shared import ProgressBar
 from tetherbar.config import ScenarioError, load_scenario, parse_scenario, value_text
 
-PRESETS = ["figure-eight", "hover-step", "paper-circle", "paper-fig4", "point-to-point"]
+PRESETS = ["figure-eight", "hover-step", "paper-circle", "paper-circle-rigid", "paper-fig4",
+           "point-to-point"]  # fmt: skip
 #: The paper's circle with rigid vehicles on the rotor plant, from the paper's state with the
 #: desired body rates: every other key of [vehicles] and [rotors] at its default.
 RIGID = {"vehicles": {"initial_rates": "desired"}, "rotors": {}}
@@ -388,6 +389,8 @@ def test_resolved_toml_documents_every_key() -> None:
 
 def test_rigid_scenario_round_trips_through_to_toml() -> None:
     s = parse_scenario(RIGID)
+    preset = load_scenario("paper-circle-rigid")
+    assert s.values() | {"name": preset.name, "description": preset.description} == preset.values()
     text = s.to_toml()
     again = parse_scenario(tomllib.loads(text), name="other")
     assert again == s and again.to_toml() == text

@@ -47,8 +47,8 @@ _LAYOUT: dict[str, tuple[tuple[tuple[int, ...], ...], bool]] = {
     "e_p": (((3,),), False),
     "theta": (((),), False),
     "gamma": (((2,),), True),
-    "V": (((4,), (3,), (0,)), False),
-    "W": (((4,), (3,), (0,)), False),
+    "V": (((5,), (4,), (3,), (0,)), False),
+    "W": (((5,), (4,), (3,), (0,)), False),
     "T_cl_norm": (((2,),), False),
     "n_dot_r": (((2,),), True),
     "constraint_drift": (((),), False),
@@ -268,9 +268,9 @@ def _check_headers(path: Path, headers: dict[str, tuple[tuple[int, ...], np.dtyp
         )  # fmt: skip
     vehicle = headers["state"][0][1:] == (30,)
     for key in ("V", "W"):
-        if headers[key][0][1:] != (0,) and (headers[key][0][1:] == (4,)) != vehicle:
+        if headers[key][0][1:] != (0,) and (headers[key][0][1:] in ((4,), (5,))) != vehicle:
             raise ResultFileError(
                 path, f"shape {_show_shape(headers[key][0])} does not match state's "
                 f"{_show_shape(headers['state'][0])} (V, W have 4 columns with 30 state "
-                "columns, 3 with 24)", key,
+                "columns, 5 for rigid vehicles, 3 with 24)", key,
             )  # fmt: skip
