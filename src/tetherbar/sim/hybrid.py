@@ -48,7 +48,7 @@ from .events import (
 )
 from .loops import closed_loop, sample_outputs
 from .margins import CONTROLLER_MARGINS, MARGIN_STATUS, MARGINS, THRESHOLDS
-from .protocol import cache_for, graph
+from .protocol import cached, graph
 from .result import Integration, SimulationResult, Status, assemble
 
 __all__ = ["HybridRun", "HybridPlant", "fly_open_loop_hybrid", "retension_impulse"]
@@ -346,10 +346,7 @@ def _fly_hybrid(
         u = ca.vertcat(c["U"][0] * zb[ZBAR.r1], c["U"][1] * zb[ZBAR.r2])
         return u, c["omega_r"], c["margins"]
 
-    cache = cache_for(controller, "hybrid")
-    if params not in cache:
-        cache[params] = _mode_functions(params, inputs)
-    fns = cache[params]
+    fns = cached(controller, "hybrid", params, lambda: _mode_functions(params, inputs))
 
     def probe(mode: Mode) -> Probe:
         f = fns[mode]

@@ -2,7 +2,7 @@
 
 The plant's parameters may differ from the controller's (parameter mismatch); by default they
 are the same. Each loop is built once per (controller, plant) and kept as long as the
-controller lives (:func:`tetherbar.sim.protocol.cache_for`).
+controller lives (:func:`tetherbar.sim.protocol.cached`).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from ..symbolic.dynamics import constraint_residual as _constraint_residual
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
 from ..symbolic.dynamics import vector_field as _vector_field
-from .protocol import cache_for, graph
+from .protocol import cached, graph
 
 __all__ = ["Loop", "LoopKind", "closed_loop", "sample_outputs"]
 
@@ -52,12 +52,7 @@ class Loop:
 
 def closed_loop(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
     """The closed loop of ``controller`` on the model with parameters ``plant``."""
-    cache = cache_for(controller, "loops")
-    key = (plant, kind)
-    if key not in cache:
-        cache[key] = _build(controller, plant, kind)
-    loop: Loop = cache[key]
-    return loop
+    return cached(controller, "loops", (plant, kind), lambda: _build(controller, plant, kind))
 
 
 def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:

@@ -6,14 +6,15 @@ for it the engines compose its CasADi graphs with the plant into one compiled cl
 (:func:`graph` is the one place that reads those graphs). Any other object is flown through
 its Python method (:mod:`tetherbar.sim.generic`).
 
-The closed loops built for a controller are kept in :func:`cache_for`, a module-level cache
+The closed loops built for a controller are kept in :func:`cached`, a module-level cache
 keyed weakly by the controller: they live as long as it does and nothing is written into it.
 """
 
 from __future__ import annotations
 
 import weakref
-from typing import Any, Protocol, runtime_checkable
+from collections.abc import Callable
+from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import casadi as ca
 import numpy as np
@@ -21,7 +22,7 @@ from numpy.typing import NDArray
 
 from ..control.controller import Controller
 
-__all__ = ["VehicleController", "Plant", "PlantSpec", "graph", "cache_for", "is_symbolic"]
+__all__ = ["VehicleController", "Plant", "PlantSpec", "graph", "cached", "is_symbolic"]
 
 
 @runtime_checkable
@@ -107,8 +108,15 @@ def graph(controller: Controller, name: str) -> ca.Function:
 _CACHE: weakref.WeakKeyDictionary[Any, dict[Any, Any]] = weakref.WeakKeyDictionary()
 
 
-def cache_for(controller: Any, kind: str) -> dict[Any, Any]:
-    """The cache of ``kind`` (``"loops"``, ``"plants"``, ``"hybrid"``) kept for ``controller``."""
-    per = _CACHE.setdefault(controller, {})
-    out: dict[Any, Any] = per.setdefault(kind, {})
-    return out
+T = TypeVar("T")
+
+
+def cached(controller: Any, kind: str, key: Any, build: Callable[[], T]) -> T:
+    """What ``build()`` makes for ``controller`` (``kind``: ``"loops"``, ``"plants"``,
+    ``"hybrid"``, ``"rigid"``; ``key``: the plant's parameters and options), built once and kept
+    as long as the controller lives."""
+    per = _CACHE.setdefault(controller, {}).setdefault(kind, {})
+    if key not in per:
+        per[key] = build()
+    value: T = per[key]
+    return value

@@ -37,7 +37,7 @@ from ..symbolic import dynamics as dyn
 from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.geometry import row_major
 from .events import Probe, Stage, Supervision
-from .protocol import cache_for
+from .protocol import cached
 from .result import Integration, SimulationResult, Status, assemble
 from .rotors import N_ROTORS, RotorOptions, allocate, allocation_matrix
 from .solvers import Adaptive
@@ -159,12 +159,7 @@ def _build(
 def _loop(
     controller: TorqueController, params: SystemParams, rotors: RotorOptions | None
 ) -> _RigidLoop:
-    cache = cache_for(controller, "rigid")
-    key = (params, rotors)
-    if key not in cache:
-        cache[key] = _build(controller, params, rotors)
-    loop: _RigidLoop = cache[key]
-    return loop
+    return cached(controller, "rigid", (params, rotors), lambda: _build(controller, params, rotors))
 
 
 def _sample(loop: _RigidLoop, run: Integration) -> dict[str, Any]:

@@ -38,7 +38,7 @@ from .generic import CallablePlant
 from .hybrid import HybridPlant
 from .loops import Loop, LoopKind, closed_loop, sample_outputs
 from .plant import PlantOptions, initial_extended_state, plant_functions
-from .protocol import Plant, PlantSpec, VehicleController, cache_for, graph, is_symbolic
+from .protocol import Plant, PlantSpec, VehicleController, cached, graph, is_symbolic
 from .result import THRUST_LIMIT_ADVICE, THRUST_ZERO_ADVICE, SimulationResult, Status, assemble
 from .rigid import RigidPlant, check_rigid_state
 from .rotors import RotorOptions
@@ -447,16 +447,15 @@ class IdealPlant:
 def _plant_functions(
     controller: Controller, params: SystemParams, options: PlantOptions
 ) -> tuple[dict[str, Any], ca.Function]:
-    cache = cache_for(controller, "plants")
-    key = (params, options)
-    if key not in cache:
+
+    def build() -> tuple[dict[str, Any], ca.Function]:
         fns = plant_functions(controller, params, options)
-        build = compile_function if controller.compiled else (lambda fn: fn)
-        built = {name: build(fn) for name, fn in fns.items()}
+        compile_ = compile_function if controller.compiled else (lambda fn: fn)
+        built = {name: compile_(fn) for name, fn in fns.items()}
         fast: dict[str, Any] = {name: FastFunction(fn) for name, fn in built.items()}
-        cache[key] = (fast, built["cont_outputs"])  # the latter mapped over the samples
-    result: tuple[dict[str, Any], ca.Function] = cache[key]
-    return result
+        return fast, built["cont_outputs"]  # the latter mapped over the samples
+
+    return cached(controller, "plants", (params, options), build)
 
 
 @dataclass(frozen=True)
