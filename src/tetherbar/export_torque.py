@@ -24,6 +24,7 @@ from .control.torque import TorqueController
 from .export import (
     _STATE_DOC,
     C_FLAGS,
+    _c_helpers,
     _comment,
     _comment_text,
     _constants_comment,
@@ -237,25 +238,7 @@ def _wrapper(info: _Info) -> str:
 #include "{n}.h"
 #include "{cs}.h"
 
-#include <math.h>
-#include <stddef.h>
-
-/* Work arrays of at least one element (C forbids arrays of size 0). */
-#define {N}_AT_LEAST_1(n) ((n) > 0 ? (n) : 1)
-
-static int {n}_all_finite(const double *x, int size) {{
-  int i;
-  for (i = 0; i < size; ++i) {{
-    if (!isfinite(x[i])) return 0;
-  }}
-  return 1;
-}}
-
-static void {n}_fill_nan(double *x, int size) {{
-  int i;
-  for (i = 0; i < size; ++i) x[i] = NAN;
-}}
-
+{_c_helpers(n, N)}
 int {n}_torque_command(double t, const double x[{X_RIGID_SIZE}], double U[2], double tau[6],
                        double margins[{N_MARGINS}]) {{
 {_work_arrays(N, cs, "torque")}
