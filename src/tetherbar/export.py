@@ -530,6 +530,31 @@ def _index_macros(N: str) -> str:
     )
 
 
+def _c_call(
+    n: str,
+    N: str,
+    cs: str,
+    graph: str,
+    state: tuple[str, int | str],
+    outputs: tuple[tuple[str, int], ...],
+    margins: int | str,
+    extra_res: str = "",
+) -> str:
+    """The common part of an entry point: a non-finite input fills every output with NaN and
+    returns ``NONFINITE_INPUT``; else ``(t, state)`` go to the generated ``graph``, the outputs
+    and the margins ``m`` come back, and a failed evaluation returns ``EVAL_FAILED``."""
+    name, size = state
+    fills = "".join(f"    {n}_fill_nan({out}, {k});\n" for out, k in outputs)
+    results = "".join(f"  res[{j}] = {out};\n" for j, (out, _) in enumerate(outputs))
+    return (
+        f"  if (!isfinite(t) || !{n}_all_finite({name}, {size})) {{\n{fills}"
+        f"    if (margins != NULL) {n}_fill_nan(margins, {margins});\n"
+        f"    return {N}_NONFINITE_INPUT;\n  }}\n"
+        f"  arg[0] = &t;\n  arg[1] = {name};\n{results}  res[{len(outputs)}] = m;\n{extra_res}"
+        f"  if ({cs}_{graph}(arg, res, iw, w, 0) != 0) return {N}_EVAL_FAILED;"
+    )
+
+
 def _c_helpers(n: str, N: str) -> str:
     """The wrapper's includes and its two static helpers (finite check, NaN fill), prefixed."""
     return f"""#include <math.h>
@@ -566,18 +591,7 @@ int {n}_vehicle_command(double t, const double zbar[{ZBAR_SIZE}], double U[2],
 {_work_arrays(N, cs, "vehicle")}
   double m[6];
   int i, status = {N}_OK;
-  if (!isfinite(t) || !{n}_all_finite(zbar, {ZBAR_SIZE})) {{
-    {n}_fill_nan(U, 2);
-    {n}_fill_nan(omega_r, 6);
-    if (margins != NULL) {n}_fill_nan(margins, 6);
-    return {N}_NONFINITE_INPUT;
-  }}
-  arg[0] = &t;
-  arg[1] = zbar;
-  res[0] = U;
-  res[1] = omega_r;
-  res[2] = m;
-  if ({cs}_vehicle(arg, res, iw, w, 0) != 0) return {N}_EVAL_FAILED;
+{_c_call(n, N, cs, "vehicle", ("zbar", ZBAR_SIZE), (("U", 2), ("omega_r", 6)), 6)}
   if (margins != NULL) {{
     for (i = 0; i < 6; ++i) margins[i] = m[i];
   }}
@@ -591,16 +605,7 @@ int {n}_fully_actuated(double t, const double z[{Z_SIZE}], double ucl[6], double
 {_work_arrays(N, cs, "ucl")}
   double m[2];
   int status = {N}_OK;
-  if (!isfinite(t) || !{n}_all_finite(z, {Z_SIZE})) {{
-    {n}_fill_nan(ucl, 6);
-    if (margins != NULL) {n}_fill_nan(margins, 2);
-    return {N}_NONFINITE_INPUT;
-  }}
-  arg[0] = &t;
-  arg[1] = z;
-  res[0] = ucl;
-  res[1] = m;
-  if ({cs}_ucl(arg, res, iw, w, 0) != 0) return {N}_EVAL_FAILED;
+{_c_call(n, N, cs, "ucl", ("z", Z_SIZE), (("ucl", 6),), 2)}
   if (margins != NULL) {{
     margins[0] = m[0];
     margins[1] = m[1];
