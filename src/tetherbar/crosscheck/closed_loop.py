@@ -391,21 +391,9 @@ def fly_mujoco(
         it for ``variant`` (the slack variant starts with slack cables too).
     t_final : float
         Duration, s (rounded to whole steps; at most ``MAX_SAMPLES`` steps).
-    control_dt : float, optional
-        Interval between control updates (zero-order hold), a multiple of ``dt``, s. Default:
-        every step.
-    variant : {"slack", "rigid"}
-        ``"slack"`` (default): cables that go slack when a vehicle moves toward the bar, the
-        slack simulated. ``"rigid"``: tetherbar's rigid cables.
-    dt : float
-        MuJoCo's step, s.
-    sample_dt : float
-        Sampling interval of the result, a multiple of ``dt``, s.
-    slack_tolerance : float
-        A cable shorter than ``l_i`` by more than this (m) counts as slack (checked at every
-        step, slack variant).
-    stop_on_slack : bool
-        Stop when a cable goes slack (default: fly on and report it).
+    control_dt, variant, dt, sample_dt, slack_tolerance, stop_on_slack
+        As :class:`MujocoOptions` (``variant`` is its ``cables``) and
+        :func:`tetherbar.simulate` (``sample_dt``, a multiple of ``dt``).
 
     Returns
     -------
