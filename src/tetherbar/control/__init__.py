@@ -3,6 +3,7 @@
 from .controller import Controller, WellPosednessWarning
 from .errors import ControlDomainError, IllPosedError, NonFiniteError, ThrottleUndefinedError
 from .graphs import ControllerGraphs
+from .rate_loop import RateLoopController
 from .torque import RateGains, TorqueController, TorqueGraphs
 from .wellposedness import WellPosedness, well_posedness
 
@@ -13,6 +14,7 @@ __all__ = [
     "IllPosedError",
     "NonFiniteError",
     "RateGains",
+    "RateLoopController",
     "ThrottleUndefinedError",
     "TorqueController",
     "TorqueGraphs",

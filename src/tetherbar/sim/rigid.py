@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import DOMAIN_TOLERANCE
+from ..control.rate_loop import RateLoopController
 from ..control.torque import TorqueController
 from ..model import check_admissible
 from ..params import SystemParams
@@ -99,7 +100,9 @@ def _rotor_plant(rotors: RotorOptions, w: Any, U: Any, tau: Any) -> Any:
 
 
 def _build(
-    controller: TorqueController, params: SystemParams, rotors: RotorOptions | None
+    controller: TorqueController | RateLoopController,
+    params: SystemParams,
+    rotors: RotorOptions | None,
 ) -> _RigidLoop:
     """``rhs``, ``monitor`` (the 8 margins of :data:`tetherbar.sim.margins.MARGINS`),
     ``torque`` (``U``, ``tau``) and the named ``sample`` outputs of the closed loop; with
@@ -157,7 +160,9 @@ def _build(
 
 
 def _loop(
-    controller: TorqueController, params: SystemParams, rotors: RotorOptions | None
+    controller: TorqueController | RateLoopController,
+    params: SystemParams,
+    rotors: RotorOptions | None,
 ) -> _RigidLoop:
     return cached(controller, "rigid", (params, rotors), lambda: _build(controller, params, rotors))
 
@@ -193,7 +198,9 @@ def heading_edge(
 @dataclass(frozen=True)
 class RigidPlant:
     """The rigid vehicles with parameters ``params`` (theory §9.1) flown by a
-    :class:`~tetherbar.control.torque.TorqueController` (adaptive solvers only).
+    :class:`~tetherbar.control.torque.TorqueController` (adaptive solvers only), or by
+    step 4 behind a body-rate loop (:class:`~tetherbar.control.rate_loop.RateLoopController`,
+    whose ``V``, ``W`` are step 4's ``V1..V4``, ``W1..W4``).
 
     The result's ``state`` is ``zbar = (z, r_1, r_2)`` (so every metric, figure and file of a
     point-mass run applies), ``rigid_state`` the 48-state, ``omega_r`` the vehicles'
@@ -205,7 +212,10 @@ class RigidPlant:
     rotors: RotorOptions | None = None
 
     def fly(
-        self, controller: TorqueController, x0: NDArray[np.float64], args: Any
+        self,
+        controller: TorqueController | RateLoopController,
+        x0: NDArray[np.float64],
+        args: Any,
     ) -> SimulationResult:
         wall0 = time.perf_counter()
         loop = _loop(controller, self.params, self.rotors)

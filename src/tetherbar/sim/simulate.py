@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..control.controller import Controller
+from ..control.rate_loop import RateLoopController
 from ..control.torque import TorqueController
 from ..model import check_admissible
 from ..params import SystemParams
@@ -124,7 +125,7 @@ def _arguments(
     one (TypeError for a wrong type, ValueError for a wrong value)."""
     if not isinstance(params, SystemParams):
         raise TypeError(f"params must be a tetherbar.SystemParams, got {type(params).__name__}")
-    rigid = isinstance(controller, TorqueController)
+    rigid = isinstance(controller, (TorqueController, RateLoopController))
     if not rigid and (
         not isinstance(controller, VehicleController)
         or not callable(getattr(controller, "vehicle_command", None))
@@ -334,7 +335,7 @@ def simulate(
     )  # fmt: skip
     if isinstance(args.plant, PlantSpec):
         s0 = args.plant.initial_state(params, zbar0)
-    elif isinstance(controller, TorqueController):
+    elif isinstance(controller, (TorqueController, RateLoopController)):
         s0 = check_rigid_state(params, "zbar0", zbar0)
     else:
         s0 = check_admissible(params, "zbar0", zbar0, ZBAR_SIZE)
@@ -383,7 +384,7 @@ def plant_for(params: SystemParams, controller: Any, args: _Arguments) -> Plant:
     """The plant a run with these (checked) arguments flies."""
     if isinstance(args.plant, PlantSpec):
         return args.plant.build(params)
-    if isinstance(controller, TorqueController):
+    if isinstance(controller, (TorqueController, RateLoopController)):
         return RigidPlant(params)
     if not is_symbolic(controller):
         return CallablePlant(params)
