@@ -81,9 +81,14 @@ def test_bad_arguments(case, exc, name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("gain", "ok"), [(50.0, True), (10.0, True), (5.0, True), (3.0, False)])
+@pytest.mark.parametrize(("gain", "ok"), [(50.0, True), (10.0, True), (5.0, False), (3.0, False)])
 def test_gain_where_it_breaks(gain, ok):
-    """Measured on the paper's circle over 5 s: SUCCESS down to 5 1/s, out of the domain
-    (THROTTLE_UNDEFINED) at 3 1/s and below."""
-    res = tb.simulate(P, RateLoopController(STEP4, VEH, rate_gain=gain), X0, 5.0)
+    """Measured on the paper's circle over 30 s: SUCCESS at 10 1/s and above, with a residual
+    position error that falls like 1/k_rate (about 5e-3 m s / k_rate: the loop's lag on the
+    circle), out of step 4's domain (THROTTLE_UNDEFINED) at 5 1/s and below."""
+    res = tb.simulate(P, RateLoopController(STEP4, VEH, rate_gain=gain), X0, SETUP.t_final)
     assert (res.status is tb.Status.SUCCESS) is ok, res.message
+    if ok:
+        assert np.linalg.norm(res.e_p[-1]) < 1e-2 / gain
+    else:
+        assert res.status is tb.Status.THROTTLE_UNDEFINED and res.t[-1] < 10.0
