@@ -15,69 +15,15 @@ from __future__ import annotations
 import os
 import platform
 import shutil
-import statistics
 import subprocess
-import tempfile
-import time
-from collections.abc import Callable
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 from _machine import cpu_model
+from _timing import CALLS, c_per_call_us, per_call_us
 
 import tetherbar as tb
-from tetherbar.export import export_c
 
-CALLS = 20000
 STATES = 16
-
-DRIVER = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "tetherbar_controller.h"
-
-#define NS 16
-
-static double now(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-int main(int argc, char **argv) {
-  static double t[NS], x[NS][30];
-  double U[2], w[6], m[6], ucl[6], t0;
-  volatile double sink = 0.0;
-  int i, k, rep, calls, codes = 0;
-  FILE *f;
-  if (argc != 3 || (f = fopen(argv[1], "r")) == NULL) return 2;
-  calls = atoi(argv[2]);
-  for (k = 0; k < NS; ++k) {
-    if (fscanf(f, "%lf", &t[k]) != 1) return 3;
-    for (i = 0; i < 30; ++i) if (fscanf(f, "%lf", &x[k][i]) != 1) return 3;
-  }
-  fclose(f);
-  for (rep = 0; rep < 5; ++rep) {
-    t0 = now();
-    for (i = 0; i < calls; ++i) {
-      codes |= tetherbar_controller_vehicle_command(t[i % NS], x[i % NS], U, w, m);
-      sink += U[0] + w[5];
-    }
-    printf("vehicle %.6g\n", (now() - t0) / calls);
-    t0 = now();
-    for (i = 0; i < calls; ++i) {
-      codes |= tetherbar_controller_fully_actuated(t[i % NS], x[i % NS], ucl, NULL);
-      sink += ucl[0];
-    }
-    printf("ucl %.6g\n", (now() - t0) / calls);
-  }
-  printf("codes %d\n", codes);
-  return 0;
-}
-"""
 
 
 def machine() -> str:
@@ -114,44 +60,17 @@ def states(ctrl: tb.Controller) -> list[tuple[float, np.ndarray]]:
     return out
 
 
-def per_call_us(fn: Callable[..., Any], cases: list[tuple[float, np.ndarray]], n: int) -> float:
-    for t, x in cases:
-        fn(t, x)
-    reps = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for i in range(n):
-            t, x = cases[i % len(cases)]
-            fn(t, x)
-        reps.append((time.perf_counter() - t0) / n * 1e6)
-    return statistics.median(reps)
-
-
-def c_per_call_us(tmp: Path, flags: list[str], cases: list[tuple[float, np.ndarray]]) -> dict:
-    exe = tmp / ("bench" + "".join(f.strip("-=") for f in flags))
-    sources = [str(tmp / "driver.c"), str(tmp / "tetherbar_controller.c"),
-               str(tmp / "tetherbar_controller_casadi.c")]  # fmt: skip
-    t0 = time.perf_counter()
-    subprocess.run(["gcc", "-std=c99", *flags, "-I", str(tmp), *sources, "-o", str(exe), "-lm"],
-                   check=True)  # fmt: skip
-    compile_s = time.perf_counter() - t0
-    data = tmp / "states.txt"
-    data.write_text("".join(f"{t!r} " + " ".join(map(repr, map(float, x))) + "\n"
-                            for t, x in cases))  # fmt: skip
-    out = subprocess.run([str(exe), str(data), str(CALLS)], capture_output=True, text=True,
-                         check=True).stdout.split("\n")  # fmt: skip
-    times: dict[str, list[float]] = {"vehicle": [], "ucl": []}
-    for line in out:
-        if line.startswith(("vehicle", "ucl")):
-            key, value = line.split()
-            times[key].append(float(value) * 1e6)
-        elif line.startswith("codes"):
-            assert line.split()[1] == "0", "a benchmark state left the domain"
-    return {
-        "vehicle": statistics.median(times["vehicle"]),
-        "ucl": statistics.median(times["ucl"]),
-        "compile_s": compile_s,
-    }
+def c_timings(ctrl: tb.Controller, cases: list[tuple[float, np.ndarray]], flags: list[str]) -> dict:
+    """The exported C's per-call times (us) of both entry points, and the compile time (s)."""
+    vehicle, compile_s = c_per_call_us(
+        ctrl, "tetherbar_controller", "tetherbar_controller_vehicle_command(t, x, a, b, m)",
+        30, cases, flags,
+    )  # fmt: skip
+    ucl, _ = c_per_call_us(
+        ctrl, "tetherbar_controller", "tetherbar_controller_fully_actuated(t, x, b, NULL)",
+        30, cases, flags,
+    )  # fmt: skip
+    return {"vehicle": vehicle, "ucl": ucl, "compile_s": compile_s}
 
 
 def main() -> None:
@@ -161,12 +80,8 @@ def main() -> None:
     s = tb.paper.setup("exact")
     ctrl = tb.Controller(s.params, s.gains, s.reference, mode="exact")
     cases = states(ctrl)
-    with tempfile.TemporaryDirectory() as d:
-        tmp = Path(d)
-        export_c(ctrl, tmp)
-        (tmp / "driver.c").write_text(DRIVER)
-        c_o2 = c_per_call_us(tmp, ["-O2"], cases)
-        c_native = c_per_call_us(tmp, ["-O3", "-march=native"], cases)
+    c_o2 = c_timings(ctrl, cases, ["-O2"])
+    c_native = c_timings(ctrl, cases, ["-O3", "-march=native"])
     fast = tb.Controller(s.params, s.gains, s.reference, mode="exact", compiled=True)
     py = {
         "vehicle": (per_call_us(ctrl.vehicle_command, cases, 2000),

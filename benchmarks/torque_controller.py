@@ -22,63 +22,17 @@ from __future__ import annotations
 import shutil
 import statistics
 import subprocess
-import tempfile
-import time
-from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from _machine import describe
+from _timing import c_per_call_us, per_call_us
 
 import tetherbar as tb
-from tetherbar.export import export_c
 from tetherbar.rigid import rigid_state, zbar_of
 
-CALLS = 20000
 STATES = 16
 T_RUN = 30.0
-
-DRIVER = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "NAME.h"
-
-#define NS 16
-
-static double now(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-int main(int argc, char **argv) {
-  static double t[NS], x[NS][SIZE];
-  double a[2], b[6], m[8], t0;
-  volatile double sink = 0.0;
-  int i, k, rep, calls, codes = 0;
-  FILE *f;
-  if (argc != 3 || (f = fopen(argv[1], "r")) == NULL) return 2;
-  calls = atoi(argv[2]);
-  for (k = 0; k < NS; ++k) {
-    if (fscanf(f, "%lf", &t[k]) != 1) return 3;
-    for (i = 0; i < SIZE; ++i) if (fscanf(f, "%lf", &x[k][i]) != 1) return 3;
-  }
-  fclose(f);
-  for (rep = 0; rep < 5; ++rep) {
-    t0 = now();
-    for (i = 0; i < calls; ++i) {
-      codes |= CALL(t[i % NS], x[i % NS], a, b, m);
-      sink += a[0] + b[5];
-    }
-    printf("%.6g\n", (now() - t0) / calls);
-  }
-  printf("codes %d\n", codes);
-  return 0;
-}
-"""
 
 
 def rigid_states(tc: tb.TorqueController) -> list[tuple[float, np.ndarray]]:
@@ -105,40 +59,6 @@ def rigid_states(tc: tb.TorqueController) -> list[tuple[float, np.ndarray]]:
             continue
         out.append((t, x))
     return out
-
-
-def per_call_us(fn: Callable[..., Any], cases: list[tuple[float, np.ndarray]], n: int) -> float:
-    for t, x in cases:
-        fn(t, x)
-    reps = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for i in range(n):
-            t, x = cases[i % len(cases)]
-            fn(t, x)
-        reps.append((time.perf_counter() - t0) / n * 1e6)
-    return statistics.median(reps)
-
-
-def c_per_call_us(ctrl: Any, name: str, call: str, size: int,
-                  cases: list[tuple[float, np.ndarray]]) -> float:  # fmt: skip
-    """Export ``ctrl``, compile it with the timing driver at -O2, and time ``call``."""
-    with tempfile.TemporaryDirectory() as d:
-        tmp = Path(d)
-        export_c(ctrl, tmp, name=name)
-        driver = DRIVER.replace("NAME", name).replace("CALL", f"{name}_{call}")
-        (tmp / "driver.c").write_text(driver.replace("SIZE", str(size)))
-        exe = tmp / "bench"
-        sources = [tmp / "driver.c", tmp / f"{name}.c", tmp / f"{name}_casadi.c"]
-        subprocess.run(["gcc", "-std=c99", "-O2", "-I", str(tmp), *map(str, sources), "-o",
-                        str(exe), "-lm"], check=True)  # fmt: skip
-        data = tmp / "states.txt"
-        data.write_text("".join(f"{t!r} " + " ".join(map(repr, map(float, x))) + "\n"
-                                for t, x in cases))  # fmt: skip
-        lines = subprocess.run([str(exe), str(data), str(CALLS)], capture_output=True,
-                               text=True, check=True).stdout.split()  # fmt: skip
-    assert lines[-2:] == ["codes", "0"], f"a benchmark state left the domain: {lines[-2:]}"
-    return statistics.median(float(v) * 1e6 for v in lines[:-2])
 
 
 def run_wall_s(params: tb.SystemParams, ctrl: Any, x0: np.ndarray) -> tuple[float, Any]:
@@ -171,8 +91,12 @@ def main() -> None:
         goal = "<= 50 us" if c else ""
         rows.append((f"`torque_command` per call, Python, {label} (us)", torque, ref, goal))
     if have_gcc:
-        c_torque = c_per_call_us(tc[False], "tq", "torque_command", 48, cases)
-        c_ref = c_per_call_us(step4[False], "vc", "vehicle_command", 30, zcases)
+        call_torque, call_ref = (
+            "tq_torque_command(t, x, a, b, m)",
+            "vc_vehicle_command(t, x, a, b, m)",
+        )
+        c_torque = c_per_call_us(tc[False], "tq", call_torque, 48, cases)[0]
+        c_ref = c_per_call_us(step4[False], "vc", call_ref, 30, zcases)[0]
         rows.append(("exported C per call, gcc -O2 (us)", c_torque, c_ref, "<= 5 us"))
     else:
         print("gcc not found on PATH: the C figures are skipped")
