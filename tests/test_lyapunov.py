@@ -11,9 +11,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from _shared import perturbed_zbar
 
 import tetherbar as tb
-from tetherbar.state import X, pair, thrust_directions, z_of
+from tetherbar.state import X, pair, z_of
 
 TOL = 1e-9
 P = tb.SystemParams.paper()
@@ -32,20 +33,7 @@ def random_states(ctrl, count, seed):
     out = []
     for _ in range(count):
         t = rng.uniform(0, 15)
-        zs = ctrl.equilibrium(t)
-        x = tb.transforms.to_cascade(P, z_of(zs))
-        n = x[X.n] + 0.3 * rng.normal(size=3)
-        n1 = x[X.n1] + 0.3 * rng.normal(size=3)
-        n2 = x[X.n2] + 0.3 * rng.normal(size=3)
-        r = thrust_directions(zs) + 0.2 * rng.normal(size=(2, 3))
-        zbar = tb.transforms.admissible_state(
-            P, x[X.p] + 0.5 * rng.normal(size=3), n / np.linalg.norm(n),
-            n1 / np.linalg.norm(n1), n2 / np.linalg.norm(n2),
-            v=x[X.v] + 0.5 * rng.normal(size=3), omega=x[X.omega] + 0.5 * rng.normal(size=3),
-            omega1=x[X.omega1] + 0.5 * rng.normal(size=3),
-            omega2=x[X.omega2] + 0.5 * rng.normal(size=3), r=r,
-        )  # fmt: skip
-        out.append((t, zbar))
+        out.append((t, perturbed_zbar(P, ctrl.equilibrium(t), rng)))
     return out
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from _shared import SETUP, VEHICLES, heading
 
 import tetherbar as tb
 from tetherbar import rigid
 from tetherbar.control.torque import TorqueController
-from tetherbar.rigid import VehicleParams
 from tetherbar.sim.rigid import heading_edge
 from tetherbar.sim.rotors import (
     DEFAULT_THRUST_TO_WEIGHT,
@@ -20,13 +20,8 @@ from tetherbar.sim.rotors import (
 )
 from tetherbar.state import XR, ZBAR_SIZE, Z, pair
 
-SETUP = tb.paper.setup("exact")
 P, G, REF = SETUP.params, SETUP.gains, SETUP.reference
-VEH = VehicleParams.for_system(P)
-
-
-def heading(t):
-    return (0.3 * np.sin(0.5 * t), -0.3 * np.sin(0.5 * t) + 0.2)
+VEH = VEHICLES
 
 
 @pytest.fixture(scope="module")

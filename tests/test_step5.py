@@ -15,23 +15,17 @@ import time
 import casadi as ca
 import numpy as np
 import pytest
+from _shared import SETUP, VEHICLES, heading, perturbed_zbar
 from scipy.integrate import solve_ivp
 
 import tetherbar as tb
 from tetherbar import rigid
 from tetherbar.control.torque import RateGains, TorqueController
-from tetherbar.rigid import VehicleParams
-from tetherbar.state import PAIR, XR, X, Z, pair, thrust_directions, z_of
+from tetherbar.state import PAIR, XR, Z, pair, z_of
 
 TOL = 1e-9
-SETUP = tb.paper.setup("exact")
 P, G, REF = SETUP.params, SETUP.gains, SETUP.reference
-VEH = VehicleParams.for_system(P)
-
-
-def heading(t):
-    """A heading that varies in time: +-0.3 sin(0.5 t) rad."""
-    return (0.3 * np.sin(0.5 * t), -0.3 * np.sin(0.5 * t) + 0.2)
+VEH = VEHICLES
 
 
 @pytest.fixture(scope="module")
@@ -60,19 +54,7 @@ def random_states(ctrl, count, seed, yaw=2.5, rate=3.0):
     out = []
     for _ in range(count):
         t = rng.uniform(0, 15)
-        zs = rigid.zbar_of(ctrl.equilibrium(t))
-        x = tb.transforms.to_cascade(P, z_of(zs))
-        n = x[X.n] + 0.3 * rng.normal(size=3)
-        n1 = x[X.n1] + 0.3 * rng.normal(size=3)
-        n2 = x[X.n2] + 0.3 * rng.normal(size=3)
-        r = thrust_directions(zs) + 0.2 * rng.normal(size=(2, 3))
-        zbar = tb.transforms.admissible_state(
-            P, x[X.p] + 0.5 * rng.normal(size=3), n / np.linalg.norm(n),
-            n1 / np.linalg.norm(n1), n2 / np.linalg.norm(n2),
-            v=x[X.v] + 0.5 * rng.normal(size=3), omega=x[X.omega] + 0.5 * rng.normal(size=3),
-            omega1=x[X.omega1] + 0.5 * rng.normal(size=3),
-            omega2=x[X.omega2] + 0.5 * rng.normal(size=3), r=r,
-        )  # fmt: skip
+        zbar = perturbed_zbar(P, rigid.zbar_of(ctrl.equilibrium(t)), rng)
         psi = np.asarray(heading(t)) + rng.uniform(-yaw, yaw, 2)
         out.append((t, rigid.rigid_state(zbar, psi, rate * rng.normal(size=(2, 3)))))
     return out
