@@ -240,7 +240,9 @@ def test_cache_writable_by_everyone_is_not_trusted(tmp_path: Path) -> None:
 # --- a truncated or corrupted library ---------------------------------------------------------
 
 
-@pytest.mark.parametrize("fault", ["truncated", "bytes flipped", "checksum missing", "empty"])
+@pytest.mark.parametrize(
+    "fault", ["truncated", "bytes flipped", "checksum missing", "checksum garbage", "empty"]
+)
 def test_damaged_library_is_compiled_again(tmp_path: Path, fault: str) -> None:
     """A damaged cached library (a crash or a full disk while it was written, or a cache of
     an older tetherbar without checksums) is compiled again; loading it would kill the
@@ -257,14 +259,57 @@ def test_damaged_library_is_compiled_again(tmp_path: Path, fault: str) -> None:
                         + good[middle + 64 :])  # fmt: skip
     elif fault == "checksum missing":
         Path(str(lib) + backend.CHECKSUM_SUFFIX).unlink()
+    elif fault == "checksum garbage":  # not even ASCII
+        Path(str(lib) + backend.CHECKSUM_SUFFIX).write_bytes(b"\xff\xfe" * 40)
     else:
         lib.write_bytes(b"")
-    assert lib.read_bytes() != good or fault == "checksum missing"
+    assert lib.read_bytes() != good or fault.startswith("checksum")
     results, err = run_child(cache)
     assert_compiled_and_right(results)
     assert "Warning" not in err, err
     assert_cache_consistent(cache)
     assert lib.read_bytes() == good  # the same library again (deterministic build)
+
+
+def test_unloadable_library_with_a_matching_checksum_is_replaced(tmp_path: Path) -> None:
+    """A complete file with its right checksum that is no library (another machine's, or
+    written by something else): one warning, compiled again in place, so that the next
+    process loads it silently instead of compiling for itself every time."""
+    cache = tmp_path / "cache"
+    assert_compiled_and_right(run_child(cache)[0])
+    (lib,) = libraries(cache)
+    good = lib.read_bytes()
+    lib.write_bytes(b"not an ELF file\n" * 64)
+    Path(str(lib) + backend.CHECKSUM_SUFFIX).write_text(backend._sha256_file(lib) + "\n")
+    results, err = run_child(cache)
+    assert_compiled_and_right(results)
+    assert err.count("RuntimeWarning") == 1 and "could not load" in err, err
+    assert lib.read_bytes() == good  # rebuilt in the cache, not in a private directory
+    assert_cache_consistent(cache)
+    results, err = run_child(cache)
+    assert_compiled_and_right(results)
+    assert "Warning" not in err, err
+
+
+def test_work_directories_of_killed_compiles_are_removed(tmp_path: Path) -> None:
+    """A process killed while compiling leaves ``.NAME.so.PID.*/`` behind: the next build of
+    that library removes those older than an hour and leaves a recent one (another process
+    may be compiling in it)."""
+    cache = tmp_path / "cache"
+    assert_compiled_and_right(run_child(cache)[0])
+    (lib,) = libraries(cache)
+    old, recent = cache / f".{lib.name}.999999.old", cache / f".{lib.name}.999998.new"
+    for work in (old, recent):
+        work.mkdir()
+        (work / "half.c").write_text("/* interrupted */")
+    hours_ago = time.time() - 2 * 3600
+    os.utime(old, (hours_ago, hours_ago))
+    lib.unlink()  # the next process builds it again
+    assert_compiled_and_right(run_child(cache)[0])
+    assert not old.exists()
+    assert (recent / "half.c").exists()
+    shutil.rmtree(recent)
+    assert_cache_consistent(cache)
 
 
 # --- concurrent compiles --------------------------------------------------------------------

@@ -19,6 +19,7 @@ import shlex
 import shutil
 import stat
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -42,8 +43,17 @@ __all__ = [
     "densified",
     "FastFunction",
     "compile_function",
+    "compile_uncached",
     "cache_lock",
     "cache_problem",
+    "compiler_problem",
+    "cache_root",
+    "find_compiler",
+    "compiler_version",
+    "NoCompilerError",
+    "COMPILERS",
+    "FALLBACK_SPEED",
+    "INSTALL_HINT",
 ]
 
 
@@ -162,21 +172,63 @@ class FastFunction:
 #: Suffix of the checksum file written next to each cached library.
 CHECKSUM_SUFFIX = ".sha256"
 
+#: The C compilers looked for on ``PATH``, in this order, when ``$CC`` is not set.
+COMPILERS = ("gcc", "cc")
+
+#: How much slower compiled mode is in CasADi's interpreter, the fallback without a compiler.
+#: Measured (2 shared cores, noisy) in one process as ``compiled=False`` (the same code path as
+#: the fallback) against ``compiled=True``: the paper's 30-s exact circle at rtol 1e-10 took
+#: 1.43 s against 0.22 s (x6.4, median of 3; 1078 steps, 16,208 evaluations each); one call of
+#: the closed loop's right-hand side 19 us against 1.4 us (x13).
+FALLBACK_SPEED = "about 6 times slower (the paper's 30-s circle: 1.4 s instead of 0.22 s)"
+
+#: What to do when compiled mode has no working compiler.
+INSTALL_HINT = (
+    "install one (apt install gcc, dnf install gcc, xcode-select --install, or conda install "
+    "c-compiler) or set CC; `tetherbar doctor` checks the setup"
+)
+
 _state_lock = threading.Lock()
 _warned: set[str] = set()
 _private_dir: Path | None = None
+_PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
+
+
+def _outside_stacklevel() -> int:
+    """The ``stacklevel`` of a warning issued by the caller that names the first frame outside
+    tetherbar (the user's ``tb.Controller(...)`` line, not a line of the package)."""
+    level, frame = 1, sys._getframe(1)
+    while frame.f_back is not None and os.path.abspath(frame.f_code.co_filename).startswith(
+        _PACKAGE_DIR
+    ):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def _warn_once(topic: str, message: str) -> None:
-    """One warning per topic and process (a sweep compiles dozens of graphs)."""
+    """One warning per topic and process (a sweep compiles dozens of graphs), one line, shown
+    at the first caller outside tetherbar."""
     with _state_lock:
         if topic in _warned:
             return
         _warned.add(topic)
-    warnings.warn(message, RuntimeWarning, stacklevel=3)
+    warnings.warn(" ".join(message.split()), RuntimeWarning, stacklevel=_outside_stacklevel())
 
 
-def _cache_root() -> Path:
+def _fallback_message(why: str) -> str:
+    return (
+        f"{why}: compiled=True falls back to CasADi's interpreter, {FALLBACK_SPEED}; {INSTALL_HINT}"
+    )
+
+
+def _interpreter_fallback(why: str) -> None:
+    """Say once per process that compiled functions run in CasADi's interpreter, and why."""
+    _warn_once("interpreter", _fallback_message(why))
+
+
+def cache_root() -> Path:
+    """The compiled-mode cache directory (not created): ``$TETHERBAR_CACHE``, else
+    ``$XDG_CACHE_HOME/tetherbar``, else ``~/.cache/tetherbar``."""
     root = os.environ.get("TETHERBAR_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "tetherbar"
     )
@@ -192,7 +244,7 @@ def _cache_dir() -> Path:
         It cannot be created, or it is not safe to load code from: not a directory, owned by
         another user, or writable by every user (anyone could plant a library in it).
     """
-    path = _cache_root()
+    path = cache_root()
     path.mkdir(mode=0o700, parents=True, exist_ok=True)
     st = os.stat(path)
     if not stat.S_ISDIR(st.st_mode):
@@ -242,20 +294,43 @@ def _compiler_identity(cc: tuple[str, ...]) -> str:
     return lines[0].strip() if lines else "unknown"
 
 
-def _compiler() -> tuple[str, ...]:
-    """``$CC`` split as a shell would (``CC="ccache gcc"``); default ``gcc``.
+def compiler_version(cc: Sequence[str]) -> str:
+    """The first line of ``cc --version``, or ``"unknown"`` when it does not run."""
+    return _compiler_identity(tuple(cc))
+
+
+class NoCompilerError(RuntimeError):
+    """No C compiler for compiled mode: ``$CC``'s program, or none of :data:`COMPILERS`, is
+    on ``PATH``."""
+
+
+def find_compiler() -> tuple[str, ...]:
+    """The C compiler command of compiled mode: ``$CC`` split as a shell would
+    (``CC="ccache gcc"``), else the first of :data:`COMPILERS` found on ``PATH``.
 
     Raises
     ------
     ValueError
         ``$CC`` is not a command line (an unclosed quote).
+    NoCompilerError
+        The program ``$CC`` names, or every one of :data:`COMPILERS`, is not on ``PATH``.
     """
     raw = os.environ.get("CC", "").strip()
     try:
-        cc = tuple(shlex.split(raw)) if raw else ("gcc",)
+        cc = tuple(shlex.split(raw)) if raw else ()
     except ValueError as exc:
         raise ValueError(f"CC={raw[:80]!r} cannot be split into a command ({exc})") from exc
-    return cc or ("gcc",)
+    if cc:
+        if shutil.which(cc[0]) is None:
+            raise NoCompilerError(
+                f"the C compiler CC={raw[:80]!r} was not found ({cc[0][:80]!r} is not an "
+                "executable file, nor a program on PATH)"
+            )
+        return cc
+    for name in COMPILERS:
+        if shutil.which(name) is not None:
+            return (name,)
+    raise NoCompilerError(f"no C compiler found (looked for {', '.join(COMPILERS)} on PATH)")
 
 
 #: A work directory of a build older than this was left by a killed process, s.
@@ -321,24 +396,27 @@ def _within(filename: Any, directory: Path) -> bool:
 def compile_function(function: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> ca.Function:
     """The same function as compiled C (CasADi code generation and the system's C compiler).
 
-    About 20 times faster than CasADi's virtual machine on the controller's graphs (measured:
-    7 us against 188 us per call of the closed loop). The shared library is cached on disk
-    (``$TETHERBAR_CACHE``, else ``$XDG_CACHE_HOME/tetherbar`` or ``~/.cache/tetherbar``) under
-    a hash of its C source, CasADi's version, the compiler (``$CC``, split as a shell would,
-    and its ``--version``) and the flags, so a graph is compiled once (about 3 s) and loaded in
-    milliseconds afterwards. A cached library is loaded only when its SHA-256 matches the one
-    recorded when it was written; otherwise it is compiled again.
+    Measured on the paper's 30-s exact circle: the closed loop's right-hand side costs 1.4 us
+    per call compiled against 19 us in CasADi's virtual machine, and the whole run 0.22 s
+    against 1.43 s (:data:`FALLBACK_SPEED`). The shared library is cached on disk
+    (:func:`cache_root`) under a hash of its C source (the graph), CasADi's version, the
+    compiler (:func:`find_compiler`: ``$CC``, split as a shell would, else ``gcc`` or ``cc``
+    on ``PATH``, and its ``--version``) and the flags, so a graph is compiled once (about 3 s)
+    and loaded in milliseconds afterwards. A cached library is loaded only when its SHA-256
+    matches the one recorded when it was written; otherwise it is compiled again, and so is
+    one that matches but cannot be loaded.
 
     Falls back, with one warning per process, to a temporary directory of this process when
     the cache cannot be written (read-only, or not a directory of this user's), and to the
-    uncompiled function, with a warning, when no C compiler works.
+    uncompiled function, with one warning per process naming the cost
+    (:data:`FALLBACK_SPEED`), when no C compiler is found or compiling fails.
     """
     function = densified(function)
     name = function.name()
     try:
-        cc = _compiler()
-    except ValueError as exc:
-        _warn_once("cc", f"{exc}; using CasADi's interpreter")
+        cc = find_compiler()
+    except (ValueError, NoCompilerError) as exc:
+        _interpreter_fallback(str(exc))
         return function
     text = _c_source(function)
     identity = "\0".join((ca.__version__, *cc, _compiler_identity(cc), *flags))
@@ -346,11 +424,7 @@ def compile_function(function: ca.Function, flags: tuple[str, ...] = ("-O2",)) -
     lib_name = f"{name}_{key}.so"
 
     def interpreted(why: str) -> ca.Function:
-        warnings.warn(
-            f"could not compile {name} with {shlex.join(cc)} ({why}); using CasADi's interpreter",
-            RuntimeWarning,
-            stacklevel=3,
-        )
+        _interpreter_fallback(f"could not compile {name} with {shlex.join(cc)} ({why})")
         return function
 
     candidates: list[Path | None] = []
@@ -359,7 +433,7 @@ def compile_function(function: ca.Function, flags: tuple[str, ...] = ("-O2",)) -
     except OSError as exc:
         _warn_once(
             "cache",
-            f"the compiled-mode cache {_cache_root()} cannot be used ({exc.strerror or exc}); "
+            f"the compiled-mode cache {cache_root()} cannot be used ({exc.strerror or exc}); "
             "compiling into a temporary directory of this process instead (set "
             "TETHERBAR_CACHE to a writable directory of yours to keep the libraries)",
         )
@@ -371,30 +445,64 @@ def compile_function(function: ca.Function, flags: tuple[str, ...] = ("-O2",)) -
         except OSError as exc:
             return interpreted(f"no writable temporary directory: {exc}")
         lib = directory / lib_name
-        if not _verified(lib):
+        if _verified(lib):
             try:
-                lib = _build(directory, lib_name, text, cc, flags)
-            except subprocess.CalledProcessError as exc:
-                err = exc.stderr.decode(errors="replace").strip()[-400:] if exc.stderr else ""
-                return interpreted(f"exit {exc.returncode}: {err}")
-            except OSError as exc:
-                if private or not _within(exc.filename, directory):
-                    return interpreted(str(exc))  # e.g. no compiler: no directory helps
-                _warn_once(
-                    "cache",
-                    f"the compiled-mode cache {directory} is not writable "
-                    f"({exc.strerror or exc}); compiling into a temporary directory of this "
-                    "process instead (set TETHERBAR_CACHE to a writable directory to keep "
-                    "the libraries)",
-                )
-                continue
+                return ca.external(name, str(lib))
+            except RuntimeError as exc:  # checksum right but no library (another machine's?)
+                _warn_once("load", f"could not load {lib} ({_first_line(exc)}); compiling it "
+                           "again")  # fmt: skip
+        try:
+            lib = _build(directory, lib_name, text, cc, flags)
+        except subprocess.CalledProcessError as exc:
+            err = exc.stderr.decode(errors="replace").strip()[-400:] if exc.stderr else ""
+            return interpreted(f"exit {exc.returncode}: {err}")
+        except OSError as exc:
+            if private or not _within(exc.filename, directory):
+                return interpreted(str(exc))  # e.g. the compiler cannot run: no directory helps
+            _warn_once(
+                "cache",
+                f"the compiled-mode cache {directory} is not writable "
+                f"({exc.strerror or exc}); compiling into a temporary directory of this "
+                "process instead (set TETHERBAR_CACHE to a writable directory to keep "
+                "the libraries)",
+            )
+            continue
         try:
             return ca.external(name, str(lib))
-        except RuntimeError as exc:  # checksum right but not loadable (another machine's?)
+        except RuntimeError as exc:  # just built and not loadable: this compiler's output
             if private:
-                return interpreted(f"cannot load {lib}: {exc}")
-            _warn_once("load", f"could not load {lib} ({exc}); compiling it again")
+                return interpreted(f"cannot load {lib}: {_first_line(exc)}")
+            _warn_once("load", f"could not load {lib} ({_first_line(exc)}); compiling into a "
+                       "temporary directory of this process instead")  # fmt: skip
     return function  # not reached: the private directory either returns or falls back
+
+
+def _first_line(exc: BaseException, limit: int = 200) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0][:limit] if lines else type(exc).__name__
+
+
+def compile_uncached(
+    function: ca.Function, directory: Path, flags: tuple[str, ...] = ("-O2",)
+) -> ca.Function:
+    """``function`` compiled into ``directory`` and loaded, bypassing the cache and every
+    fallback: what ``tetherbar doctor`` tries, to report the compiler's own error.
+
+    Raises
+    ------
+    ValueError, NoCompilerError
+        From :func:`find_compiler`.
+    subprocess.CalledProcessError
+        The compiler failed (its output is in ``stderr``).
+    OSError
+        ``directory`` is not writable, or the compiler cannot be run.
+    RuntimeError
+        The library it built cannot be loaded.
+    """
+    function = densified(function)
+    cc = find_compiler()
+    lib = _build(Path(directory), f"{function.name()}.so", _c_source(function), cc, flags)
+    return ca.external(function.name(), str(lib))
 
 
 def cache_problem() -> str | None:
@@ -410,10 +518,24 @@ def cache_problem() -> str | None:
         os.unlink(probe)
     except OSError as exc:
         return (
-            f"the compiled-mode cache {_cache_root()} cannot be used ({exc.strerror or exc}): "
+            f"the compiled-mode cache {cache_root()} cannot be used ({exc.strerror or exc}): "
             "each process compiles into a temporary directory of its own (set TETHERBAR_CACHE "
             "to a writable directory of yours to keep the libraries)"
         )
+    return None
+
+
+def compiler_problem() -> str | None:
+    """Why compiled mode would run in CasADi's interpreter (no C compiler, or ``$CC`` unusable),
+    in the one line :func:`compile_function` warns with, or None when a compiler is found.
+
+    For a process that does not compile itself (a sweep's main process, whose workers' warnings
+    are silenced), as :func:`cache_problem`.
+    """
+    try:
+        find_compiler()
+    except (ValueError, NoCompilerError) as exc:
+        return _fallback_message(str(exc))
     return None
 
 
