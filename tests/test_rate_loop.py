@@ -1,5 +1,6 @@
-"""Step 4's (U_i, omega_ri) behind a proportional body-rate loop on rigid vehicles (the usual
-deployment), flown by tb.simulate's rigid plant."""
+"""Step 4's (U_i, omega_ri) behind a body-rate loop on rigid vehicles (the usual deployment):
+proportional or PID, continuous or sampled with a zero-order hold, flown by tb.simulate's rigid
+plant on the ideal torques or on the rotors."""
 
 from __future__ import annotations
 
@@ -8,8 +9,11 @@ import pytest
 
 import tetherbar as tb
 from tetherbar import rigid
+from tetherbar.config import load_scenario
 from tetherbar.control import RateLoopController
 from tetherbar.rigid import VehicleParams
+from tetherbar.sim import rigid as rigid_sim
+from tetherbar.sim.rotors import RotorOptions
 from tetherbar.state import XR, pair
 
 SETUP = tb.paper.setup("exact")
@@ -62,6 +66,134 @@ def test_low_gain_leaves_the_domain():
     assert res.rigid_state.shape == (len(res.t), 48) and np.isfinite(res.rigid_state).all()
 
 
+def _error(rl, t, x):
+    """The body-rate errors e_i = R_i^T omega_ri - Omega_i (6,) at (t, x)."""
+    _, w4 = STEP4.vehicle_command(t, rigid.zbar_of(x))
+    R = rigid.rotations(x)
+    w = pair(np.asarray(w4).ravel())
+    return np.concatenate([R[i].T @ w[i] - x[XR.Omega[i]] for i in range(2)])
+
+
+def _torque(feedback, x):
+    """J_i feedback_i + Omega_i x J_i Omega_i (2, 3)."""
+    out = []
+    for i in range(2):
+        J, Om = VEH.J_array(i), x[XR.Omega[i]]
+        out.append(J @ feedback[3 * i : 3 * i + 3] + np.cross(Om, J @ Om))
+    return np.array(out)
+
+
+X_OFF = rigid.rigid_state(SETUP.zbar0, [0.4, -0.2], Omega=[[0.3, -0.1, 0.2], [-0.5, 0.4, 0.1]])
+
+
+def test_pid_law_and_its_memory_at_a_state():
+    """Sampled: I[k] = I[k-1] + e[k]/f, the derivative (e[k] - e[k-1]) f, memory out (I[k], e[k]);
+    the first sample's memory (I = 0, e[-1] = e[0]) gives no derivative kick. Continuous: the
+    integral I is a state with I' = e."""
+    kp, ki, kd, f = 30.0, 200.0, 0.8, 250.0
+    rl = RateLoopController(STEP4, VEH, kp, integral_gain=ki, derivative_gain=kd, rate_hz=f)
+    assert rl.memory_size == 12
+    e = _error(rl, 0.3, X_OFF)
+    I_prev, e_prev = np.linspace(-0.2, 0.3, 6), e + np.linspace(0.1, -0.1, 6)
+    U, tau, _, _, m_out = rl.graphs.law(0.3, X_OFF, np.concatenate([I_prev, e_prev]))
+    I_new = I_prev + e / f
+    want = _torque(kp * e + ki * I_new + kd * f * (e - e_prev), X_OFF)
+    np.testing.assert_allclose(np.asarray(tau).reshape(2, 3), want, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(np.asarray(m_out).ravel(), np.concatenate([I_new, e]), rtol=1e-12)
+    m0 = np.asarray(rl.graphs.memory0(0.3, X_OFF)).ravel()
+    np.testing.assert_allclose(m0, np.concatenate([np.zeros(6), e]), rtol=1e-12)
+    _, tau0 = rl.torque_command(0.3, X_OFF)
+    np.testing.assert_allclose(tau0, _torque(kp * e + ki * e / f, X_OFF), rtol=1e-12, atol=1e-13)
+    cont = RateLoopController(STEP4, VEH, kp, integral_gain=ki)
+    assert cont.memory_size == 6
+    _, tau_c, _, _, I_dot = cont.graphs.law(0.3, X_OFF, I_prev)
+    want_c = _torque(kp * e + ki * I_prev, X_OFF)
+    np.testing.assert_allclose(np.asarray(tau_c).reshape(2, 3), want_c, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(np.asarray(I_dot).ravel(), e, rtol=1e-12)
+    assert RateLoopController(STEP4, VEH, kp, rate_hz=f).memory_size == 0
+
+
+def test_sampled_loop_holds_the_law_at_each_sample():
+    """A proportional loop at 100 Hz: each recorded torque is the law at the recorded state (the
+    command is computed at the sample and held); the samples are the control instants on the
+    sample_dt grid."""
+    rl = RateLoopController(STEP4, VEH, 40.0, rate_hz=100.0)
+    res = tb.simulate(P, rl, X0, 0.5, sample_dt=0.03)
+    assert res.status is tb.Status.SUCCESS, res.message
+    np.testing.assert_allclose(res.t, [*np.arange(17) * 0.03, 0.5], atol=1e-12)
+    assert res.stats["method"] == "zoh-rk4" and res.stats["rate_hz"] == 100.0
+    for k in (1, 7, len(res.t) - 1):
+        _, tau = rl.torque_command(res.t[k], res.rigid_state[k])
+        np.testing.assert_allclose(res.torques[k], tau, rtol=1e-12, atol=1e-13)
+
+
+def test_sampled_hold_is_integrated_accurately(monkeypatch):
+    """The plant under each held command is integrated by RK4 substeps of at most HOLD_SUBSTEP
+    (2 per period at 500 Hz): halving them moves the state after 2 s by less than 1e-8 (measured:
+    3e-11 on the rigid plant, 7.5e-9 on the rotors, whose motor lag is the fastest mode), and
+    halving again 16 times less (fourth order)."""
+    base = rigid_sim.HOLD_SUBSTEP
+    for plant in (None, RotorOptions.for_system(P)):
+        ends, substeps = [], []
+        for substep in (base, base / 2, base / 4):
+            monkeypatch.setattr(rigid_sim, "HOLD_SUBSTEP", substep)
+            rl = RateLoopController(STEP4, VEH, 40.0, derivative_gain=0.5, rate_hz=500.0)
+            res = tb.simulate(P, rl, X0, 2.0, plant=plant)
+            assert res.status is tb.Status.SUCCESS, res.message
+            ends.append(res.rigid_state[-1])
+            substeps.append(res.stats["substeps"])
+        assert substeps == [2, 4, 8]
+        gaps = [np.abs(ends[0] - ends[1]).max(), np.abs(ends[1] - ends[2]).max()]
+        assert gaps[0] < 1e-8 and 8.0 < gaps[0] / gaps[1] < 32.0, gaps
+
+
+def test_sampled_loop_tends_to_the_continuous_one():
+    """The hold's error falls with the period: after 2 s the bar's pose is 10 times closer to
+    the continuous loop's at 2 kHz than at 200 Hz (first order in the period)."""
+    cont = tb.simulate(P, RateLoopController(STEP4, VEH, 40.0), X0, 2.0)
+    gaps = []
+    for rate in (200.0, 2000.0):
+        res = tb.simulate(P, RateLoopController(STEP4, VEH, 40.0, rate_hz=rate), X0, 2.0)
+        assert res.status is tb.Status.SUCCESS, res.message
+        gaps.append(np.abs(res.state[-1] - cont.state[-1]).max())
+    assert 5.0 < gaps[0] / gaps[1] < 20.0, gaps
+
+
+@pytest.fixture(scope="module")
+def rotor_start():
+    """The paper-circle-rigid preset's start (the desired rates of step 5) and its rotors."""
+    scenario = load_scenario("paper-circle-rigid")
+    return scenario.initial_state(), scenario.rotor_options()
+
+
+def test_on_the_rotors_the_derivative_term_is_needed(rotor_start):
+    """On the rotor plant (40-ms motor lag) a proportional loop at 500 Hz oscillates and leaves
+    the domain within 2 s, as measured; with a derivative term (k_D = 0.5) it flies, SUCCESS over
+    3 s with no rotor saturation after the first second."""
+    x0, rotors = rotor_start
+    p_only = tb.simulate(P, RateLoopController(STEP4, VEH, 50.0, rate_hz=500.0), x0, 3.0,
+                         plant=rotors)  # fmt: skip
+    assert p_only.status is tb.Status.THROTTLE_UNDEFINED and p_only.t[-1] < 2.0
+    assert p_only.stats["rotor_saturated_fraction"] > 0.3
+    pd = RateLoopController(STEP4, VEH, 50.0, derivative_gain=0.5, rate_hz=500.0)
+    res = tb.simulate(P, pd, x0, 3.0, plant=rotors)
+    assert res.status is tb.Status.SUCCESS, res.message
+    assert res.rotor_speeds.shape == (len(res.t), 2, 4)
+    assert res.stats["rotor_saturated_fraction"] < 0.05
+    assert res.tensions.min() > 1.0
+
+
+def test_continuous_integral_is_integrated_with_the_plant():
+    """A continuous PI loop carries I (6) after x in the integrator's state: the run converges
+    like the proportional loop over the first seconds, and differs from it."""
+    p = tb.simulate(P, RateLoopController(STEP4, VEH, 40.0), X0, 2.0)
+    pi = tb.simulate(P, RateLoopController(STEP4, VEH, 40.0, integral_gain=400.0), X0, 2.0)
+    assert pi.status is tb.Status.SUCCESS, pi.message
+    assert pi.rigid_state.shape == (len(pi.t), 48)
+    gap = np.abs(pi.state[-1] - p.state[-1]).max()
+    assert 1e-8 < gap < 1e-2, gap
+
+
 BAD = [
     # (arguments, exception, the argument its message must contain)
     ({"controller": "step4"}, TypeError, "controller"),
@@ -69,6 +201,15 @@ BAD = [
     ({"rate_gain": 0.0}, ValueError, "rate_gain"),
     ({"rate_gain": float("inf")}, ValueError, "rate_gain"),
     ({"rate_gain": "fast"}, TypeError, "rate_gain"),
+    ({"integral_gain": -1.0}, ValueError, "integral_gain"),
+    ({"integral_gain": float("nan")}, ValueError, "integral_gain"),
+    ({"derivative_gain": -0.5, "rate_hz": 500.0}, ValueError, "derivative_gain"),
+    ({"derivative_gain": 1.0}, ValueError, "derivative_gain"),
+    ({"rate_hz": 0.0}, ValueError, "rate_hz"),
+    ({"rate_hz": -500.0}, ValueError, "rate_hz"),
+    ({"rate_hz": float("inf")}, ValueError, "rate_hz"),
+    ({"rate_hz": 1e9}, ValueError, "rate_hz"),
+    ({"rate_hz": "500"}, TypeError, "rate_hz"),
 ]
 
 
@@ -78,6 +219,29 @@ def test_bad_arguments(case, exc, name):
     with pytest.raises(exc) as info:
         RateLoopController(**args)
     assert name in str(info.value)
+
+
+BAD_RUNS = [
+    # (simulate's keyword arguments, exception, what its message must contain)
+    ({"method": "RK45"}, ValueError, "method"),
+    ({"t_final": 0.001}, ValueError, "rate_hz"),
+    ({"max_steps": 10}, ValueError, "max_steps"),
+]
+
+
+@pytest.mark.parametrize(("case", "exc", "name"), BAD_RUNS)
+def test_bad_sampled_runs_are_refused(case, exc, name):
+    """A sampled loop refuses, before it runs, what its hold cannot honour."""
+    rl = RateLoopController(STEP4, VEH, 50.0, rate_hz=100.0)
+    kwargs = {"t_final": 1.0, **case}
+    with pytest.raises(exc) as info:
+        tb.simulate(P, rl, X0, kwargs.pop("t_final"), **kwargs)
+    assert name in str(info.value)
+
+
+def test_rotor_plant_refuses_a_step4_controller():
+    with pytest.raises(ValueError, match="RateLoopController"):
+        tb.simulate(P, STEP4, SETUP.zbar0, 1.0, plant=RotorOptions.for_system(P))
 
 
 @pytest.mark.slow

@@ -19,6 +19,7 @@ reported in ``stats["rotation_drift"]`` (the largest) and ``SimulationResult.rot
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -37,7 +38,8 @@ from ..state import X_RIGID_SIZE, XR, ZBAR, ZBAR_SIZE, check_vector, pair
 from ..symbolic import dynamics as dyn
 from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.geometry import row_major
-from .events import Probe, Stage, Supervision
+from .events import Probe, Stage, Supervision, all_finite, domain_message, violation
+from .margins import MARGIN_STATUS
 from .protocol import cached
 from .result import Integration, SimulationResult, Status, assemble
 from .rotors import N_ROTORS, RotorOptions, allocate, allocation_matrix
@@ -80,6 +82,9 @@ class _RigidLoop:
     initial: FastFunction | None = None
 
 
+Law = TorqueController | RateLoopController
+
+
 def _rotor_plant(rotors: RotorOptions, w: Any, U: Any, tau: Any) -> Any:
     """What the rotors apply and how their speeds move: ``(U, tau, w', w_c, alpha, beta)``."""
     assert rotors.rotors is not None
@@ -99,29 +104,41 @@ def _rotor_plant(rotors: RotorOptions, w: Any, U: Any, tau: Any) -> Any:
             ca.vertcat(*alphas), ca.vertcat(*betas))  # fmt: skip
 
 
-def _build(
-    controller: TorqueController | RateLoopController,
+def memory_size(controller: Law) -> int:
+    """Entries of the controller's own state after ``x`` and the rotor speeds (a rate loop's
+    integrals and last errors, :attr:`RateLoopController.memory_size`)."""
+    return controller.memory_size if isinstance(controller, RateLoopController) else 0
+
+
+def _law(controller: Law, t: Any, x: Any, m: Any) -> dict[str, Any]:
+    """``U``, ``tau``, ``margins``, ``heading_margin`` and ``m_out`` of the law at ``(t, x)``
+    with memory ``m``."""
+    if isinstance(controller, RateLoopController):
+        return dict(controller.graphs.law(t=t, x=x, m=m))
+    law = dict(controller.graphs.torque(t=t, x=x))
+    law["m_out"] = ca.DM.zeros(0)
+    return law
+
+
+def _open_loop(
+    controller: Law,
     params: SystemParams,
     rotors: RotorOptions | None,
-) -> _RigidLoop:
-    """``rhs``, ``monitor`` (the 8 margins of :data:`tetherbar.sim.margins.MARGINS`),
-    ``torque`` (``U``, ``tau``) and the named ``sample`` outputs of the closed loop; with
-    ``rotors``, the state is extended by the 8 rotor speeds and ``initial(t, x)`` gives the
-    speeds commanded at ``x``."""
-    t = ca.SX.sym("t")
-    size = X_RIGID_SIZE + (N_ROTORS if rotors is not None else 0)
-    s = ca.SX.sym("s", size)
+    t: Any,
+    s: Any,
+    U: Any,
+    tau: Any,
+) -> tuple[Any, Any, dict[str, Any], Any]:
+    """The plant under the commanded ``(U, tau)``: the derivative of ``(x, w)`` (``w``: the
+    rotor speeds, with ``rotors``), the tensions, the named outputs of a sample (``U``,
+    ``tau``, ``u``, ``tensions`` the applied ones) and the commanded rotor speeds."""
     x = s[:X_RIGID_SIZE]
-    law = controller.graphs.torque(t=t, x=x)
-    U, tau = law["U"], law["tau"]
     extra: dict[str, Any] = {}
-    initial = None
-    w_dot = None
+    w_dot = w_cmd = None
     if rotors is not None:
-        w = s[X_RIGID_SIZE:]
+        w = s[X_RIGID_SIZE : X_RIGID_SIZE + N_ROTORS]
         U, tau, w_dot, w_cmd, alpha, beta = _rotor_plant(rotors, w, U, tau)
         extra = {"rotor_speeds": w, "alpha": alpha, "beta": beta}
-        initial = FastFunction(ca.Function("rotor_initial", [t, s], [w_cmd]))
     x_dot = dyn.vector_field_rigid(params, controller.vehicles, x, U, tau)
     if w_dot is not None:
         x_dot = ca.vertcat(x_dot, w_dot)
@@ -131,7 +148,6 @@ def _build(
     d4 = controller.step4.graphs.diagnostics(t=t, zbar=zbar)
     V, W = controller.graphs.lyapunov(t, x)
     tensions = dyn.tensions(params, z, u)
-    monitor = ca.vertcat(tensions, law["margins"])
     Rs = [dyn.rotation(x, i) for i in range(2)]
     varpi = ca.vertcat(*[ca.mtimes(Rs[i], x[XR.Omega[i]]) for i in range(2)])
     gram = [ca.mtimes(R.T, R) - ca.DM.eye(3) for R in Rs]
@@ -139,17 +155,44 @@ def _build(
         "U": U, "omega_r": varpi, "u": u, "tensions": tensions, "V": V, "W": W,
         "e_p": d4["e_p"], "cos_theta": d4["cos_theta"], "cos_gamma": d4["cos_gamma"],
         "T_cl_norm": d4["T_cl_norm"], "n_dot_r": d4["n_dot_r"], "tau": tau,
-        "heading_margin": law["heading_margin"],
         "ref_p": controller.reference.position(t), "ref_n": controller.reference.direction(t),
         "drift": ca.mmax(ca.fabs(dyn.constraint_residual(params, zbar))),
         "rotation_drift": ca.mmax(ca.fabs(ca.vertcat(row_major(gram[0]), row_major(gram[1])))),
         **extra,
     }  # fmt: skip
+    return x_dot, tensions, outputs, w_cmd
+
+
+def _sizes(controller: Law, rotors: RotorOptions | None) -> tuple[int, int]:
+    """The plant's state size (``x`` and the rotor speeds) and the whole state's."""
+    plant = X_RIGID_SIZE + (N_ROTORS if rotors is not None else 0)
+    return plant, plant + memory_size(controller)
+
+
+def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -> _RigidLoop:
+    """``rhs``, ``monitor`` (the 8 margins of :data:`tetherbar.sim.margins.MARGINS`),
+    ``torque`` (``U``, ``tau``) and the named ``sample`` outputs of the continuous closed loop;
+    the state is ``x``, then the 8 rotor speeds with ``rotors`` (``initial(t, s)`` gives the
+    speeds commanded at ``s``), then the controller's memory."""
+    t = ca.SX.sym("t")
+    n_plant, size = _sizes(controller, rotors)
+    s = ca.SX.sym("s", size)
+    x = s[:X_RIGID_SIZE]
+    law = _law(controller, t, x, s[n_plant:])
+    x_dot, tensions, outputs, w_cmd = _open_loop(
+        controller, params, rotors, t, s, law["U"], law["tau"]
+    )
+    x_dot = ca.vertcat(x_dot, law["m_out"])
+    outputs["heading_margin"] = law["heading_margin"]
+    monitor = ca.vertcat(tensions, law["margins"])
     fast = compile_function if controller.compiled else (lambda fn: fn)
     rhs = ca.Function("rigid_rhs", [t, s], [x_dot], ["t", "x"], ["x_dot"])
     mon = ca.Function("rigid_monitor", [t, s], [monitor], ["t", "x"], ["margins"])
-    torque = ca.Function("rigid_torque", [t, s], [U, tau], ["t", "x"], ["U", "tau"])
+    torque = ca.Function("rigid_torque", [t, s], [law["U"], law["tau"]], ["t", "x"], ["U", "tau"])
     sample = ca.Function("rigid_sample", [t, s], list(outputs.values()), ["t", "x"], list(outputs))
+    initial = None
+    if w_cmd is not None:
+        initial = FastFunction(ca.Function("rotor_initial", [t, s], [w_cmd]))
     return _RigidLoop(
         rhs=FastFunction(fast(rhs)),
         monitor=FastFunction(fast(mon)),
@@ -159,11 +202,7 @@ def _build(
     )
 
 
-def _loop(
-    controller: TorqueController | RateLoopController,
-    params: SystemParams,
-    rotors: RotorOptions | None,
-) -> _RigidLoop:
+def _loop(controller: Law, params: SystemParams, rotors: RotorOptions | None) -> _RigidLoop:
     return cached(controller, "rigid", (params, rotors), lambda: _build(controller, params, rotors))
 
 
@@ -173,6 +212,178 @@ def _sample(loop: _RigidLoop, run: Integration) -> dict[str, Any]:
         return {f.name_out(i): np.zeros((0, f.size1_out(i))) for i in range(f.n_out())}
     res = f.map(n)(ca.DM(run.t).T, ca.DM(run.states.T))
     return {f.name_out(i): np.asarray(ca.densify(res[i])).T for i in range(f.n_out())}
+
+
+# --- the sampled rate loop ------------------------------------------------------------------
+
+#: Longest RK4 substep of the plant while a sampled rate loop's command is held, s.
+HOLD_SUBSTEP = 1e-3
+#: Control periods integrated per call of the compiled hold (the margins of each are checked
+#: after the call; the periods after a violation are discarded).
+PERIODS_PER_CALL = 50
+
+
+@dataclass
+class _SampledLoop:
+    periods: ca.Function
+    step: ca.Function
+    sample: ca.Function
+    initial: FastFunction | None
+    substeps: int
+
+
+def _build_sampled(
+    controller: RateLoopController, params: SystemParams, rotors: RotorOptions | None
+) -> _SampledLoop:
+    """One control period as one CasADi function of ``(s, t)``: the rate loop's command at the
+    sample (``U``, ``tau``, the margins with the tensions under it, the new memory), then the
+    plant under that command over the period by RK4 substeps; ``periods`` is it accumulated over
+    :data:`PERIODS_PER_CALL` periods, ``sample`` the named outputs of a sample under a held
+    command ``(t, s, U, tau)``."""
+    assert controller.rate_hz is not None
+    period = 1.0 / controller.rate_hz
+    n_sub = max(1, math.ceil(period / HOLD_SUBSTEP - 1e-9))
+    h = period / n_sub
+    n_plant, size = _sizes(controller, rotors)
+    t, U_h, tau_h = ca.SX.sym("t"), ca.SX.sym("U", 2), ca.SX.sym("tau", 6)
+    y = ca.SX.sym("y", n_plant)
+    y_dot, tensions, outputs, w_cmd = _open_loop(controller, params, rotors, t, y, U_h, tau_h)
+    f = ca.Function("hold_rhs", [t, y, U_h, tau_h], [y_dot])
+    tens = ca.Function("hold_tensions", [t, y, U_h, tau_h], [tensions])
+    s = ca.SX.sym("s", size)
+    law = _law(controller, t, s[:X_RIGID_SIZE], s[n_plant:])
+    U, tau = law["U"], law["tau"]
+    yk = s[:n_plant]
+    for i in range(n_sub):
+        ti = t + i * h
+        k1 = f(ti, yk, U, tau)
+        k2 = f(ti + h / 2, yk + h / 2 * k1, U, tau)
+        k3 = f(ti + h / 2, yk + h / 2 * k2, U, tau)
+        k4 = f(ti + h, yk + h * k3, U, tau)
+        yk = yk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    margins = ca.vertcat(tens(t, s[:n_plant], U, tau), law["margins"])
+    step = ca.Function(
+        "rate_loop_period", [s, t], [ca.vertcat(yk, law["m_out"]), U, tau, margins],
+        ["s", "t"], ["s_next", "U", "tau", "margins"],
+    )  # fmt: skip
+    outputs["heading_margin"] = ca.DM.ones(2)
+    sample = ca.Function(
+        "hold_sample", [t, y, U_h, tau_h], list(outputs.values()), ["t", "y", "U_held", "tau_held"],
+        list(outputs),
+    )  # fmt: skip
+    fast = compile_function if controller.compiled else (lambda fn: fn)
+    step = fast(step)
+    initial = None
+    if w_cmd is not None:
+        initial = FastFunction(ca.Function("rotor_initial", [t, y, U_h, tau_h], [w_cmd]))
+    return _SampledLoop(
+        periods=step.mapaccum("rate_loop_periods", PERIODS_PER_CALL),
+        step=step,
+        sample=fast(sample),
+        initial=initial,
+        substeps=n_sub,
+    )
+
+
+def _sampled_loop(
+    controller: RateLoopController, params: SystemParams, rotors: RotorOptions | None
+) -> _SampledLoop:
+    return cached(controller, "rigid-sampled", (params, rotors),
+                  lambda: _build_sampled(controller, params, rotors))  # fmt: skip
+
+
+def _fly_sampled(
+    controller: RateLoopController,
+    loop: _SampledLoop,
+    s0: NDArray[np.float64],
+    args: Any,
+) -> tuple[Integration, dict[str, Any]]:
+    """The sampled rate loop from ``s0``: at each ``t_k = k / rate_hz`` the command is computed
+    and the margins checked, then held while RK4 substeps integrate the plant to ``t_{k+1}``.
+    The result is sampled at the first control instant on or after each multiple of
+    ``sample_dt`` (every instant if ``sample_dt`` is shorter than the period)."""
+    assert controller.rate_hz is not None
+    rate = controller.rate_hz
+    period = 1.0 / rate
+    if args.method not in (None, "", "DOP853"):
+        raise ValueError(
+            f"method = {args.method!r:.80} cannot be used with a sampled rate loop (rate_hz = "
+            f"{rate:g} Hz): the plant is integrated by RK4 substeps of at most "
+            f"{HOLD_SUBSTEP:g} s while each command is held; omit method"
+        )
+    n_periods = int(math.floor(args.t_final * rate + 1e-9))
+    if n_periods < 1:
+        raise ValueError(
+            f"rate_hz = {rate:g} Hz holds each command for {period:g} s, longer than t_final "
+            f"= {args.t_final:g} s: expected at least one control period in the run"
+        )
+    budget = args.budget()
+    budget.check_fixed(
+        n_periods * loop.substeps, args.t_final,
+        f"the sampled rate loop at rate_hz = {rate:g} Hz with {loop.substeps} RK4 substeps "
+        "per period",
+    )  # fmt: skip
+    n_grid = int(math.floor(args.t_final / args.sample_dt + 1e-9)) + 1
+    marks = np.ceil(np.arange(n_grid) * args.sample_dt * rate - 1e-6).astype(np.int64)
+    record = np.zeros(n_periods + 1, dtype=bool)
+    record[marks[marks <= n_periods]] = True
+    record[n_periods] = True
+    ts: list[float] = []
+    states: list[NDArray[np.float64]] = []
+    held: list[NDArray[np.float64]] = []
+    status, message, t_event = Status.SUCCESS, "reached t_final", None
+    s = s0.copy()
+    k0 = 0
+    while k0 <= n_periods and status is Status.SUCCESS:
+        ks = np.arange(k0, k0 + PERIODS_PER_CALL)
+        out = loop.periods(s, ca.DM(ks * period).T)
+        after = np.asarray(out[0])
+        pre = np.column_stack([s, after[:, :-1]])
+        U, tau, margins = (np.asarray(v) for v in out[1:4])
+        for j, k in enumerate(ks[: n_periods + 1 - k0]):
+            t_k = float(k * period)
+            command = np.concatenate([U[:, j], tau[:, j]])
+            if not (all_finite(pre[:, j]) and all_finite(command) and all_finite(margins[:, j])):
+                status, t_event = Status.NON_FINITE, t_k
+                what = ("the state after the hold" if not all_finite(pre[:, j]) else
+                        "the rate loop's command (U, tau) or the tensions under it")  # fmt: skip
+                last = f"{ts[-1]:.4f}" if ts else "0"
+                message = (
+                    f"NON_FINITE at t = {t_k:.4f} s: {what} is not finite; the trajectory up "
+                    f"to t = {last} s is kept. Try: {Status.NON_FINITE.advice}."
+                )
+                if not ts:  # the initial sample is always kept
+                    ts.append(t_k)
+                    states.append(pre[:, j].copy())
+                    held.append(command)
+                break
+            edge = violation(margins[:, j])
+            if record[k] or edge is not None:
+                ts.append(t_k)
+                states.append(pre[:, j].copy())
+                held.append(command)
+            if edge is not None:
+                status, t_event = MARGIN_STATUS[edge], t_k
+                message = domain_message(edge, t_k, float(margins[edge, j]))
+                break
+        k0 += PERIODS_PER_CALL
+        s = after[:, -1].copy()
+        if status is Status.SUCCESS and k0 <= n_periods:
+            if args.progress is not None:
+                args.progress(k0 * period)
+            over = budget.wall_exceeded(k0 * loop.substeps, k0 * period)
+            if over is not None:
+                status, message, t_event = Status.BUDGET_EXCEEDED, over, k0 * period
+    stats: dict[str, Any] = {"method": "zoh-rk4", "rate_hz": rate, "substeps": loop.substeps,
+                             "steps": min(k0, n_periods) * loop.substeps}  # fmt: skip
+    run = Integration(np.array(ts), np.array(states), status, message, t_event, stats)
+    f, n = loop.sample, len(ts)
+    hold = np.array(held)
+    n_plant = f.size1_in(1)
+    res = f.map(n)(ca.DM(run.t).T, ca.DM(run.states[:, :n_plant].T), ca.DM(hold[:, :2].T),
+                   ca.DM(hold[:, 2:].T))  # fmt: skip
+    outputs = {f.name_out(i): np.asarray(ca.densify(res[i])).T for i in range(f.n_out())}
+    return run, outputs
 
 
 def heading_edge(
@@ -211,34 +422,22 @@ class RigidPlant:
     params: SystemParams
     rotors: RotorOptions | None = None
 
-    def fly(
-        self,
-        controller: TorqueController | RateLoopController,
-        x0: NDArray[np.float64],
-        args: Any,
-    ) -> SimulationResult:
+    def fly(self, controller: Law, x0: NDArray[np.float64], args: Any) -> SimulationResult:
         wall0 = time.perf_counter()
-        loop = _loop(controller, self.params, self.rotors)
-        if loop.initial is not None:  # the motors start at the speeds commanded at x0
-            w0 = loop.initial(0.0, np.concatenate([x0, np.zeros(N_ROTORS)]))[0]
-            x0 = np.concatenate([x0, w0])
-
-        def rotations(t: float, s: NDArray[np.float64]) -> Any:
-            return s[XR.R1.start : XR.Omega2.stop]
-
-        stages: list[Stage] = [
-            ("the rotations and body rates (R1, R2, Omega1, Omega2)", rotations),
-            ("the thrusts and torques (U, tau)",
-             lambda t, s: np.concatenate(loop.torque(t, s)[:2])),
-            ("the cable tensions (T1, T2)", lambda t, s: loop.monitor(t, s)[0][:2]),
-            ("the state derivative", lambda t, s: loop.rhs(t, s)[0]),
-        ]  # fmt: skip
-        probe = Probe(controller.reference, stages, XR.z.stop)
-        supervision = Supervision(args.budget(), probe, args.progress)
-        adaptive = Adaptive(args.method or "DOP853", args.rtol, args.atol, args.sample_dt,
-                            args.max_step)  # fmt: skip
-        run = adaptive.integrate(loop.rhs, loop.monitor, x0, args.t_final, supervision)
-        outputs = _sample(loop, run)
+        n_plant, size = _sizes(controller, self.rotors)
+        s0 = np.zeros(size)
+        s0[:X_RIGID_SIZE] = x0
+        if isinstance(controller, RateLoopController) and controller.memory_size:
+            s0[n_plant:] = np.asarray(controller.graphs.memory0(0.0, x0), dtype=float).ravel()
+        if isinstance(controller, RateLoopController) and controller.rate_hz is not None:
+            sampled = _sampled_loop(controller, self.params, self.rotors)
+            if sampled.initial is not None:  # the motors start at the speeds commanded at x0
+                U0, tau0 = (np.asarray(v, dtype=float).ravel()
+                            for v in controller.graphs.law(0.0, x0, s0[n_plant:])[:2])  # fmt: skip
+                s0[X_RIGID_SIZE:n_plant] = sampled.initial(0.0, s0[:n_plant], U0, tau0)[0]
+            run, outputs = _fly_sampled(controller, sampled, s0, args)
+        else:
+            run, outputs = self._fly_continuous(controller, s0, args)
         edge = heading_edge(run.t, outputs["heading_margin"], run.t_event)
         if edge is not None:
             keep, run.message, run.t_event = edge
@@ -252,6 +451,8 @@ class RigidPlant:
                    "yaw": outputs["beta"] < 1.0 - 1e-12}  # fmt: skip
             for name, mask in cut.items():
                 run.stats[f"{name}_saturated_fraction"] = float(mask.any(axis=1).mean())
+            either = cut["roll_pitch"].any(axis=1) | cut["yaw"].any(axis=1)
+            run.stats["rotor_saturated_fraction"] = float(either.mean())
             run.stats["plant"] = "rotors: " + repr(self.rotors)
         run.stats["rotation_drift"] = float(rot.max()) if len(rot) else 0.0
         run.stats.setdefault("plant", "rigid")
@@ -268,3 +469,29 @@ class RigidPlant:
             result.rotor_speeds = outputs["rotor_speeds"][:keep].reshape(-1, 2, 4)
         result.wall_time_s = time.perf_counter() - wall0
         return result
+
+    def _fly_continuous(
+        self, controller: Law, s0: NDArray[np.float64], args: Any
+    ) -> tuple[Integration, dict[str, Any]]:
+        loop = _loop(controller, self.params, self.rotors)
+        if loop.initial is not None:  # the motors start at the speeds commanded at x0
+            n_plant = _sizes(controller, self.rotors)[0]
+            s0 = s0.copy()
+            s0[X_RIGID_SIZE:n_plant] = loop.initial(0.0, s0)[0]
+
+        def rotations(t: float, s: NDArray[np.float64]) -> Any:
+            return s[XR.R1.start : XR.Omega2.stop]
+
+        stages: list[Stage] = [
+            ("the rotations and body rates (R1, R2, Omega1, Omega2)", rotations),
+            ("the thrusts and torques (U, tau)",
+             lambda t, s: np.concatenate(loop.torque(t, s)[:2])),
+            ("the cable tensions (T1, T2)", lambda t, s: loop.monitor(t, s)[0][:2]),
+            ("the state derivative", lambda t, s: loop.rhs(t, s)[0]),
+        ]  # fmt: skip
+        probe = Probe(controller.reference, stages, XR.z.stop)
+        supervision = Supervision(args.budget(), probe, args.progress)
+        adaptive = Adaptive(args.method or "DOP853", args.rtol, args.atol, args.sample_dt,
+                            args.max_step)  # fmt: skip
+        run = adaptive.integrate(loop.rhs, loop.monitor, s0, args.t_final, supervision)
+        return run, _sample(loop, run)

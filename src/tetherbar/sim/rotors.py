@@ -149,7 +149,8 @@ def allocate(rotors: Rotors, U: Any, tau: Any) -> tuple[Any, Any, Any]:
 @dataclass(frozen=True)
 class RotorOptions:
     """The rotor-level plant for :func:`tetherbar.simulate` with a
-    :class:`tetherbar.TorqueController`: ``plant=RotorOptions(...)``.
+    :class:`tetherbar.TorqueController` or a :class:`tetherbar.control.RateLoopController`:
+    ``plant=RotorOptions(...)``.
 
     Parameters
     ----------
@@ -162,7 +163,7 @@ class RotorOptions:
     The result's ``U``, ``u``, ``torques`` and ``tensions`` are what the rotors produced;
     ``rotor_speeds`` (N, 2, 4) the speeds, rad/s; ``stats`` holds the fractions of samples
     with the roll/pitch or the yaw torque cut (``roll_pitch_saturated_fraction``,
-    ``yaw_saturated_fraction``).
+    ``yaw_saturated_fraction``) and with either cut (``rotor_saturated_fraction``).
     """
 
     rotors: tuple[Rotors, Rotors] | None = None
@@ -201,12 +202,14 @@ class RotorOptions:
     # --- the PlantSpec protocol (tetherbar.sim.protocol) ------------------------------------
 
     def check_run(self, controller: Any, method: Any, args: Any) -> None:
+        from ..control.rate_loop import RateLoopController
         from ..control.torque import TorqueController
 
-        if not isinstance(controller, TorqueController):
+        if not isinstance(controller, TorqueController | RateLoopController):
             raise ValueError(
-                "plant = RotorOptions(...) needs a tetherbar.TorqueController (body torques), "
-                f"got a controller of type {type(controller).__name__}"
+                "plant = RotorOptions(...) needs a tetherbar.TorqueController or a "
+                "tetherbar.control.RateLoopController (body torques), got a controller of type "
+                f"{type(controller).__name__}"
             )
         if method == "euler":
             raise ValueError(
