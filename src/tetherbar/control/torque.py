@@ -366,6 +366,13 @@ class TorqueController:
         W5 = ca.vertcat(lyap["W"], W4 + W_yaw + W_rate)
 
         x_dot = dyn.vector_field_rigid(P, V, x, U, tau_vec)
+        # Step 4 enters three times (its vehicle law, its Lyapunov terms, its diagnostics for
+        # rc_i), each inlined with its own copy of the shared subexpressions, and the jtimes of
+        # omega_d differentiates every copy: merging them (casadi.cse: the same operations on
+        # the same operands, so the same values) cuts the per-step graphs by about 3x.
+        U, tau_vec, margins, heading_margin, x_dot, V5, W5 = ca.cse(
+            [U, tau_vec, margins, heading_margin, x_dot, V5, W5]
+        )
         fns["torque"] = ca.Function(
             "torque", [t, x], [U, tau_vec, margins, heading_margin],
             ["t", "x"], ["U", "tau", "margins", "heading_margin"],
