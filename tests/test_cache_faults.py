@@ -1,6 +1,9 @@
 """Faults of the compiled-mode cache (tetherbar.symbolic.backend.compile_function): a temporary
-directory on another filesystem, a read-only cache, a truncated or corrupted library, two
-processes compiling the same graph at once, and ``$CC`` with arguments.
+directory on another filesystem, a read-only cache, a truncated or corrupted library (or
+checksum file), a library with its right checksum that cannot be loaded, the work directories
+of killed compiles, two processes compiling the same graph at once, the key (the graph, the
+flags, the compiler), and ``$CC`` with arguments. Compiled mode without a compiler is tested
+in ``test_doctor.py``.
 
 Each fault runs in a child process where it could crash (a bus error from loading a truncated
 library kills the process that loads it): the child compiles a tiny CasADi function (about
@@ -350,6 +353,21 @@ def test_key_is_the_graph_not_the_name(tmp_path: Path, monkeypatch: pytest.Monke
     assert len(libraries(tmp_path)) == 2
     backend.compile_function(ca.Function("tb_same", [x], [x * 3]), flags=("-O1",))
     assert len(libraries(tmp_path)) == 3  # the flags are part of the key
+
+
+def test_key_includes_the_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Another compiler command (or another version of it) builds its own library."""
+    monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path))
+    monkeypatch.delenv("CC", raising=False)
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("tb_cc_key", [x], [x * 5])
+    backend.compile_function(f)
+    backend.compile_function(f)
+    assert len(libraries(tmp_path)) == 1  # the same compiler: loaded, not built again
+    monkeypatch.setenv("CC", "env gcc")
+    g = backend.compile_function(f)
+    assert g.class_name() == "External" and len(libraries(tmp_path)) == 2
+    np.testing.assert_array_equal(np.asarray(g(POINT)).ravel(), np.multiply(POINT, 5))
 
 
 @pytest.mark.parametrize("cc", ["env gcc", '"gcc" -O0', "env CCACHE_DISABLE=1 gcc"])
