@@ -26,6 +26,7 @@ from .open_loop import (
     run_open_loop,
 )
 from .plant import MujocoPlant
+from .rigid_loop import MujocoRigidOptions, fly_rigid_mujoco  # rigid vehicles (step 5)
 from .slack import SlackInterval
 
 __all__ = [
@@ -33,10 +34,12 @@ __all__ = [
     "MujocoClosedLoop",
     "MujocoOptions",
     "MujocoPlant",
+    "MujocoRigidOptions",
     "OpenLoopAgreement",
     "OpenLoopRun",
     "SlackInterval",
     "fly_mujoco",
+    "fly_rigid_mujoco",
     "model_xml",
     "open_loop_agreement",
     "perturbed_hover_forces",

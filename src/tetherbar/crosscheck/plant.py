@@ -89,6 +89,10 @@ class MujocoPlant:
         See :func:`tetherbar.crosscheck.model_xml`.
     dt : float
         MuJoCo's step, s (RK4).
+    xml : str, optional
+        A model built elsewhere with the bodies, sites and joints of ``variant`` (e.g. the
+        rigid vehicles' of :func:`tetherbar.crosscheck.rigid_mjcf.rigid_model_xml`). Default:
+        :func:`tetherbar.crosscheck.model_xml`.
 
     Attributes
     ----------
@@ -112,14 +116,21 @@ class MujocoPlant:
     """
 
     def __init__(
-        self, params: SystemParams, variant: Variant = "rigid", dt: float = DEFAULT_DT
+        self,
+        params: SystemParams,
+        variant: Variant = "rigid",
+        dt: float = DEFAULT_DT,
+        *,
+        xml: str | None = None,
     ) -> None:
         mj = load_mujoco()
         self.mujoco = mj
         self.params = check_params(params)
         self.variant: Variant = check_variant(variant)
         self.dt = check_number("dt", dt)
-        self.model = mj.MjModel.from_xml_string(model_xml(params, variant, dt=self.dt))
+        if xml is None:
+            xml = model_xml(params, variant, dt=self.dt)
+        self.model = mj.MjModel.from_xml_string(xml)
         self.data = mj.MjData(self.model)
         body = mj.mjtObj.mjOBJ_BODY
         self._body = body

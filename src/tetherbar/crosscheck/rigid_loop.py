@@ -1,0 +1,397 @@
+"""Closed loop: step 5's torque-level law (theory §9) flying MuJoCo's rigid vehicles.
+
+:class:`MujocoRigidOptions` is a :class:`tetherbar.sim.protocol.PlantSpec`: it checks a run of
+a :class:`tetherbar.TorqueController` and builds :class:`MujocoRigidClosedLoop`, which flies
+the law on the model of :func:`~tetherbar.crosscheck.rigid_mjcf.rigid_model_xml` (the vehicles
+rigid bodies on ball joints at the cables' ends, driven by a thrust along their body ``z``
+axes and body torques). :func:`fly_rigid_mujoco` runs it with the options as keywords.
+
+At every control update the law reads MuJoCo's 48-state (:meth:`MujocoRigidPlant.state`) and
+returns ``(U, tau)`` (:meth:`TorqueController.torque_command`), held until the next update
+(zero-order hold; by default every MuJoCo step). The run ends as tetherbar's own runs do: a
+domain edge of the law stops it with the status and message of :mod:`tetherbar.sim.margins`
+(``NON_FINITE`` for a non-finite command); a rigid cable that pushed (``T_i <= 0`` at a
+sample) is reported as ``CABLE_SLACK`` at the end, the trajectory flown on; MuJoCo's own
+failure is ``INTEGRATOR_FAILURE`` and a run over ``max_wall_time`` ``BUDGET_EXCEEDED``.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..control.errors import ControlDomainError, IllPosedError, NonFiniteError
+from ..control.torque import TorqueController
+from ..params import SystemParams
+from ..rigid import VehicleParams, orthogonality_drift, world_rates, zbar_of
+from ..sim.events import MAX_SAMPLES, Budget, domain_message, violation
+from ..sim.margins import MARGIN_STATUS, MARGINS
+from ..sim.protocol import cached
+from ..sim.result import Integration, SimulationResult, Status, assemble
+from ..sim.rigid import check_rigid_state
+from ..sim.simulate import simulate
+from ..state import X_RIGID_SIZE, ZBAR, check_number, shorten
+from ..symbolic import dynamics as dyn
+from .mjcf import DEFAULT_DT, check_params, load_mujoco
+from .plant import step_grid, steps_per
+from .rigid_mjcf import check_vehicles
+from .rigid_plant import MujocoRigidPlant
+
+__all__ = ["MujocoRigidOptions", "MujocoRigidClosedLoop", "fly_rigid_mujoco"]
+
+#: :func:`tetherbar.simulate`'s defaults: the options of tetherbar's own integrators, which
+#: :meth:`MujocoRigidOptions.check_run` refuses when changed.
+_DEFAULTS = inspect.signature(simulate).parameters
+
+
+@dataclass(frozen=True)
+class MujocoRigidOptions:
+    """Fly MuJoCo's rigid vehicles with a :class:`tetherbar.TorqueController`.
+
+    A :class:`tetherbar.sim.protocol.PlantSpec` (``plant=MujocoRigidOptions(...)``) that
+    builds :class:`MujocoRigidClosedLoop`; :func:`fly_rigid_mujoco` flies it. Needs the
+    optional extra ``tetherbar[mujoco]``.
+
+    Parameters
+    ----------
+    dt : float
+        MuJoCo's step, s (RK4); ``t_final`` is rounded to whole steps and ``sample_dt`` must be
+        a multiple of it.
+    control_dt : float, optional
+        Interval between control updates (zero-order hold), a multiple of ``dt``, s. Default:
+        every step.
+    vehicles : VehicleParams, optional
+        The plant's vehicles (their inertias may differ from the controller's). Default: the
+        controller's.
+
+    Notes
+    -----
+    Of a run's arguments MuJoCo honours ``t_final``, ``sample_dt``, ``progress``,
+    ``max_steps`` (checked before the run: the steps are fixed) and ``max_wall_time``;
+    ``method``, ``rtol``, ``atol``, ``max_step`` and ``dt`` (tetherbar's integrators') are
+    refused unless left at their defaults.
+    """
+
+    dt: float = DEFAULT_DT
+    control_dt: float | None = None
+    vehicles: VehicleParams | None = None
+
+    def __post_init__(self) -> None:
+        dt = check_number("MujocoRigidOptions.dt", self.dt)
+        control = check_number("MujocoRigidOptions.control_dt", self.control_dt, optional=True)
+        if control is not None:
+            steps_per("MujocoRigidOptions.control_dt", control, dt)
+        if self.vehicles is not None and not isinstance(self.vehicles, VehicleParams):
+            raise TypeError(
+                "MujocoRigidOptions.vehicles must be a tetherbar.VehicleParams or None, got "
+                f"{type(self.vehicles).__name__}"
+            )
+
+    def check_run(self, controller: Any, method: Any, args: Any) -> None:
+        """Refuse, naming it, a controller or an argument MuJoCo cannot honour; refuse a run
+        of more steps than ``MAX_SAMPLES`` or the step budget; say how to install MuJoCo if
+        it is missing."""
+        load_mujoco()
+        if not isinstance(controller, TorqueController):
+            raise TypeError(
+                "MujocoRigidOptions flies a tetherbar.TorqueController (torques on rigid "
+                f"vehicles), got {type(controller).__name__}; a tetherbar.Controller flies "
+                "tetherbar.crosscheck.MujocoOptions"
+            )
+        if method is not None:
+            raise ValueError(
+                f"method = {method!r:.80} cannot be used with MujocoRigidOptions: MuJoCo steps "
+                "by RK4 at MujocoRigidOptions.dt; omit method"
+            )
+        for name in ("rtol", "atol", "max_step", "dt"):
+            if getattr(args, name) != _DEFAULTS[name].default:
+                raise ValueError(
+                    f"{name} = {getattr(args, name)!r:.80} cannot be used with "
+                    "MujocoRigidOptions: it is an option of tetherbar's own integrators, MuJoCo "
+                    f"steps by RK4 at MujocoRigidOptions.dt = {self.dt!r}; omit {name}"
+                )
+        _, n_steps, _ = step_grid(args.t_final, self.dt, args.sample_dt)
+        args.budget().check_fixed(
+            n_steps, args.t_final, f"MuJoCo at MujocoRigidOptions.dt = {self.dt:g} s"
+        )
+
+    def initial_state(self, params: Any, zbar0: ArrayLike) -> NDArray[np.float64]:
+        """The 48-state checked: admissible for ``params``, ``R_i`` on SO(3)."""
+        return check_rigid_state(check_params(params), "zbar0", zbar0)
+
+    def build(self, params: SystemParams) -> MujocoRigidClosedLoop:
+        """The plant that flies the run."""
+        return MujocoRigidClosedLoop(check_params(params), self)
+
+
+def _sampler(controller: TorqueController, params: SystemParams) -> ca.Function:
+    """What :func:`tetherbar.sim.result.assemble` reads at each sample, as one function of
+    ``(t, x)``: step 4's diagnostics at ``zbar``, ``V1..V5``, ``W1..W5``, the heading margins,
+    the reference and the manifold residual of the plant ``params``."""
+
+    def build() -> ca.Function:
+        t, x = ca.SX.sym("t"), ca.SX.sym("x", X_RIGID_SIZE)
+        zbar = dyn.zbar_of(x)
+        d4 = controller.step4.graphs.diagnostics(t=t, zbar=zbar)
+        V, W = controller.graphs.lyapunov(t, x)
+        law = controller.graphs.torque(t=t, x=x)
+        ref = controller.reference
+        outputs = {
+            **{k: d4[k] for k in ("e_p", "cos_theta", "cos_gamma", "T_cl_norm", "n_dot_r")},
+            "V": V, "W": W, "heading_margin": law["heading_margin"],
+            "ref_p": ref.position(t), "ref_n": ref.direction(t),
+            "drift": ca.mmax(ca.fabs(dyn.constraint_residual(params, zbar))),
+        }  # fmt: skip
+        return ca.Function("mujoco_rigid_sample", [t, x], list(outputs.values()), ["t", "x"],
+                           list(outputs))  # fmt: skip
+
+    return cached(controller, "mujoco-rigid", params, build)
+
+
+def _outputs(
+    controller: TorqueController,
+    params: SystemParams,
+    ts: NDArray[np.float64],
+    xs: NDArray[np.float64],
+) -> dict[str, NDArray[np.float64]]:
+    f = _sampler(controller, params)
+    res = f.map(len(ts))(ca.DM(ts).T, ca.DM(xs.T))
+    return {f.name_out(i): np.asarray(ca.densify(res[i])).T for i in range(f.n_out())}
+
+
+def _control_error(
+    controller: TorqueController, exc: ControlDomainError, t: float, x: NDArray[np.float64]
+) -> tuple[Status, str]:
+    """The status and message of a law that left its domain at ``(t, x)`` (a non-finite value
+    first, then the first edge of :data:`tetherbar.sim.margins.MARGINS`, then the heading)."""
+    kept = "the trajectory up to that time is kept"
+    if isinstance(exc, NonFiniteError):
+        return Status.NON_FINITE, (
+            f"NON_FINITE at t = {t:.4f} s: {exc.detail}; {kept}. Try: {Status.NON_FINITE.advice}."
+        )
+    margins, _ = controller.margins(t, x)
+    full = np.concatenate([np.full(len(MARGINS) - len(margins), np.inf), margins])
+    j = violation(full)
+    if j is not None:
+        return MARGIN_STATUS[j], domain_message(j, t, float(full[j]))
+    status = Status.ILL_POSED if isinstance(exc, IllPosedError) else Status.THROTTLE_UNDEFINED
+    return status, (
+        f"{status.name} at t = {t:.4f} s: the control law left its domain ({exc.detail}); "
+        f"{kept}. Try: {status.advice}."
+    )
+
+
+def _push_message(t: float, j: int, value: float, t_last: float) -> str:
+    """The message of a run in which a rigid cable pushed (``T_i <= 0`` at a sample)."""
+    margin = MARGINS[j]
+    return (
+        f"{margin.status.name} at t = {t:.4f} s: {margin.message}: {margin.name} = "
+        f"{value:.3g} N at that sample (tensions are checked at the samples), the rigid cable "
+        f"{j + 1} pushed where a real cable would have gone slack; MuJoCo flew on, up to "
+        f"t = {t_last:.4f} s. Try: {margin.advice}."
+    )
+
+
+#: What the loop records at each sample.
+SAMPLED = ("t", "x", "U", "tau", "tensions")
+
+
+@dataclass(frozen=True)
+class MujocoRigidClosedLoop:
+    """A :class:`tetherbar.TorqueController` flying MuJoCo's rigid vehicles for ``params``:
+    the :class:`tetherbar.sim.protocol.Plant` that :class:`MujocoRigidOptions` builds.
+
+    The result is that of a rigid run of :func:`tetherbar.simulate`: ``state`` is ``zbar``
+    (``z`` and ``r_i = R_i e3`` read from MuJoCo), ``rigid_state`` the 48-state, ``U`` and
+    ``torques`` the held commands, ``omega_r`` the world-frame rates ``R_i Omega_i``,
+    ``tensions`` MuJoCo's, ``V``, ``W`` the law's ``V1..V5``, ``W1..W5``.
+    """
+
+    params: SystemParams
+    options: MujocoRigidOptions
+
+    def fly(
+        self, controller: TorqueController, x0: NDArray[np.float64], args: Any
+    ) -> SimulationResult:
+        """Fly ``controller`` from ``x0`` with the run's checked arguments ``args``."""
+        params, options = self.params, self.options
+        vehicles = options.vehicles if options.vehicles is not None else controller.vehicles
+        dt, n_steps, every_sample = step_grid(args.t_final, options.dt, args.sample_dt)
+        control = options.control_dt
+        every_control = 1 if control is None else steps_per("control_dt", control, dt)
+        budget, progress = args.budget(), args.progress
+
+        wall0 = time.perf_counter()
+        plant = MujocoRigidPlant(params, check_vehicles(vehicles), dt)
+        plant.set_state(x0)
+        samples: dict[str, list[Any]] = {k: [] for k in SAMPLED}
+        U, tau = np.zeros(2), np.zeros((2, 3))
+        x = x0
+        status, message, t_event = Status.SUCCESS, "reached t_final", None
+        pushed: tuple[float, int, float] | None = None
+        steps_done = 0
+        for k in range(n_steps + 1):
+            t = k * dt
+            control_now, sample_now = k % every_control == 0, k % every_sample == 0 or k == n_steps
+            if control_now or sample_now:
+                x = plant.state()
+            over = budget.wall_exceeded(steps_done, t)
+            if over is not None:
+                status, message, t_event = Status.BUDGET_EXCEEDED, over, t
+            if control_now and status is Status.SUCCESS:
+                try:
+                    U, tau = controller.torque_command(t, x)
+                except ControlDomainError as exc:
+                    (status, message), t_event = _control_error(controller, exc, t, x), t
+            stopping = status is not Status.SUCCESS or k == n_steps
+            if (sample_now or stopping) and (status is not Status.NON_FINITE or k == 0):
+                T = plant.tensions(U, tau)
+                for key, value in zip(SAMPLED, (t, x.copy(), U.copy(), tau.copy(), T),
+                                      strict=True):  # fmt: skip
+                    samples[key].append(value)
+                j = violation(T) if pushed is None else None
+                if j is not None:
+                    pushed = (t, j, float(T[j]))
+            if stopping:
+                break
+            plant.apply(U, tau)
+            plant.step(t)
+            steps_done += 1
+            if plant.unstable():
+                status, t_event = Status.INTEGRATOR_FAILURE, t
+                message = (
+                    f"INTEGRATOR_FAILURE at t = {t:.4f} s: MuJoCo met a non-finite acceleration "
+                    "(mjWARN_BADQACC) and reset; the trajectory up to that time is kept. Try a "
+                    "smaller dt."
+                )
+                break
+            if progress is not None:
+                progress((k + 1) * dt)
+        t_last = float(samples["t"][-1])
+        if pushed is not None and status is Status.SUCCESS:
+            status, t_event = MARGIN_STATUS[pushed[1]], pushed[0]
+            message = _push_message(*pushed, t_last)
+        arr = {key: np.array(values) for key, values in samples.items()}
+        ts, xs = arr["t"], arr["x"]
+        zbars = zbar_of(xs)
+        # MuJoCo's unit quaternions keep R_i on SO(3) to rounding; measured, not assumed
+        drift = np.atleast_1d(orthogonality_drift(xs))
+        stats_drift = float(drift.max())
+        stats: dict[str, Any] = {
+            "plant": "mujoco-rigid-vehicles",
+            "mujoco_version": plant.version,
+            "dt": dt,
+            "control_dt": dt * every_control,
+            "steps": steps_done,
+            "rotation_drift": stats_drift,
+        }
+        r = np.stack([zbars[:, ZBAR.r1], zbars[:, ZBAR.r2]], axis=1)
+        applied = {
+            "U": arr["U"],
+            "omega_r": world_rates(xs).reshape(-1, 6),
+            "u": (arr["U"][:, :, None] * r).reshape(-1, 6),
+            "tensions": arr["tensions"],
+        }
+        result = assemble(
+            Integration(ts, zbars, status, message, t_event, stats, applied),
+            _outputs(controller, params, ts, xs), vehicle=True, mode="exact", wall0=wall0,
+            reference=controller.reference, d_i=(params.d1, params.d2),
+        )  # fmt: skip
+        keep = len(result.t)
+        result.rigid_state = xs[:keep]
+        result.torques = arr["tau"][:keep]
+        result.rotation_drift = drift[:keep]
+        result.wall_time_s = time.perf_counter() - wall0
+        return result
+
+
+@dataclass(frozen=True)
+class _Run:
+    """The arguments of a run that :func:`fly_rigid_mujoco` checked (what
+    :meth:`MujocoRigidOptions.check_run` and the loop read)."""
+
+    t_final: float
+    sample_dt: float
+    progress: Callable[[float], None] | None
+    max_steps: int | None
+    max_wall_time: float | None
+    rtol: float = _DEFAULTS["rtol"].default
+    atol: float = _DEFAULTS["atol"].default
+    max_step: float = _DEFAULTS["max_step"].default
+    dt: float = _DEFAULTS["dt"].default
+
+    def budget(self) -> Budget:
+        return Budget(self.max_steps, self.max_wall_time)
+
+
+def fly_rigid_mujoco(
+    params: SystemParams,
+    controller: TorqueController,
+    x0: ArrayLike,
+    t_final: float,
+    *,
+    dt: float = DEFAULT_DT,
+    control_dt: float | None = None,
+    vehicles: VehicleParams | None = None,
+    sample_dt: float = 0.01,
+    progress: Callable[[float], None] | None = None,
+    max_wall_time: float | None = None,
+) -> SimulationResult:
+    """Step 5's torque-level law flying MuJoCo's rigid vehicles (:class:`MujocoRigidClosedLoop`).
+
+    Parameters
+    ----------
+    params : SystemParams
+        The plant (may differ from ``controller.params``).
+    controller : TorqueController
+    x0 : ndarray, shape (48,)
+        Initial state, admissible for ``params``, ``R_i`` on SO(3) (to 1e-9).
+    t_final : float
+        Duration, s (rounded to whole steps; at most ``MAX_SAMPLES`` steps).
+    dt, control_dt, vehicles
+        As :class:`MujocoRigidOptions`.
+    sample_dt : float
+        Sampling interval of the result, a multiple of ``dt``, s.
+    progress : callable, optional
+        ``progress(t)`` after each step.
+    max_wall_time : float, optional
+        Most wall-clock seconds the run may take; then ``BUDGET_EXCEEDED``.
+
+    Returns
+    -------
+    SimulationResult
+        As :func:`tetherbar.simulate` returns for a :class:`tetherbar.TorqueController`
+        (``rigid_state``, ``torques``; ``stats`` has MuJoCo's version, steps and steps).
+
+    Examples
+    --------
+    >>> import tetherbar as tb
+    >>> from tetherbar.rigid import rigid_state
+    >>> s = tb.paper.setup("exact")
+    >>> tc = tb.TorqueController(s.params, tb.VehicleParams.for_system(s.params), s.gains,
+    ...                          s.reference)
+    >>> res = fly_rigid_mujoco(s.params, tc, rigid_state(s.zbar0), 0.1, dt=1e-3)
+    >>> res.status.name, res.rigid_state.shape
+    ('SUCCESS', (11, 48))
+    """
+    params = check_params(params)
+    options = MujocoRigidOptions(dt=dt, control_dt=control_dt, vehicles=vehicles)
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be a function of t or None, got {shorten(progress)}")
+    args = _Run(
+        t_final=check_number("t_final", t_final),
+        sample_dt=check_number("sample_dt", sample_dt),
+        progress=progress,
+        max_steps=MAX_SAMPLES,
+        max_wall_time=check_number("max_wall_time", max_wall_time, optional=True),
+    )
+    options.check_run(controller, None, args)
+    x_init = check_rigid_state(params, "x0", x0)
+    return options.build(params).fly(controller, x_init, args)

@@ -1,0 +1,200 @@
+"""The system with rigid vehicles (theory §9.1) as a MuJoCo model, and its state conversions.
+
+The model (:func:`rigid_model_xml`) is the rigid-cable variant of
+:func:`tetherbar.crosscheck.model_xml` with each vehicle a rigid body of mass ``m_i`` and
+inertia ``J_i`` (:class:`tetherbar.VehicleParams`) that turns freely:
+
+- the bar on a free joint; at each attachment point ``p + d_i n`` a ball joint carrying the
+  cable body ``cable{i}``, the cable exactly rigid (theory §2), as in the point-mass model;
+- at the cable's end, ``l_i`` along it, the vehicle body ``vehicle{i}`` on its own ball joint
+  ``vehicle{i}`` at its centre of mass: the vehicle's position is the cable's end, its
+  orientation its own, three rotational degrees of freedom on top of the translational ones
+  the cable leaves it. With the cables rigid, that is a free body tied by a rigid cable. A
+  vehicle on a MuJoCo free joint would need the cable as an equality constraint, which MuJoCo
+  solves softly (``solref``): its stretch would swamp the 1e-8 m this cross-check resolves.
+- the inputs are four motors per vehicle on the site ``vehicle{i}`` (the body frame at the
+  centre of mass): ``thrust{i}`` along the body ``z`` axis (``U_i``, N) and ``roll{i}``,
+  ``pitch{i}``, ``yaw{i}`` about the body ``x``, ``y``, ``z`` axes (``tau_i``, N m). MuJoCo
+  evaluates an actuator's wrench at every stage of its RK4 step in the body's current frame,
+  as tetherbar's model applies ``U_i R_i e3`` and ``tau_i``; a wrench in ``xfrc_applied`` is a
+  world-frame force held over the step while the body turns (first order in the step).
+
+**Inertias tetherbar's model does not have.** The bar's spin inertia is that of
+:data:`~tetherbar.crosscheck.mjcf.BAR_AXIAL_INERTIA_FRACTION`, as in the point-mass model. A
+cable body now carries the small sphere inertia :data:`CABLE_INERTIA_FRACTION` ``m_i l_i^2``
+about its attachment point (and the mass :data:`CABLE_MASS_FRACTION` ``m_i`` there, MuJoCo
+wants both positive): without it the cable's spin about its own axis, against the opposite
+turn of the vehicle's ball joint, would have no inertia at all and the mass matrix would be
+singular. No torque acts about a cable's axis (two ball joints), so the spin starts and stays
+zero and plays no part; the inertia adds to the cable pendulum's by that fraction.
+
+The conversions (:func:`vehicle_joint`): the vehicle's ball joint holds its rotation relative
+to the cable, ``R_cable^T R_i``, and its angular velocity relative to the cable, in the
+vehicle's frame: ``Omega_i - R_i^T omega_cable``. MuJoCo's free and ball joints take angular
+velocities in the child's (body) frame, tetherbar's convention for ``Omega_i``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..params import SystemParams
+from ..rigid import VehicleParams
+from ..state import check_number
+from .mjcf import BAR_AXIAL_INERTIA_FRACTION, DEFAULT_DT, check_params
+
+__all__ = [
+    "ACTUATORS",
+    "CABLE_INERTIA_FRACTION",
+    "CABLE_MASS_FRACTION",
+    "check_vehicles",
+    "quat_from_matrix",
+    "rigid_model_xml",
+    "vehicle_joint",
+]
+
+#: Each cable body's sphere inertia about its attachment point, as a fraction of its cable
+#: pendulum's ``m_i l_i^2`` (as the point-mass model's vehicle spheres).
+CABLE_INERTIA_FRACTION = 1e-12
+#: Each cable body's mass, at its attachment point, as a fraction of ``m_i``.
+CABLE_MASS_FRACTION = 1e-12
+#: The actuators of vehicle ``i`` in MuJoCo's ``ctrl`` order, with the body-frame wrench each
+#: applies per unit of control (force, torque): ``U_i`` then ``tau_i``.
+ACTUATORS = (
+    ("thrust", "0 0 1 0 0 0"),
+    ("roll", "0 0 0 1 0 0"),
+    ("pitch", "0 0 0 0 1 0"),
+    ("yaw", "0 0 0 0 0 1"),
+)
+
+
+def check_vehicles(vehicles: object) -> VehicleParams:
+    """``vehicles`` if it is a :class:`tetherbar.VehicleParams`, or raise naming it."""
+    if not isinstance(vehicles, VehicleParams):
+        raise TypeError(
+            f"vehicles must be a tetherbar.VehicleParams, got {type(vehicles).__name__}"
+        )
+    return vehicles
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def rigid_model_xml(
+    params: SystemParams, vehicles: VehicleParams, *, dt: float = DEFAULT_DT
+) -> str:
+    """MJCF of the bar, the rigid cables and the two rigid vehicles with thrust and torques.
+
+    Parameters
+    ----------
+    params : SystemParams
+    vehicles : VehicleParams
+        The inertias ``J_i`` (body frame, at the centre of mass).
+    dt : float
+        The step, s (RK4).
+
+    Returns
+    -------
+    str
+        The model's XML: the bodies ``bar``, ``cable{i}``, ``vehicle{i}``, the joints ``bar``
+        (free), ``cable{i}``, ``vehicle{i}`` (ball), the sites ``attach{i}`` and
+        ``vehicle{i}``, and the motors of :data:`ACTUATORS` (``thrust1``, ``roll1``, ...).
+
+    Examples
+    --------
+    >>> import tetherbar as tb
+    >>> xml = rigid_model_xml(tb.SystemParams.paper(), tb.VehicleParams())
+    >>> '<joint name="vehicle2" type="ball"/>' in xml, xml.count("<motor ")
+    (True, 8)
+    """
+    P = check_params(params)
+    V = check_vehicles(vehicles)
+    dt = check_number("dt", dt)
+    J_axial = BAR_AXIAL_INERTIA_FRACTION * P.J
+    half = max(abs(P.d1), abs(P.d2), 0.05)
+    lines = [
+        '<mujoco model="tetherbar-rigid-vehicles">',
+        '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
+        f'  <option timestep="{_f(dt)}" integrator="RK4" gravity="0 0 {_f(-P.g)}">',
+        '    <flag contact="disable"/>',
+        "  </option>",
+        "  <worldbody>",
+        '    <body name="bar" pos="0 0 0">',
+        '      <freejoint name="bar"/>',
+        f'      <inertial pos="0 0 0" mass="{_f(P.m)}" '
+        f'diaginertia="{_f(J_axial)} {_f(P.J)} {_f(P.J)}"/>',
+        f'      <geom type="capsule" fromto="{_f(-half)} 0 0 {_f(half)} 0 0" size="0.01"/>',
+        f'      <site name="attach1" pos="{_f(P.d1)} 0 0" size="0.02"/>',
+        f'      <site name="attach2" pos="{_f(P.d2)} 0 0" size="0.02"/>',
+    ]
+    actuators = []
+    for i, (m_i, d_i, l_i) in enumerate(((P.m1, P.d1, P.l1), (P.m2, P.d2, P.l2)), start=1):
+        J = V.J_array(i - 1)
+        full = " ".join(_f(c) for c in (J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]))
+        cable_inertia = _f(CABLE_INERTIA_FRACTION * m_i * l_i**2)
+        lines += [
+            f'      <body name="cable{i}" pos="{_f(d_i)} 0 0">',
+            f'        <joint name="cable{i}" type="ball"/>',
+            f'        <inertial pos="0 0 0" mass="{_f(CABLE_MASS_FRACTION * m_i)}" '
+            f'diaginertia="{cable_inertia} {cable_inertia} {cable_inertia}"/>',
+            f'        <geom type="capsule" fromto="0 0 0 0 0 {_f(l_i)}" size="0.003"/>',
+            f'        <body name="vehicle{i}" pos="0 0 {_f(l_i)}">',
+            f'          <joint name="vehicle{i}" type="ball"/>',
+            f'          <inertial pos="0 0 0" mass="{_f(m_i)}" fullinertia="{full}"/>',
+            '          <geom type="box" size="0.16 0.16 0.02"/>',
+            f'          <site name="vehicle{i}" size="0.01"/>',
+            "        </body>",
+            "      </body>",
+        ]
+        actuators += [
+            f'    <motor name="{name}{i}" site="vehicle{i}" gear="{gear}"/>'
+            for name, gear in ACTUATORS
+        ]
+    lines += ["    </body>", "  </worldbody>", "  <actuator>", *actuators, "  </actuator>"]
+    lines.append("</mujoco>")
+    return "\n".join(lines) + "\n"
+
+
+def quat_from_matrix(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The unit quaternion ``(w, x, y, z)`` of a rotation matrix, ``w >= 0``.
+
+    Shepperd's method: the largest of the four squared components is taken from the trace or
+    a diagonal entry, so no branch divides by a small number.
+    """
+    m = np.asarray(R, dtype=float)
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    squares = np.array([1.0 + trace, 1.0 + 2 * m[0, 0] - trace, 1.0 + 2 * m[1, 1] - trace,
+                        1.0 + 2 * m[2, 2] - trace])  # fmt: skip
+    k = int(np.argmax(squares))
+    s = 2.0 * np.sqrt(squares[k])  # 4 |q_k|
+    if k == 0:
+        q = [s / 4, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif k == 1:
+        q = [(m[2, 1] - m[1, 2]) / s, s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif k == 2:
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s]
+    else:
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4]
+    out = np.array(q)
+    out /= np.linalg.norm(out)
+    return out if out[0] >= 0.0 else -out
+
+
+def vehicle_joint(
+    R_cable: NDArray[np.float64],
+    omega_cable: NDArray[np.float64],
+    R_i: NDArray[np.float64],
+    Omega_i: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The vehicle's ball joint: its rotation relative to the cable (quaternion) and its
+    angular velocity relative to the cable in the vehicle's frame (MuJoCo's ``qpos``,
+    ``qvel`` of a ball joint).
+
+    ``R_cable``, ``omega_cable`` are the cable body's rotation and world-frame angular
+    velocity; ``R_i``, ``Omega_i`` the vehicle's rotation (body to world) and body-frame
+    angular velocity.
+    """
+    q_rel = quat_from_matrix(R_cable.T @ R_i)
+    return q_rel, Omega_i - R_i.T @ omega_cable
