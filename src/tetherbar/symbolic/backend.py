@@ -490,8 +490,10 @@ def compile_uncached(
 
     Raises
     ------
-    ValueError, NoCompilerError
-        From :func:`find_compiler`.
+    ValueError
+        ``$CC`` is not a command line (:func:`find_compiler`).
+    NoCompilerError
+        No C compiler is found (:func:`find_compiler`).
     subprocess.CalledProcessError
         The compiler failed (its output is in ``stderr``).
     OSError
