@@ -7,7 +7,8 @@ Exit status (every command; :data:`EXIT_OK` ... :data:`EXIT_BUG`):
 - 0: success;
 - 1: a run left the model's domain (a cable went slack, ``n_i . r_i`` reached 0, a desired
   cable force vanished...); what was computed up to then is written, and the message says
-  what happened, when and what to try. Nothing else exits with 1;
+  what happened, when and what to try; ``tetherbar doctor`` exits with 1 when compiled mode
+  does not work here. Nothing else exits with 1;
 - 2: bad input: an unknown command or option, a bad value (the message names the option or
   the scenario's dotted key), a file that cannot be read or written. One line on stderr (with
   the command's usage for a bad option), never a traceback;
@@ -86,7 +87,8 @@ _EPILOG = """\
 exit status:
   0    success
   1    a run left the model's domain (slack cable, n_i . r_i = 0, ...): the files up to
-       that time are written and the message says what happened and what to try
+       that time are written and the message says what happened and what to try;
+       `tetherbar doctor`: compiled mode does not work here
   2    bad input: an unknown command or option, a bad value (the message names the
        option or the scenario's dotted key), a file that cannot be read or written
   3    an unexpected error (a bug): the traceback goes to a log file in

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..symbolic.backend import cache_problem
+from ..symbolic.backend import cache_problem, compiler_problem
 from .definition import SweepDefinition
 from .errors import SweepError
 from .executors import dask_rows, default_workers, pool_rows, serial_rows
@@ -110,6 +110,8 @@ def _run_locked(
     store = Store(out / DB_NAME, definition)
     if definition.simulation.get("compiled") and (problem := cache_problem()) is not None:
         warnings.warn(problem, RuntimeWarning, stacklevel=3)  # the workers' are silenced
+    if definition.simulation.get("compiled") and (problem := compiler_problem()) is not None:
+        warnings.warn(problem, RuntimeWarning, stacklevel=3)  # no compiler: the interpreter
     try:
         (out / RESOLVED_NAME).write_text(definition.to_toml(), encoding="utf-8")
         done = store.done()
