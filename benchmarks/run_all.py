@@ -12,6 +12,7 @@ import statistics
 import time
 
 import numpy as np
+import rotorpy_crosscheck
 import torque_controller
 from _machine import cpu_model
 
@@ -75,6 +76,8 @@ def main() -> None:
     _ = np
     print("\n## step 5, the torque-level law (benchmarks/torque_controller.py)\n")
     torque_controller.main()
+    print("\n## RotorPy's quadrotors on the bar (benchmarks/rotorpy_crosscheck.py)\n")
+    rotorpy_crosscheck.main([])
 
 
 if __name__ == "__main__":
