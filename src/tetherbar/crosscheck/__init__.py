@@ -27,6 +27,7 @@ from .open_loop import (
 )
 from .plant import MujocoPlant
 from .rigid_loop import MujocoRigidOptions, fly_rigid_mujoco  # rigid vehicles (step 5)
+from .rotorpy_plant import RotorpyOptions, fly_rotorpy  # RotorPy's quadrotors (optional extra)
 from .slack import SlackInterval
 
 __all__ = [
@@ -37,9 +38,11 @@ __all__ = [
     "MujocoRigidOptions",
     "OpenLoopAgreement",
     "OpenLoopRun",
+    "RotorpyOptions",
     "SlackInterval",
     "fly_mujoco",
     "fly_rigid_mujoco",
+    "fly_rotorpy",
     "model_xml",
     "open_loop_agreement",
     "perturbed_hover_forces",
