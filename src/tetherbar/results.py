@@ -1,5 +1,11 @@
 """Saving and loading a :class:`~tetherbar.SimulationResult` (one ``.npz`` file, lossless).
 
+The archive holds one array per sampled field of the result (sample axis first) and ``meta``,
+the JSON of the status, message, statistics and ``units``: each array's unit (SI; ``1`` for a
+dimensionless one), or the units of its columns in layout order. A run with rigid vehicles
+adds ``rigid_state`` (N, 48), ``torques`` (N, 2, 3) and ``rotation_drift`` (N,), and on the
+rotor-level plant ``rotor_speeds`` (N, 2, 4).
+
 :func:`load_result` checks what it reads before trusting it: a file that is not an ``.npz``
 archive, a missing or unknown-shaped array, a wrong dtype, samples that disagree in number,
 times that are not finite and increasing, or metadata that is not what :func:`save_result`
@@ -31,28 +37,42 @@ import numpy as np
 
 from .sim.result import SimulationResult, Status
 
-__all__ = ["save_result", "load_result", "ResultFileError", "MAX_BYTES"]
+__all__ = ["save_result", "load_result", "ResultFileError", "MAX_BYTES", "UNITS"]
 
-_ARRAYS = ("t", "state", "U", "omega_r", "u", "tensions", "e_p", "theta", "gamma", "V", "W",
-           "T_cl_norm", "n_dot_r", "constraint_drift")  # fmt: skip
 #: Per array: the shapes allowed after the sample axis (vehicle loop first, then the fully
-#: actuated loop), and whether the array may be absent (``None`` in the result).
-_LAYOUT: dict[str, tuple[tuple[tuple[int, ...], ...], bool]] = {
-    "t": (((),), False),
-    "state": (((30,), (24,)), False),
-    "U": (((2,),), True),
-    "omega_r": (((2, 3),), True),
-    "u": (((6,),), False),
-    "tensions": (((2,),), False),
-    "e_p": (((3,),), False),
-    "theta": (((),), False),
-    "gamma": (((2,),), True),
-    "V": (((5,), (4,), (3,), (0,)), False),
-    "W": (((5,), (4,), (3,), (0,)), False),
-    "T_cl_norm": (((2,),), False),
-    "n_dot_r": (((2,),), True),
-    "constraint_drift": (((),), False),
-}
+#: actuated loop), whether the array may be absent (``None`` in the result), and its unit as
+#: written to ``meta["units"]``.
+_LAYOUT: dict[str, tuple[tuple[tuple[int, ...], ...], bool, str]] = {
+    "t": (((),), False, "s"),
+    "state": (((30,), (24,)), False,
+              "z = (p m, n 1, p1 m, p2 m, v m/s, omega rad/s, v1 m/s, v2 m/s), then r1, r2: 1"),
+    "U": (((2,),), True, "N"),
+    "omega_r": (((2, 3),), True, "rad/s"),
+    "u": (((6,),), False, "N"),
+    "tensions": (((2,),), False, "N"),
+    "e_p": (((3,),), False, "m"),
+    "theta": (((),), False, "rad"),
+    "gamma": (((2,),), True, "rad"),
+    "V": (((5,), (4,), (3,), (0,)), False, "V1..V5, each in its own unit (theory §5, §9.5)"),
+    "W": (((5,), (4,), (3,), (0,)), False, "W1..W5: the unit of V_k per s"),
+    "T_cl_norm": (((2,),), False, "N"),
+    "n_dot_r": (((2,),), True, "1"),
+    "constraint_drift": (((),), False, "m, 1 (largest entry of the manifold residual)"),
+    "rigid_state": (((48,),), True,
+                    "z as state (24), R1, R2 row-major (9 each): 1, Omega1, Omega2 body frame "
+                    "(3 each): rad/s"),
+    "torques": (((2, 3),), True, "N m (body frame)"),
+    "rotation_drift": (((),), True, "1 (max |R_i^T R_i - I|)"),
+    "rotor_speeds": (((2, 4),), True, "rad/s"),
+}  # fmt: skip
+#: Written together by a run with rigid vehicles (:class:`tetherbar.sim.rigid.RigidPlant`).
+_RIGID = ("rigid_state", "torques", "rotation_drift")
+#: The arrays of every run (those of rigid vehicles and rotors are ``None`` elsewhere).
+_ARRAYS = tuple(k for k in _LAYOUT if k not in (*_RIGID, "rotor_speeds"))
+#: Every array a result file may hold.
+_ALL_ARRAYS = (*_ARRAYS, *_RIGID, "rotor_speeds")
+#: The unit of every array, as written to ``meta["units"]``.
+UNITS: dict[str, str] = {key: unit for key, (_, _, unit) in _LAYOUT.items()}
 #: The largest total size of the arrays of a result file that :func:`load_result` reads, bytes.
 MAX_BYTES = 2**31
 #: What reading a damaged archive member may raise.
@@ -83,7 +103,7 @@ class ResultFileError(ValueError):
 def save_result(result: SimulationResult, path: str | Path) -> Path:
     """Write every field of ``result`` to ``path`` (``.npz``); returns the path."""
     path = Path(path)
-    arrays = {k: getattr(result, k) for k in _ARRAYS if getattr(result, k) is not None}
+    arrays = {k: getattr(result, k) for k in _ALL_ARRAYS if getattr(result, k) is not None}
     meta = {
         "status": result.status.name,
         "message": result.message,
@@ -92,6 +112,7 @@ def save_result(result: SimulationResult, path: str | Path) -> Path:
         "mode": result.mode,
         "stats": result.stats,
         "d_i": None if result.d_i is None else list(result.d_i),
+        "units": {k: UNITS[k] for k in arrays},
     }
     np.savez_compressed(path, meta=np.array(json.dumps(meta)), **arrays)
     return path
@@ -159,6 +180,14 @@ def _check_meta(path: Path, text: str) -> dict[str, Any]:
             path, f"expected two finite numbers (d1, d2 in m) or null, got {str(d_i)[:80]}",
             "meta.d_i",
         )  # fmt: skip
+    units = meta.get("units")  # absent in files written before units were recorded
+    if units is not None and not (
+        isinstance(units, dict) and all(isinstance(u, str) for u in units.values())
+    ):
+        raise ResultFileError(
+            path, f"expected an object of unit strings by array, got {str(units)[:80]}",
+            "meta.units",
+        )  # fmt: skip
     return meta
 
 
@@ -192,7 +221,7 @@ def load_result(path: str | Path) -> SimulationResult:
                 "meta",
             )  # fmt: skip
         headers: dict[str, tuple[tuple[int, ...], np.dtype[Any]]] = {}
-        for key in ("meta", *_ARRAYS):
+        for key in ("meta", *_ALL_ARRAYS):
             if key not in members:
                 if key != "meta" and not _LAYOUT[key][1]:
                     raise ResultFileError(path, "missing array", key)
@@ -216,7 +245,7 @@ def load_result(path: str | Path) -> SimulationResult:
             except _READ_ERRORS as exc:
                 raise ResultFileError(path, f"not a readable array ({exc})", key) from None
     meta = _check_meta(path, str(values.pop("meta")))
-    fields: dict[str, Any] = {k: None for k in _ARRAYS}
+    fields: dict[str, Any] = {k: None for k in _ALL_ARRAYS}
     fields.update({k: np.asarray(v, dtype=np.float64) for k, v in values.items()})
     t = fields["t"]
     if not np.all(np.isfinite(t)):
@@ -274,3 +303,20 @@ def _check_headers(path: Path, headers: dict[str, tuple[tuple[int, ...], np.dtyp
                 f"{_show_shape(headers['state'][0])} (V, W have 4 columns with 30 state "
                 "columns, 5 for rigid vehicles, 3 with 24)", key,
             )  # fmt: skip
+    present = [key for key in _RIGID if key in headers]
+    if present and len(present) != len(_RIGID):
+        missing = next(key for key in _RIGID if key not in headers)
+        raise ResultFileError(
+            path, f"missing array: a run with rigid vehicles writes {', '.join(_RIGID)} "
+            f"together, found only {', '.join(present)}", missing,
+        )  # fmt: skip
+    if present and not vehicle:
+        raise ResultFileError(
+            path, f"rigid vehicles need state with 30 columns (zbar), got "
+            f"{_show_shape(headers['state'][0])}", "rigid_state",
+        )  # fmt: skip
+    if "rotor_speeds" in headers and not present:
+        raise ResultFileError(
+            path, "rotor speeds without rigid_state: only a run with rigid vehicles on the "
+            "rotor-level plant writes them", "rotor_speeds",
+        )  # fmt: skip
