@@ -11,6 +11,7 @@ import platform
 import statistics
 import time
 
+import mujoco_rigid
 import numpy as np
 import rotorpy_crosscheck
 import torque_controller
@@ -76,6 +77,7 @@ def main() -> None:
     _ = np
     print("\n## step 5, the torque-level law (benchmarks/torque_controller.py)\n")
     torque_controller.main()
+    mujoco_rigid.main(t_final=10.0, quick=True)  # prints a skip without mujoco
     print("\n## RotorPy's quadrotors on the bar (benchmarks/rotorpy_crosscheck.py)\n")
     rotorpy_crosscheck.main([])
 

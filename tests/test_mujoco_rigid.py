@@ -31,7 +31,11 @@ mujoco = pytest.importorskip(
     "mujoco", reason="the mujoco wheel is not installed (pip install 'tetherbar[mujoco]')"
 )
 
-from tetherbar.crosscheck import MujocoRigidOptions, fly_rigid_mujoco  # noqa: E402
+from tetherbar.crosscheck import (  # noqa: E402
+    MujocoOptions,
+    MujocoRigidOptions,
+    fly_rigid_mujoco,
+)
 from tetherbar.crosscheck.rigid_mjcf import rigid_model_xml  # noqa: E402
 from tetherbar.crosscheck.rigid_plant import (  # noqa: E402
     MujocoRigidPlant,
@@ -277,21 +281,29 @@ def test_options_are_a_plant_spec_and_refuse_what_mujoco_cannot_honour(circle):
     tc, x0, _ = circle
     opts = MujocoRigidOptions(dt=1e-3)
     assert isinstance(opts, PlantSpec)
-
-    class Args:
-        t_final, sample_dt, rtol, atol, max_step, dt = 0.1, 0.01, 1e-10, 1e-10, np.inf, 0.01
-        budget = staticmethod(lambda: tb.sim.events.Budget(None, None))
-
-    opts.check_run(tc, None, Args())  # accepted
+    opts.check_run(tc, None, RunArgs())  # accepted
     with pytest.raises(ValueError, match="method"):
-        opts.check_run(tc, "DOP853", Args())
-    Args.rtol = 1e-6
+        opts.check_run(tc, "DOP853", RunArgs())
     with pytest.raises(ValueError, match="rtol"):
-        opts.check_run(tc, None, Args())
+        opts.check_run(tc, None, RunArgs(rtol=1e-6))
     np.testing.assert_array_equal(opts.initial_state(tc.params, x0), x0)
 
 
+class RunArgs:
+    """The checked arguments of a run, as tetherbar.simulate hands them to a PlantSpec."""
+
+    def __init__(self, **changes):
+        self.t_final, self.sample_dt, self.rtol, self.atol = 0.1, 0.01, 1e-10, 1e-10
+        self.max_step, self.dt = np.inf, 0.01
+        self.__dict__.update(changes)
+
+    def budget(self):
+        return tb.sim.events.Budget(None, None)
+
+
 BAD = [
+    (lambda tc, x0: MujocoOptions(dt=1e-3).check_run(tc, None, RunArgs()), TypeError,
+     "MujocoRigidOptions"),
     # (callable, exception, what the message must name)
     (lambda tc, x0: MujocoRigidOptions(dt=-1e-3), ValueError, "MujocoRigidOptions.dt"),
     (lambda tc, x0: MujocoRigidOptions(dt=1e-3, control_dt=1.5e-3), ValueError,

@@ -112,6 +112,12 @@ class MujocoOptions:
         refuse a run of more steps than ``MAX_SAMPLES`` or than the step budget; say how to
         install MuJoCo if it is missing."""
         load_mujoco()
+        if not isinstance(controller, Controller):
+            raise TypeError(
+                "MujocoOptions flies a tetherbar.Controller (point-mass vehicles), got "
+                f"{type(controller).__name__}; a tetherbar.TorqueController flies "
+                "tetherbar.crosscheck.MujocoRigidOptions (rigid vehicles)"
+            )
         if method is not None:
             raise ValueError(
                 f"method = {method!r:.80} cannot be used with MujocoOptions: MuJoCo steps by "
