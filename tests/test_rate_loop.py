@@ -256,3 +256,69 @@ def test_gain_where_it_breaks(gain, ok):
         assert np.linalg.norm(res.e_p[-1]) < 1e-2 / gain
     else:
         assert res.status is tb.Status.THROTTLE_UNDEFINED and res.t[-1] < 10.0
+
+
+# --- the scenario files: vehicles.law = "rate-loop" ---------------------------------------------
+
+
+def test_the_preset_builds_the_rate_loop_and_its_start():
+    """paper-circle-rate-loop: step 4 behind a 500-Hz PID on the rotors, from the paper's state
+    with the loop's rate command as body rates (no rate error at t = 0); law = "torque" on the
+    same file is step 5 (the rate-loop keys dropped)."""
+    scenario = load_scenario("paper-circle-rate-loop")
+    rl = scenario.controller()
+    assert isinstance(rl, RateLoopController)
+    assert (rl.rate_hz, rl.rate_gain, rl.integral_gain, rl.derivative_gain) == (
+        500.0, 50.0, 100.0, 0.5,
+    )  # fmt: skip
+    assert scenario.rotor_options() is not None
+    x0 = scenario.initial_state(rl)
+    cmd = np.asarray(rl.graphs.rate_command(0.0, x0)).ravel()
+    np.testing.assert_allclose(np.concatenate([x0[XR.Omega1], x0[XR.Omega2]]), cmd, rtol=1e-12)
+    torque = load_scenario("paper-circle-rate-loop", ["vehicles.law=torque"]).controller()
+    assert isinstance(torque, tb.TorqueController)
+
+
+def test_the_preset_runs_its_first_second():
+    res = load_scenario("paper-circle-rate-loop", ["duration=1.0"]).simulate()
+    assert res.status is tb.Status.SUCCESS, res.message
+    assert res.stats["method"] == "zoh-rk4" and res.rotor_speeds is not None
+
+
+BAD_SCENARIOS = [
+    # (--set overrides on paper-circle-rate-loop, the dotted key the error must name)
+    (["vehicles.law=pid"], "vehicles.law"),
+    (["vehicles.rate_hz=5"], "vehicles.rate_hz"),
+    # a derivative term needs a sampled loop: the key named is rate_hz when it is given with --set
+    (["vehicles.rate_hz=0"], "vehicles.rate_hz"),
+    (["vehicles.rate_derivative_gain=0.2", "vehicles.rate_hz=0"], "vehicles.rate_hz"),
+    (["vehicles.rate_derivative_gain=1.5"], "vehicles.rate_derivative_gain"),
+    (["vehicles.rate_gain=0"], "vehicles.rate_gain"),
+    (["vehicles.rate_integral_gain=-1"], "vehicles.rate_integral_gain"),
+    (["vehicles.k_w=60"], "vehicles.k_w"),
+    (["vehicles.law=torque", "vehicles.rate_gain=50"], "vehicles.rate_gain"),
+    (["duration=3000", "vehicles.rate_hz=1000"], "vehicles.rate_hz"),
+]
+
+
+@pytest.mark.parametrize(("overrides", "key"), BAD_SCENARIOS)
+def test_bad_rate_loop_keys_are_refused_naming_the_key(overrides, key):
+    from tetherbar.config import ScenarioError
+
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("paper-circle-rate-loop", overrides)
+    assert info.value.key == key, str(info.value)
+    assert key in str(info.value) and len(str(info.value)) < 400
+
+
+@pytest.mark.parametrize(("overrides", "key"), BAD_SCENARIOS[:3])
+def test_bad_rate_loop_keys_on_the_command_line(overrides, key, capsys, tmp_path):
+    """Exit 2, the key named on stderr, no traceback."""
+    from tetherbar.cli.app import main
+
+    argv = ["simulate", "paper-circle-rate-loop", "--out", str(tmp_path / "out"), "--quiet"]
+    for item in overrides:
+        argv += ["--set", item]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert key in err and "Traceback" not in err

@@ -24,8 +24,8 @@ from tetherbar import state
 from tetherbar.cli.commands._shared import ProgressBar
 from tetherbar.config import ScenarioError, load_scenario, parse_scenario, value_text
 
-PRESETS = ["figure-eight", "hover-step", "paper-circle", "paper-circle-rigid", "paper-fig4",
-           "point-to-point"]  # fmt: skip
+PRESETS = ["figure-eight", "hover-step", "paper-circle", "paper-circle-rate-loop",
+           "paper-circle-rigid", "paper-fig4", "point-to-point"]  # fmt: skip
 #: The paper's circle with rigid vehicles on the rotor plant, from the paper's state with the
 #: desired body rates: every other key of [vehicles] and [rotors] at its default.
 RIGID = {"vehicles": {"initial_rates": "desired"}, "rotors": {}}
@@ -377,11 +377,14 @@ def test_resolved_toml_documents_every_key() -> None:
     assert "[plant]" in text
     assert max(len(line) for line in text.splitlines()) <= 100
     rigid = parse_scenario(RIGID).to_toml()
+    rate_loop = parse_scenario({**RIGID, "vehicles": {"law": "rate-loop"}}).to_toml()
     for key in sc.SCHEMA:
         table, _, name = key.rpartition(".")
         if table in sc.OPTIONAL_TABLES:
-            assert f"\n{name} = " in rigid, key
-    assert max(len(line) for line in rigid.splitlines()) <= 100
+            only = sc.SCHEMA[key].only_for
+            text = rate_loop if only is not None and "rate-loop" in only[1] else rigid
+            assert f"\n{name} = " in text, key
+    assert max(len(line) for t in (rigid, rate_loop) for line in t.splitlines()) <= 100
 
 
 # --- rigid vehicles: the [vehicles] and [rotors] tables ------------------------------------------

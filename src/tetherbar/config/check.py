@@ -212,7 +212,7 @@ def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
 
 
 #: The keys that choose which other keys of their table exist.
-SELECTORS = ("reference.kind", "initial.kind")
+SELECTORS = ("reference.kind", "initial.kind", "vehicles.law")
 
 
 def drop_other_kind(

@@ -31,6 +31,7 @@ __all__ = [
     "check_pose",
     "check_well_posed",
     "check_rigid",
+    "check_rate_loop",
 ]
 
 
@@ -224,8 +225,36 @@ def check_rigid(
                 .replace("VehicleParams.inertia[1]", "it")
             )
             raise ScenarioError(f"{key} = {show(resolved[key])}{how}: {message}", key) from None
+    if resolved["vehicles.law"] == "rate-loop":
+        check_rate_loop(resolved, given, note)
     if scenario.rotors is not None:
         try:
             scenario.rotor_options()
         except (TypeError, ValueError) as exc:
             raise ScenarioError(f"rotors: {exc}", "rotors.enabled") from None
+
+
+def check_rate_loop(
+    resolved: Mapping[str, Any], given: Mapping[str, int], note: Callable[[str], str]
+) -> None:
+    """The rate loop's keys together: a derivative term needs a sampled loop, and a sampled
+    loop at most :data:`MAX_CONTROL_PERIODS` periods."""
+    rate, kd = resolved["vehicles.rate_hz"], resolved["vehicles.rate_derivative_gain"]
+    if rate == 0 and kd > 0:
+        key = given_key(("vehicles.rate_derivative_gain", "vehicles.rate_hz"), given,
+                        "vehicles.rate_derivative_gain")  # fmt: skip
+        raise ScenarioError(
+            f"{key} = {show(resolved[key])}{note(key)}: a derivative term "
+            f"(vehicles.rate_derivative_gain = {kd:g}) needs a sampled rate loop; expected "
+            "vehicles.rate_hz > 0 (Hz) or vehicles.rate_derivative_gain = 0",
+            key,
+        )
+    periods = rate * resolved["duration"]
+    if periods > MAX_CONTROL_PERIODS:
+        key = given_key(("duration", "vehicles.rate_hz"), given, "vehicles.rate_hz")
+        raise ScenarioError(
+            f"{key} = {show(resolved[key])}{note(key)}: duration * vehicles.rate_hz = "
+            f"{periods:.3g} control periods; expected at most {MAX_CONTROL_PERIODS:.0e}: "
+            "shorten the run or lower the rate",
+            key,
+        )

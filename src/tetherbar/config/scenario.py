@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control import Controller
+from ..control.rate_loop import RateLoopController
 from ..control.torque import TorqueController
 from ..control.wellposedness import WellPosedness, well_posedness
 from ..params import Gains, ParamsError, SystemParams
@@ -79,6 +80,9 @@ from .rules import (
 )
 from .schema import GAIN_NAMES, OPTIONAL_TABLES, PARAM_NAMES, SCHEMA, TABLES, ScenarioError
 from .toml import dumps, loads, read_text, show, value_text
+
+#: The laws of rigid vehicles: step 5 (torques), or step 4 behind a body-rate loop.
+RigidLaw = TorqueController | RateLoopController
 
 if TYPE_CHECKING:
     from ..rigid import VehicleParams
@@ -147,8 +151,9 @@ class Scenario:
         The ``[plant]`` table: thrust limit, lags, sampled-data control, noise, wind,
         parameter mismatch, slack-cable handling (all off by default).
     vehicles : dict or None
-        The ``[vehicles]`` table (inertias, step 5's gains, the headings): the vehicles are
-        rigid bodies flown by :class:`tetherbar.TorqueController` on a 48-entry state. ``None``
+        The ``[vehicles]`` table (inertias, the law and its gains, the headings): the vehicles
+        are rigid bodies on a 48-entry state, flown by :class:`tetherbar.TorqueController` or,
+        with ``law = "rate-loop"``, by :class:`tetherbar.control.RateLoopController`. ``None``
         (no such table): the point-mass vehicles of step 4, as before.
     rotors : dict or None
         The ``[rotors]`` table (needs ``[vehicles]``): with ``enabled`` the vehicles fly on the
@@ -250,11 +255,25 @@ class Scenario:
             )
         )
 
-    def controller(self, *, compiled: bool | None = None) -> Controller | TorqueController:
+    def controller(self, *, compiled: bool | None = None) -> Controller | RigidLaw:
         """The controller: ``params``, ``gains``, the reference, ``mode`` and ``throttle``; with a
         ``[vehicles]`` table, :class:`tetherbar.TorqueController` (step 5 and the yaw law) with
-        that table's inertias, gains and headings."""
+        that table's inertias, gains and headings, or with ``vehicles.law = "rate-loop"``
+        :class:`tetherbar.control.RateLoopController` (step 4 behind the table's body-rate
+        loop)."""
         use_c = self.compiled if compiled is None else compiled
+        if self.vehicles is not None and self.vehicles.get("law") == "rate-loop":
+            v = self.vehicles
+            step4 = Controller(self.params, self.gains, self.build_reference(), mode=self.mode,
+                               throttle=self.throttle, compiled=use_c)  # fmt: skip
+            return RateLoopController(
+                step4,
+                self.vehicle_params(),
+                v["rate_gain"],
+                integral_gain=v["rate_integral_gain"],
+                derivative_gain=v["rate_derivative_gain"],
+                rate_hz=v["rate_hz"] or None,
+            )
         if self.vehicles is not None:
             v = self.vehicles
             psi = self.headings()
@@ -279,41 +298,46 @@ class Scenario:
             compiled=use_c,
         )
 
-    def initial_state(
-        self, controller: Controller | TorqueController | None = None
-    ) -> NDArray[np.float64]:
+    def initial_state(self, controller: Controller | RigidLaw | None = None) -> NDArray[np.float64]:
         """``zbar0`` (30,): the ``[initial]`` table's state (``equilibrium`` needs the controller,
         built here if not given). With a ``[vehicles]`` table, the 48-entry state: ``z`` of that
         state, each ``R_i`` with the thrust axis ``r_i`` and the heading ``psi*_i`` (zero yaw
         error, :func:`tetherbar.rigid.rigid_state`), ``Omega_i = 0`` or, with
         ``vehicles.initial_rates = "desired"``, the desired rates (``equilibrium``: the torque
-        controller's)."""
+        controller's; for a rate loop, step 4's equilibrium with the loop's rate command)."""
         from ..rigid import rigid_state
 
         kind = self.initial["kind"]
-        if kind == "equilibrium":
+        rate_loop = self.vehicles is not None and self.vehicles.get("law") == "rate-loop"
+        if kind == "equilibrium" and not rate_loop:
             ctrl = controller if controller is not None else self.controller()
-            return np.asarray(ctrl.equilibrium(0.0), dtype=float).copy()
+            if not isinstance(ctrl, RateLoopController):
+                return np.asarray(ctrl.equilibrium(0.0), dtype=float).copy()
         zbar0 = self.zbar_state()
         if self.vehicles is None:
             return zbar0
         x0 = rigid_state(zbar0, self.headings())
-        if self.vehicles["initial_rates"] == "desired":
+        if self.vehicles["initial_rates"] == "desired" or kind == "equilibrium":
             x0 = self._desired_rates(x0, controller)
         return x0
 
     def _desired_rates(
-        self, x0: NDArray[np.float64], controller: Controller | TorqueController | None
+        self, x0: NDArray[np.float64], controller: Controller | RigidLaw | None
     ) -> NDArray[np.float64]:
-        """``x0`` with ``Omega_i = R_i^T omega_di(0, x0)``: no rate error at the start."""
+        """``x0`` with ``Omega_i = R_i^T omega_di(0, x0)`` (step 5's desired rates), or for a
+        rate loop its command ``R_i^T omega_ri(0, x0)``: no rate error at the start."""
         from ..rigid import rotations
         from ..state import XR, pair
 
-        ctrl = controller if isinstance(controller, TorqueController) else self.controller()
+        ctrl = controller if isinstance(controller, RigidLaw) else self.controller()
+        x = x0.copy()
+        if isinstance(ctrl, RateLoopController):
+            cmd = pair(np.asarray(ctrl.graphs.rate_command(0.0, x0), dtype=float).ravel())
+            x[XR.Omega1], x[XR.Omega2] = cmd[0], cmd[1]
+            return x
         assert isinstance(ctrl, TorqueController)
         w_d = pair(np.asarray(ctrl.graphs.desired_rate(0.0, x0), dtype=float).ravel())
         R = rotations(x0)
-        x = x0.copy()
         x[XR.Omega1], x[XR.Omega2] = R[0].T @ w_d[0], R[1].T @ w_d[1]
         return x
 
@@ -414,7 +438,7 @@ class Scenario:
     def simulate(
         self,
         *,
-        controller: Controller | TorqueController | None = None,
+        controller: Controller | RigidLaw | None = None,
         progress: Callable[[float], None] | None = None,
     ) -> SimulationResult:
         """Run the scenario: :func:`tetherbar.simulate` with its controller, initial state,

@@ -28,6 +28,7 @@ __all__ = [
     "TABLES",
     "OPTIONAL_TABLES",
     "REFERENCE_KINDS",
+    "LAWS",
     "INITIAL_KINDS",
     "METHODS",
     "MAX_DURATION",
@@ -50,8 +51,9 @@ __all__ = [
 #: Tables of a scenario file, in the order they are resolved and written.
 TABLES = ("params", "gains", "reference", "initial", "integrator", "plant", "vehicles", "rotors")
 #: The optional tables: resolved (and written) only when the file has them. ``[vehicles]`` makes
-#: the vehicles rigid bodies flown by step 5 (``tetherbar.TorqueController``), ``[rotors]`` flies
-#: them on the rotor-level plant.
+#: the vehicles rigid bodies flown by step 5 (``tetherbar.TorqueController``) or by step 4 behind
+#: a body-rate loop (``vehicles.law = "rate-loop"``), ``[rotors]`` flies them on the rotor-level
+#: plant.
 OPTIONAL_TABLES = ("vehicles", "rotors")
 REFERENCE_KINDS = ("circle", "figure-eight", "hover", "point-to-point")
 INITIAL_KINDS = ("paper", "equilibrium", "pose")
@@ -281,6 +283,21 @@ _INERTIA_WHY = (
 )
 
 
+#: The vehicles' laws (``vehicles.law``).
+LAWS = ("torque", "rate-loop")
+_TORQUE = ("vehicles.law", ("torque",))
+_RATE_LOOP = ("vehicles.law", ("rate-loop",))
+#: The rate loop's defaults: 500 Hz, k_rate = 50 1/s (2.5 times step 4's k_r), k_D = 0.5 (a
+#: proportional loop oscillates behind the rotors' 40-ms lag; half the limit of a rigid body).
+DEFAULT_RATE_HZ = 500.0
+DEFAULT_RATE_GAIN = 50.0
+DEFAULT_DERIVATIVE_GAIN = 0.5
+
+
+def _derivative_default(r: Resolved) -> float:
+    return DEFAULT_DERIVATIVE_GAIN if r["vehicles.rate_hz"] > 0 else 0.0
+
+
 def _params(r: Resolved) -> SystemParams:
     return SystemParams(**{k: r[f"params.{k}"] for k in PARAM_NAMES})
 
@@ -479,20 +496,43 @@ SCHEMA: dict[str, Key] = {
                                         why=_INERTIA_WHY)
         for i in (0, 1)
     },
+    "vehicles.law": Key("str", "the law: torque (step 5 and the yaw law) or rate-loop (step 4 "
+                        "behind a body-rate PID)",
+                        default="torque", choices=LAWS),
     "vehicles.k_w": Key("float", "step 5: rate-loop gain", default=_RATE_GAINS.k_w, unit="1/s",
-                        gt=0.0, bounds=_RATE, why=_RATE_WHY),
+                        gt=0.0, only_for=_TORQUE, bounds=_RATE, why=_RATE_WHY),
     "vehicles.k_Vw": Key("float", "step 5: weight of the rate error in V5",
-                         default=_RATE_GAINS.k_Vw, gt=0.0, bounds=_WEIGHT, why=_WEIGHT_WHY),
+                         default=_RATE_GAINS.k_Vw, gt=0.0, only_for=_TORQUE, bounds=_WEIGHT,
+                         why=_WEIGHT_WHY),
     "vehicles.k_psi": Key("float", "yaw gain", default=_RATE_GAINS.k_psi, unit="1/s", gt=0.0,
-                          bounds=_RATE, why=_RATE_WHY),
+                          only_for=_TORQUE, bounds=_RATE, why=_RATE_WHY),
     "vehicles.k_Vpsi": Key("float", "weight of the yaw error in V5", default=_RATE_GAINS.k_Vpsi,
-                           gt=0.0, bounds=_WEIGHT, why=_WEIGHT_WHY),
+                           gt=0.0, only_for=_TORQUE, bounds=_WEIGHT, why=_WEIGHT_WHY),
+    "vehicles.rate_hz": Key("float", "rate loop: its rate, the command held between samples "
+                            "(0: continuous)", default=DEFAULT_RATE_HZ, unit="Hz", ge=0.0,
+                            only_for=_RATE_LOOP, bounds=(10.0, 1e4), off=True,
+                            why="flight controllers run rate loops at 0.25 to 8 kHz; each "
+                            "period is a step of the run"),
+    "vehicles.rate_gain": Key("float", "rate loop: proportional gain k_rate (its bandwidth)",
+                              default=DEFAULT_RATE_GAIN, unit="1/s", gt=0.0, only_for=_RATE_LOOP,
+                              bounds=_RATE, why=_RATE_WHY),
+    "vehicles.rate_integral_gain": Key("float", "rate loop: integral gain k_I (0: none)",
+                                       default=0.0, unit="1/s^2", ge=0.0, only_for=_RATE_LOOP,
+                                       bounds=(0.0, 1e5),
+                                       why="k_I/k_rate is the integral's corner frequency: "
+                                       "above 1e5 1/s^2 it is beyond any rate loop's bandwidth"),
+    "vehicles.rate_derivative_gain": Key(
+        "float", "rate loop: derivative gain k_D (0: none; sampled loops only)",
+        default=_derivative_default,
+        default_doc=f"{DEFAULT_DERIVATIVE_GAIN:g} (sampled), 0 (continuous)", ge=0.0,
+        only_for=_RATE_LOOP, bounds=(0.0, 1.0),
+        why="from k_D = 1 the sampled loop on a rigid body is unstable (a root at -k_D)"),
     "vehicles.psi1": Key("float", "desired heading psi*_1 of vehicle 1 (constant)", default=0.0,
                          unit="rad", bounds=_HEADING, why=_HEADING_WHY),
     "vehicles.psi2": Key("float", "desired heading psi*_2 of vehicle 2 (constant)", default=0.0,
                          unit="rad", bounds=_HEADING, why=_HEADING_WHY),
-    "vehicles.initial_rates": Key("str", "initial body rates: zero, or desired (omega_i = "
-                                  "omega_di: no rate error at t = 0)",
+    "vehicles.initial_rates": Key("str", "initial body rates: zero or desired (omega_di, or "
+                                  "the rate loop's command: no rate error at t = 0)",
                                   default="zero", choices=("zero", "desired")),
     "rotors.enabled": Key("bool", "fly the rotor-level plant (false: torques applied exactly)",
                           default=True),
