@@ -29,7 +29,16 @@ from ..state import ZBAR_SIZE, X, check_number, check_vector
 from ..symbolic import cascade as cascade_sym
 from ..transforms import to_cascade
 
-__all__ = ["Certificate", "LocalMinimum", "certify", "BOUNDARIES"]
+__all__ = [
+    "Certificate",
+    "LocalMinimum",
+    "certify",
+    "check_certifiable",
+    "search_boundaries",
+    "time_window",
+    "BOUNDARIES",
+    "TERMS",
+]
 
 #: The boundaries of the domain, in the order of :attr:`Certificate.levels`.
 BOUNDARIES = ("slack", "throttle", "force")
@@ -80,6 +89,12 @@ class LocalMinimum:
         """The name of the largest term of the minimised function at this minimum."""
         return max(self.terms, key=lambda k: self.terms[k])
 
+    @property
+    def shares(self) -> dict[str, float]:
+        """Each term's share of the minimised function at this minimum (they sum to 1)."""
+        total = sum(self.terms.values())
+        return {k: (v / total if total > 0 else math.nan) for k, v in self.terms.items()}
+
 
 @dataclass(frozen=True)
 class Certificate:
@@ -94,7 +109,8 @@ class Certificate:
     labels : dict
         For each boundary, ``"analytic"`` or ``"numerical upper estimate of the infimum"``.
     argmins : dict
-        ``boundary -> (t, zbar)`` of the best minimum (``None`` for ``"slack"``, analytic).
+        ``boundary -> (t, zbar)`` of the best minimum (``None`` for ``"slack"``, analytic);
+        :attr:`argmin_shares` gives the share of each term of ``V4`` there.
     minima : tuple of LocalMinimum
         Every distinct local minimum found, best first.
     time_window : tuple of float
@@ -116,6 +132,20 @@ class Certificate:
     starts: int
     seed: int
     controller: Controller = field(repr=False, compare=False)
+
+    def best(self, boundary: str) -> LocalMinimum | None:
+        """The lowest local minimum found on ``boundary`` (``None``: none, or ``"slack"``)."""
+        return next((m for m in self.minima if m.boundary == boundary), None)
+
+    @property
+    def argmin_shares(self) -> dict[str, dict[str, float] | None]:
+        """For each boundary, the share of each term of ``V4`` at its argmin (:data:`TERMS`;
+        ``None`` for ``"slack"``, analytic): which term dominates where the set is widest."""
+        out: dict[str, dict[str, float] | None] = {}
+        for b in self.levels:
+            m = self.best(b)
+            out[b] = None if m is None else m.shares
+        return out
 
     def value(self, t: float, zbar: ArrayLike) -> float:
         """``V4(t, zbar)`` of the certificate's controller."""
@@ -157,6 +187,7 @@ class Certificate:
             "levels": dict(self.levels),
             "labels": dict(self.labels),
             "argmins": {k: arg(a) for k, a in self.argmins.items()},
+            "argmin_shares": self.argmin_shares,
             "minima": [
                 {
                     "boundary": m.boundary,
@@ -164,6 +195,8 @@ class Certificate:
                     "value": m.value,
                     "V4": m.V4,
                     "t": m.t,
+                    "terms": dict(m.terms),
+                    "shares": m.shares,
                     "zbar": m.zbar.tolist(),
                 }
                 for m in self.minima
@@ -195,14 +228,23 @@ def _manifold(x: Any) -> list[Any]:
     return out
 
 
-def _problems(ctrl: Controller, max_iter: int) -> list[_Problem]:
+def _problems(
+    ctrl: Controller, max_iter: int, weights: tuple[float, float] = (1.0, 1.0)
+) -> list[_Problem]:
+    """The six boundary problems. With ``weights = (alpha, gamma)`` the objective is the weighted
+    function ``(alpha - 1) V1 + (1 - gamma) V2 + gamma V4`` (:mod:`.sharper`) on the throttle
+    boundary, and the lower bound of it that is defined on the force boundary: ``alpha V1``
+    where ``T_icl = 0``, ``V3`` in place of ``V4`` where ``ucl_i = 0``. ``(1, 1)``: ``V4``,
+    ``V1`` and ``V3``."""
     P, graphs = ctrl.params, ctrl.graphs
+    a, g_ = weights
     opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
             "ipopt.max_iter": max_iter, "ipopt.tol": 1e-9}  # fmt: skip
     w = ca.SX.sym("w", 31)  # (t, x (24), r1, r2)
     t, x, r1, r2 = w[0], w[1:25], w[25:28], w[28:31]
     zb = ca.vertcat(cascade_sym.from_cascade(P, x), r1, r2)
     V = graphs.lyapunov(t, zb)[0]
+    f4 = _combine(a, g_, V[0], V[1], V[3])
     margins = graphs.vehicle(t, zb)[2]
     man = _manifold(x) + [ca.dot(r1, r1) - 1.0, ca.dot(r2, r2) - 1.0]
     problems = []
@@ -211,28 +253,36 @@ def _problems(ctrl: Controller, max_iter: int) -> list[_Problem]:
         lb = np.r_[np.zeros(8), 0.0, 0.0, np.full(4, FORCE_FLOOR)]
         ub = np.r_[np.zeros(8), np.inf, np.inf, np.full(4, np.inf)]
         ub[8 + i] = 0.0
-        solver = ca.nlpsol(f"throttle{i + 1}", "ipopt", {"x": w, "f": V[3], "g": g}, opts)
+        solver = ca.nlpsol(f"throttle{i + 1}", "ipopt", {"x": w, "f": f4, "g": g}, opts)
         problems.append(_Problem(f"n{i + 1}.r{i + 1}", "throttle", solver, lb, ub, 31))
     # T_icl = 0: V4 >= V1(t, x1), so V1 is minimised on (t, x1)
     w1 = ca.SX.sym("w1", 13)
     s1 = graphs.step1(w1[0], w1[1:13])
     for i in range(2):
         g = ca.vertcat(*_manifold(w1[1:13]), s1[i])
-        solver = ca.nlpsol(f"force{i + 1}", "ipopt", {"x": w1, "f": s1[2], "g": g}, opts)
+        solver = ca.nlpsol(f"force{i + 1}", "ipopt", {"x": w1, "f": a * s1[2], "g": g}, opts)
         problems.append(_Problem(f"T{i + 1}cl", "force", solver, np.zeros(5), np.zeros(5), 13))
     # ucl_i = 0: V4 >= V3(t, z), minimised on (t, x)
     w3 = ca.SX.sym("w3", 25)
     z3 = cascade_sym.from_cascade(P, w3[1:25])
     ucl = graphs.ucl(w3[0], z3)
-    V3 = graphs.cascade(w3[0], w3[1:25])[6][2]
+    V123 = graphs.cascade(w3[0], w3[1:25])[6]
+    f3 = _combine(a, g_, V123[0], V123[1], V123[2])
     T_norm = graphs.ucl_checked(w3[0], z3)[1]
     for i in range(2):
         g = ca.vertcat(*_manifold(w3[1:25]), ucl[3 * i : 3 * i + 3], T_norm)
         lb = np.r_[np.zeros(9), np.full(2, FORCE_FLOOR)]
         ub = np.r_[np.zeros(9), np.full(2, np.inf)]
-        solver = ca.nlpsol(f"vehicle_force{i + 1}", "ipopt", {"x": w3, "f": V3, "g": g}, opts)
+        solver = ca.nlpsol(f"vehicle_force{i + 1}", "ipopt", {"x": w3, "f": f3, "g": g}, opts)
         problems.append(_Problem(f"ucl{i + 1}", "force", solver, lb, ub, 25))
     return problems
+
+
+def _combine(alpha: float, gamma: float, v1: Any, v2: Any, v_last: Any) -> Any:
+    """``(alpha - 1) v1 + (1 - gamma) v2 + gamma v_last``; ``v_last`` itself for ``(1, 1)``."""
+    if alpha == 1.0 and gamma == 1.0:
+        return v_last
+    return (alpha - 1.0) * v1 + (1.0 - gamma) * v2 + gamma * v_last
 
 
 def _start(
@@ -306,6 +356,27 @@ def certify(
         The controller is not in exact mode with the cascade throttle and both backstepping
         terms, ``horizon`` is missing or not positive, or ``starts`` is below 1.
     """
+    check_certifiable(controller, starts, seed)
+    window, periodic = time_window(controller, horizon)
+    rng = np.random.default_rng(seed)
+    found = search_boundaries(controller, window, starts, rng, max_iter=max_iter)
+    levels: dict[str, float] = {"slack": float(controller.gains.k_Vgamma)}
+    argmins: dict[str, tuple[float, NDArray[np.float64]] | None] = {"slack": None}
+    for b in ("throttle", "force"):
+        best = next((m for m in found if m.boundary == b), None)
+        levels[b] = math.inf if best is None else best.value
+        argmins[b] = None if best is None else (best.t, best.zbar)
+    labels = {"slack": ANALYTIC, "throttle": NUMERICAL, "force": NUMERICAL}
+    return Certificate(
+        level=min(levels.values()), levels=levels, labels=labels, argmins=argmins,
+        minima=tuple(found), time_window=window, periodic=periodic, starts=starts, seed=seed,
+        controller=controller,
+    )  # fmt: skip
+
+
+def check_certifiable(controller: Any, starts: Any, seed: Any) -> None:
+    """ValueError (TypeError for a non-controller) unless ``controller`` is in exact mode with
+    the cascade throttle and both backstepping terms, ``starts >= 1`` and ``seed`` an integer."""
     if not isinstance(controller, Controller):
         raise TypeError(
             f"controller must be a tetherbar.Controller, got {type(controller).__name__}"
@@ -328,19 +399,42 @@ def certify(
         raise ValueError(f"starts must be an integer >= 1, got {starts!r}")
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ValueError(f"seed must be an integer, got {seed!r}")
+
+
+def time_window(controller: Controller, horizon: float | None) -> tuple[tuple[float, float], bool]:
+    """The reference times to search, and whether they are one period of the reference."""
     period = controller.reference.period
     if period is not None:
-        window, periodic = (0.0, float(period)), True
-    else:
-        if horizon is None:
-            raise ValueError(
-                f"horizon is required: the reference {controller.reference.name!r} is not "
-                "periodic, so the certificate holds only on [0, horizon] s"
-            )
-        window, periodic = (0.0, float(check_number("horizon", horizon))), False
-    rng = np.random.default_rng(seed)
+        return (0.0, float(period)), True
+    if horizon is None:
+        raise ValueError(
+            f"horizon is required: the reference {controller.reference.name!r} is not "
+            "periodic, so the certificate holds only on [0, horizon] s"
+        )
+    return (0.0, float(check_number("horizon", horizon))), False
+
+
+def search_boundaries(
+    controller: Controller,
+    window: tuple[float, float],
+    starts: int,
+    rng: np.random.Generator,
+    weights: tuple[float, float] = (1.0, 1.0),
+    *,
+    max_iter: int = 3000,
+) -> list[LocalMinimum]:
+    """Every distinct local minimum found on the throttle and force boundaries, best first.
+
+    ``starts`` seeded IPOPT starts per problem, reference times in ``window``. The objective is
+    ``V4`` (``V1``, ``V3`` on the force boundary) for ``weights = (1, 1)``, and the weighted
+    function of :mod:`tetherbar.analysis.sharper` otherwise; the minima's terms are those of
+    the minimised function (``alpha V1``, the cable directions, ``gamma`` times the cable rates
+    and the thrust directions).
+    """
+    alpha, gamma = weights
+    scale = np.array([alpha, 1.0, gamma, gamma])
     found: list[LocalMinimum] = []
-    for prob in _problems(controller, max_iter):
+    for prob in _problems(controller, max_iter, weights):
         n = prob.size
         lbx, ubx = np.full(n, -np.inf), np.full(n, np.inf)
         lbx[0], ubx[0] = window
@@ -354,24 +448,14 @@ def certify(
             zb = _zbar(controller, prob.kind, w)
             V = np.asarray(controller.graphs.lyapunov(w[0], zb)[0], dtype=float).ravel()
             count = {"n": 4, "u": 3, "T": 1}[prob.kind[0]]
-            terms = dict(zip(TERMS[:count], np.diff(np.r_[0.0, V])[:count].tolist(), strict=True))
+            parts = (scale * np.diff(np.r_[0.0, V]))[:count]
+            terms = dict(zip(TERMS[:count], parts.tolist(), strict=True))
             v4 = float(V[3]) if count == 4 else math.nan
             m = LocalMinimum(prob.boundary, prob.kind, float(sol["f"]), v4, float(w[0]), zb, terms)
             if not any(_same(m, o) for o in found):
                 found.append(m)
     found.sort(key=lambda m: m.value)
-    levels: dict[str, float] = {"slack": float(controller.gains.k_Vgamma)}
-    argmins: dict[str, tuple[float, NDArray[np.float64]] | None] = {"slack": None}
-    for b in ("throttle", "force"):
-        best = next((m for m in found if m.boundary == b), None)
-        levels[b] = math.inf if best is None else best.value
-        argmins[b] = None if best is None else (best.t, best.zbar)
-    labels = {"slack": ANALYTIC, "throttle": NUMERICAL, "force": NUMERICAL}
-    return Certificate(
-        level=min(levels.values()), levels=levels, labels=labels, argmins=argmins,
-        minima=tuple(found), time_window=window, periodic=periodic, starts=starts, seed=seed,
-        controller=controller,
-    )  # fmt: skip
+    return found
 
 
 def _same(a: LocalMinimum, b: LocalMinimum) -> bool:
