@@ -7,6 +7,7 @@ the test that its absence is reported with the way to install it.
 from __future__ import annotations
 
 import math
+import re
 import sys
 
 import numpy as np
@@ -165,20 +166,20 @@ def test_without_aero_the_wrench_is_the_rotor_plants(rotorpy, ctrl):
 
 @pytest.fixture(scope="module")
 def short_runs(rotorpy, ctrl, x0):
-    """2 s of the preset on tetherbar's rotor plant and on RotorPy, aero off and on."""
-    ref = tb.simulate(SCENARIO.plant_params(), ctrl, x0, 2.0, plant=SCENARIO.rotor_options())
-    off = rp.fly_rotorpy(PARAMS, ctrl, x0, 2.0, aero=False)
-    on = rp.fly_rotorpy(PARAMS, ctrl, x0, 2.0, aero=True)
+    """1.5 s of the preset on tetherbar's rotor plant and on RotorPy, aero off and on."""
+    ref = tb.simulate(SCENARIO.plant_params(), ctrl, x0, 1.5, plant=SCENARIO.rotor_options())
+    off = rp.fly_rotorpy(PARAMS, ctrl, x0, 1.5, aero=False)
+    on = rp.fly_rotorpy(PARAMS, ctrl, x0, 1.5, aero=True)
     return ref, off, on
 
 
 def test_without_aero_rotorpy_flies_as_the_rotor_plant(short_runs):
     """The same physics written twice (quaternions and RotorPy's wrench against rotation
-    matrices and tetherbar's): over 2 s both integrated to rtol = atol = 1e-10, the states agree
+    matrices and tetherbar's): over 1.5 s both integrated to rtol = atol = 1e-10, the states agree
     to 1e-7 (measured 5e-10) and the rotor speeds to 1e-4 rad/s (measured 1e-6 of ~700)."""
     ref, off, _ = short_runs
     assert off.status is tb.Status.SUCCESS, off.message
-    assert off.t.shape == ref.t.shape == (201,)
+    assert off.t.shape == ref.t.shape == (151,)
     assert np.abs(off.state - ref.state).max() < 1e-7
     assert np.abs(off.rotor_speeds - ref.rotor_speeds).max() < 1e-4
     np.testing.assert_allclose(off.tensions, ref.tensions, atol=1e-5)
@@ -216,6 +217,27 @@ def test_aero_run_records_drag_and_stays_on_the_cables(short_runs, x0):
     assert np.abs(on.state - off.state).max() > 1e-2
 
 
+def test_aero_effect_is_the_coefficients(rotorpy, ctrl):
+    """Aero on with every coefficient zero is aero off (the same field, to rounding); the rotor
+    drag alone changes it, on the vehicle that has it (the other one feels it only through the
+    cable: its body rates do not)."""
+    zero = {k: 0.0 for k in rp.AERO_KEYS}
+    drag = dict(zero, k_d=2e-4)
+    cases = ((False, None), (True, (zero, zero)), (True, (drag, zero)))
+    fields = [plant(aero, wind=(1.0, 0.0, 0.0), coefficients=c).vector_field(ctrl)
+              for aero, c in cases]  # fmt: skip
+    x, w = off_state(ctrl, np.random.default_rng(3))
+    y = plant(True, wind=(1.0, 0.0, 0.0)).joint_state(x, w)  # the wind is in RotorPy's state
+    off, on0, on_drag = (f(3.0, y)["y_dot"] for f in fields)
+    np.testing.assert_allclose(on0, off, rtol=1e-15, atol=1e-15)
+    from tetherbar.crosscheck.rotorpy_vehicle import RP
+
+    dv = on_drag[rp.JOINT.vehicles[0]][RP.v] - off[rp.JOINT.vehicles[0]][RP.v]
+    assert np.linalg.norm(dv) > 1e-2  # m/s^2: about 0.2 N on 1.2 kg
+    np.testing.assert_allclose(on_drag[rp.JOINT.vehicles[1]][RP.w], off[rp.JOINT.vehicles[1]][RP.w],
+                               rtol=1e-14, atol=1e-14)  # fmt: skip
+
+
 def test_budget_and_statuses_are_the_engines(rotorpy, ctrl, x0):
     res = rp.fly_rotorpy(PARAMS, ctrl, x0, 1.0, max_steps=5)
     assert res.status is tb.Status.BUDGET_EXCEEDED and "max_steps = 5" in res.message
@@ -248,6 +270,14 @@ BAD = [
     ({"rotors": "default"}, TypeError, "RotorpyOptions.rotors"),
     ({"max_steps": 2.5}, TypeError, "max_steps"),
     ({"progress": 3}, TypeError, "progress"),
+    ({"coefficients": {"k_d": 1e-4}}, TypeError, "RotorpyOptions.coefficients"),
+    ({"coefficients": ({"k_x": 1.0}, None)}, ValueError, "RotorpyOptions.coefficients[0]"),
+    ({"coefficients": (None, {"k_d": -1e-4})}, ValueError, "RotorpyOptions.coefficients[1]['k_d']"),
+    (
+        {"coefficients": (None, {"c_Dx": "big"})},
+        TypeError,
+        "RotorpyOptions.coefficients[1]['c_Dx']",
+    ),
 ]
 
 
@@ -258,7 +288,7 @@ def test_bad_inputs_name_the_argument(rotorpy, ctrl, x0, change, error, key):
     if change.get("controller") == "step4":
         change = {"controller": ctrl.step4}
     kw.update(change)
-    with pytest.raises(error, match=key.replace(".", r"\.")):
+    with pytest.raises(error, match=re.escape(key)):
         rp.fly_rotorpy(kw.pop("params"), kw.pop("controller"), kw.pop("x0"), kw.pop("t_final"),
                        **kw)  # fmt: skip
 

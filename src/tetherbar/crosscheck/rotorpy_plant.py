@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -63,6 +63,7 @@ from ..symbolic.backend import FastFunction, compile_function
 from .closed_loop import controller_outputs
 
 __all__ = [
+    "AERO_KEYS",
     "JOINT",
     "JointProbe",
     "RotorpyOptions",
@@ -120,6 +121,41 @@ ROTORS = (slice(0, 4), slice(4, 8))
 Controllers = TorqueController | RateLoopController
 
 
+#: RotorPy's aerodynamic parameters: the frame's parasitic drag, the rotor drag and induced
+#: inflow, the translational lift, the flapping moment.
+AERO_KEYS = ("c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "k_h", "k_flap")
+
+
+def _check_coefficients(value: Any) -> tuple[tuple[tuple[str, float], ...], ...] | None:
+    """The pair of coefficient overrides as sorted ``(key, value)`` tuples, or raise."""
+    if value is None:
+        return None
+    if isinstance(value, str | bytes | Mapping) or not hasattr(value, "__len__") or len(value) != 2:
+        raise TypeError(
+            "RotorpyOptions.coefficients must be a pair of mappings (one per vehicle) or None, "
+            f"got {shorten(value)}"
+        )
+    out = []
+    for i, table in enumerate(value):
+        name = f"RotorpyOptions.coefficients[{i}]"
+        if table is None:
+            table = {}
+        if not isinstance(table, Mapping):
+            raise TypeError(
+                f"{name} must be a mapping of {AERO_KEYS} or None, got {shorten(table)}"
+            )
+        unknown = sorted(str(k) for k in table if k not in AERO_KEYS)
+        if unknown:
+            raise ValueError(
+                f"{name} has unknown key(s) {unknown}: expected some of {', '.join(AERO_KEYS)}"
+            )
+        pairs = tuple(
+            (k, check_number(f"{name}[{k!r}]", table[k], inclusive=True)) for k in sorted(table)
+        )
+        out.append(pairs)
+    return tuple(out)
+
+
 def _check_wind(value: Any) -> tuple[float, float, float]:
     what = "a 3-vector of finite numbers (the wind velocity in the world frame, m/s)"
     try:
@@ -147,6 +183,11 @@ class RotorpyOptions:
         :func:`~tetherbar.crosscheck.rotorpy_vehicle.aero_coefficients`. Default True.
     wind : 3-vector
         A steady wind velocity, world frame, m/s (acts only with ``aero``). Default zero.
+    coefficients : pair of mappings, optional
+        Per vehicle, aerodynamic coefficients that replace the scaled ones: RotorPy's keys
+        (:data:`AERO_KEYS`: ``c_Dx, c_Dy, c_Dz`` in N/(m/s)^2, ``k_d, k_z`` in
+        N/(rad/s)/(m/s), ``k_h`` in N/(m/s)^2, ``k_flap`` in N m/(rad/s)/(m/s)), each a finite
+        number >= 0; a key left out keeps its scaled value. Default: none replaced.
     rotors : RotorOptions, optional
         The vehicles' rotors (arm, ``k_f``, ``k_m``, motor lag, speed limits). Default:
         :meth:`RotorOptions.for_system` of the plant's parameters (the rotors of the preset
@@ -162,11 +203,13 @@ class RotorpyOptions:
     aero: bool = True
     wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rotors: RotorOptions | None = None
+    coefficients: Any = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.aero, bool):
             raise TypeError(f"RotorpyOptions.aero must be True or False, got {shorten(self.aero)}")
         object.__setattr__(self, "wind", _check_wind(self.wind))
+        object.__setattr__(self, "coefficients", _check_coefficients(self.coefficients))
         if self.rotors is not None and not isinstance(self.rotors, RotorOptions):
             raise TypeError(
                 "RotorpyOptions.rotors must be a tetherbar.sim.RotorOptions or None, got "
@@ -316,6 +359,8 @@ class RotorpyPlant:
         out = []
         for i, rot in enumerate(self.rotors.rotors):
             aero = aero_coefficients(rot, (masses[i] + shares[i]) * p.g)
+            if self.options.coefficients is not None:
+                aero.update(dict(self.options.coefficients[i]))
             params_i = quad_params(masses[i], controller.vehicles.J_array(i), rot, aero)
             out.append(CabledMultirotor(params_i, g=p.g, aero=self.options.aero))
         return out
@@ -513,6 +558,7 @@ def fly_rotorpy(
     aero: bool = True,
     wind: ArrayLike = (0.0, 0.0, 0.0),
     rotors: RotorOptions | None = None,
+    coefficients: Any = None,
     rtol: float = 1e-10,
     atol: float = 1e-10,
     sample_dt: float = 0.01,
@@ -538,7 +584,7 @@ def fly_rotorpy(
         speeds commanded there.
     t_final : float
         Duration, s.
-    aero, wind, rotors
+    aero, wind, rotors, coefficients
         As :class:`RotorpyOptions`.
     rtol, atol, sample_dt, max_step, progress, max_steps, max_wall_time
         As :func:`tetherbar.simulate`.
@@ -567,7 +613,7 @@ def fly_rotorpy(
     """
     if not isinstance(params, SystemParams):
         raise TypeError(f"params must be a tetherbar.SystemParams, got {type(params).__name__}")
-    options = RotorpyOptions(aero=aero, wind=wind, rotors=rotors)  # type: ignore[arg-type]
+    options = RotorpyOptions(aero=aero, wind=wind, rotors=rotors, coefficients=coefficients)  # type: ignore[arg-type]
     args = RunArguments(
         t_final=t_final, rtol=rtol, atol=atol, sample_dt=sample_dt, max_step=max_step,
         progress=progress, max_steps=max_steps, max_wall_time=max_wall_time,

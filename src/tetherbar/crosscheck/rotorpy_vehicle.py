@@ -32,11 +32,11 @@ from rotorpy.vehicles.multirotor import Multirotor
 
 from ..sim.rotors import Rotors, allocation_matrix
 from ..state import shorten
+from .rotorpy_plant import AERO_KEYS
 
 __all__ = [
     "RP",
     "RP_SIZE",
-    "AERO_KEYS",
     "CabledMultirotor",
     "aero_coefficients",
     "hover_speed",
@@ -64,10 +64,6 @@ class _RotorpyLayout:
 #: The slices of RotorPy's packed state (checked against ``Multirotor._pack_state`` in the
 #: tests).
 RP: Any = _RotorpyLayout()
-
-#: RotorPy's aerodynamic parameters (frame drag, rotor drag, inflow, translational lift,
-#: flapping moment).
-AERO_KEYS = ("c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "k_h", "k_flap")
 
 
 def hover_speed(k_f: float, thrust: float) -> float:
@@ -102,7 +98,7 @@ def aero_coefficients(rotors: Rotors, hover_thrust: float) -> dict[str, float]:
         bar's).
     """
     hb = HUMMINGBIRD
-    hb_thrust = hb["mass"] * 9.81
+    hb_thrust = hb["mass"] * 9.81  # RotorPy's g
     thrust_ratio = hover_thrust / hb_thrust
     speed_ratio = hover_speed(rotors.k_f, hover_thrust) / hover_speed(hb["k_eta"], hb_thrust)
     area_ratio = (rotors.arm_length / _arm(hb)) ** 2
@@ -163,7 +159,8 @@ class CabledMultirotor(Multirotor):
     ``_s_dot_fn``, the state derivative RotorPy's own ``step`` and ``statedot`` integrate; the
     joint integration with the bar (:class:`tetherbar.crosscheck.rotorpy_plant.RotorpyPlant`)
     calls :meth:`free_derivative`, :meth:`applied_force` and :meth:`with_force` instead, which
-    compute the same thing in three steps (the cable force depends on the rotors' force).
+    compute the same thing in three steps (the cable force depends on the rotors' force). The
+    vehicle commands rotor speeds (RotorPy's ``cmd_motor_speeds``) and has no ground.
 
     Parameters
     ----------
@@ -174,8 +171,6 @@ class CabledMultirotor(Multirotor):
         another).
     aero : bool
         RotorPy's aerodynamic wrench on (frame drag, rotor drag, translational lift, flapping).
-
-    The vehicle commands rotor speeds (RotorPy's ``cmd_motor_speeds``) and has no ground.
     """
 
     def __init__(self, quad_params: dict[str, Any], *, g: float, aero: bool) -> None:
