@@ -34,6 +34,7 @@ from ..model import check_admissible
 from ..params import SystemParams
 from ..state import Z_SIZE, ZBAR_SIZE, check_number
 from ..symbolic.backend import FastFunction, compile_function
+from .compiled import CompiledLoop, CompileError
 from .events import MAX_SAMPLES, Budget, Probe, Supervision, vehicle_stages
 from .generic import CallablePlant
 from .hybrid import HybridPlant
@@ -61,6 +62,9 @@ PAPER_DT = 0.01
 #: The values of ``method``.
 METHODS = (*SOLVERS, "euler")
 
+#: The values of ``engine``.
+ENGINES = ("compiled", "scipy")
+
 
 @dataclass(frozen=True)
 class _Arguments:
@@ -77,12 +81,16 @@ class _Arguments:
     progress: Callable[[float], None] | None
     max_steps: int | None
     max_wall_time: float | None
+    #: ``"compiled"`` (the fast path, :mod:`tetherbar.sim.compiled`) or ``"scipy"``, as chosen
+    engine: str = "scipy"
+    #: the ``engine`` argument as given (None: the default)
+    engine_requested: str | None = None
 
     def adaptive(self) -> Adaptive:
         return Adaptive(self.method, self.rtol, self.atol, self.sample_dt, self.max_step)
 
     @property
-    def engine(self) -> str:
+    def plant_kind(self) -> str:
         """``"hybrid"``, ``"plant"`` (realistic plant), ``"loop"`` (the paper's plant) or
         ``"spec"`` (a plant of a :class:`~tetherbar.sim.protocol.PlantSpec`, e.g. MuJoCo)."""
         if isinstance(self.plant, PlantSpec):
@@ -95,6 +103,43 @@ class _Arguments:
 
     def budget(self) -> Budget:
         return Budget(self.max_steps, self.max_wall_time)
+
+
+def _refusal(why: str) -> str:
+    return (
+        f"engine = 'compiled' cannot be used here: {why}; pass engine='scipy' (SciPy's "
+        "DOP853, the reference path) or omit engine (the fastest engine available)"
+    )
+
+
+def _no_fast_path(controller: Any, args: _Arguments) -> str | None:
+    """Why the compiled engine cannot fly this run (checked arguments), or None if it can."""
+    if isinstance(controller, (TorqueController, RateLoopController)):
+        return (
+            "the rigid vehicles (tetherbar.sim.rigid) are integrated by SciPy's DOP853 only, so far"
+        )
+    if not isinstance(controller, Controller):
+        return (
+            f"a controller of type {type(controller).__name__} is called from Python at every "
+            "step; the compiled engine needs a tetherbar.Controller(..., compiled=True)"
+        )
+    if not controller.compiled:
+        return (
+            "the controller has compiled=False; build it with tetherbar.Controller(..., "
+            "compiled=True)"
+        )
+    if args.plant_kind == "hybrid":
+        return "the hybrid plant (PlantOptions(slack='hybrid')) switches models in Python"
+    if isinstance(args.plant, PlantOptions) and args.plant.control_rate is not None:
+        return (
+            "sampled-data control (PlantOptions.control_rate) is flown by fixed-step RK4 under "
+            "a zero-order hold"
+        )
+    if args.method == "euler":
+        return "the Euler scheme (method='euler', paper mode's default) steps in Python"
+    if args.method != "DOP853":
+        return f"method = {args.method!r}: the compiled engine is SciPy's DOP853 only"
+    return None
 
 
 def _check_samples(count: float, what: str) -> None:
@@ -120,6 +165,7 @@ def _arguments(
     progress: Any,
     max_steps: Any,
     max_wall_time: Any,
+    engine_arg: Any = None,
 ) -> _Arguments:
     """Check every argument of a run, whatever engine it selects; raise naming the first bad
     one (TypeError for a wrong type, ValueError for a wrong value)."""
@@ -160,7 +206,7 @@ def _arguments(
         raise ValueError(
             f"method must be one of {allowed} or None (the mode's default), got {method!r:.80}"
         )
-    engine = args.engine
+    engine = args.plant_kind
     if rigid:
         if plant is not None and not (
             (isinstance(plant, PlantOptions) and plant.ideal) or isinstance(plant, RotorOptions)
@@ -189,9 +235,15 @@ def _arguments(
                 f"with its graphs): a controller of type {type(controller).__name__} is flown "
                 "by the adaptive integrators; pass method='DOP853', 'RK45' or 'Radau'"
             )
+    if engine_arg is not None and (not isinstance(engine_arg, str) or engine_arg not in ENGINES):
+        allowed = ", ".join(repr(e) for e in ENGINES)
+        raise ValueError(f"engine must be one of {allowed} or None (the fastest available), got "
+                         f"{engine_arg!r:.80}")  # fmt: skip
     if isinstance(plant, PlantSpec):
+        if engine_arg == "compiled":
+            raise ValueError(_refusal(f"plant = {plant!r:.60} runs its own engine"))
         plant.check_run(controller, method, args)
-        return args
+        return dataclasses.replace(args, engine_requested=engine_arg)
     if engine != "loop" and method not in (None, "DOP853"):
         raise ValueError(
             f"method = {method!r} cannot be used with these plant options: the realistic and "
@@ -200,7 +252,12 @@ def _arguments(
         )
     paper = isinstance(controller, Controller) and controller.mode == "paper"
     chosen = method or ("euler" if paper and engine == "loop" else "DOP853")
-    args = dataclasses.replace(args, method=chosen)
+    args = dataclasses.replace(args, method=chosen, engine_requested=engine_arg)
+    why_not = _no_fast_path(controller, args)
+    if engine_arg == "compiled" and why_not is not None:
+        raise ValueError(_refusal(why_not))
+    if why_not is None and engine_arg != "scipy":
+        args = dataclasses.replace(args, engine="compiled")
     budget = args.budget()
     if engine == "loop" and chosen == "euler":
         steps = args.t_final / args.dt
@@ -254,6 +311,7 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     max_steps: int | None = None,
     max_wall_time: float | None = None,
+    engine: Literal["compiled", "scipy"] | None = None,
 ) -> SimulationResult:
     """Fly the underactuated vehicles with ``controller`` on the model with ``params``.
 
@@ -299,7 +357,8 @@ def simulate(
         :class:`~tetherbar.sim.protocol.PlantSpec`).
     progress : callable, optional
         ``progress(t)`` is called with the time reached after each accepted step (each Euler
-        step, each control period), e.g. to draw a progress bar; it must be cheap.
+        step, each control period; with the compiled engine, every 500 steps or 0.5 s of
+        simulated time and at the end), e.g. to draw a progress bar; it must be cheap.
     max_steps : int, optional
         Most integrator steps the run may take (adaptive steps, Euler steps or RK4 substeps).
         Default: 5,000 plus 10,000 per simulated second (``DEFAULT_STEPS`` and
@@ -307,7 +366,15 @@ def simulate(
         (a stiff or nearly singular problem) ends with ``BUDGET_EXCEEDED``; a fixed-step run
         that would is refused before it starts.
     max_wall_time : float, optional
-        Most wall-clock seconds the integration may take; then ``BUDGET_EXCEEDED``.
+        Most wall-clock seconds the integration may take; then ``BUDGET_EXCEEDED`` (checked
+        after each step, or with the compiled engine every 500 steps or 0.5 s simulated).
+    engine : {"compiled", "scipy"}, optional
+        ``"compiled"``: DOP853 stepped in C with the closed loop (:mod:`tetherbar.sim.compiled`,
+        a port of SciPy's DOP853: the same steps, samples, events and statuses, about 10 times
+        faster); ``"scipy"``: SciPy's DOP853 stepping in Python, the reference. Default: the
+        compiled engine where it applies (a :class:`tetherbar.Controller` with
+        ``compiled=True``, method DOP853, the ideal plant or continuous plant options), else
+        the other engines. ``stats["engine"]`` says which ran.
 
     Returns
     -------
@@ -317,7 +384,10 @@ def simulate(
     ------
     TypeError, ValueError
         A bad argument (the message names it): a state off the manifold, a non-positive or
-        non-finite number, an unknown method, more than ``MAX_SAMPLES`` (10^6) samples.
+        non-finite number, an unknown method, more than ``MAX_SAMPLES`` (10^6) samples,
+        ``engine="compiled"`` where it does not apply (the message says why).
+    RuntimeError
+        ``engine="compiled"`` without a working C compiler.
 
     Examples
     --------
@@ -331,7 +401,7 @@ def simulate(
     args = _arguments(
         params, controller, t_final, method=method, rtol=rtol, atol=atol, sample_dt=sample_dt,
         dt=dt, max_step=max_step, plant=plant, progress=progress, max_steps=max_steps,
-        max_wall_time=max_wall_time,
+        max_wall_time=max_wall_time, engine_arg=engine,
     )  # fmt: skip
     if isinstance(args.plant, PlantSpec):
         s0 = args.plant.initial_state(params, zbar0)
@@ -357,6 +427,7 @@ def simulate_fully_actuated(
     progress: Callable[[float], None] | None = None,
     max_steps: int | None = None,
     max_wall_time: float | None = None,
+    engine: Literal["compiled", "scipy"] | None = None,
 ) -> SimulationResult:
     """Fly fully actuated vehicles (``u = ucl(t, z)`` applied directly); see :func:`simulate`.
 
@@ -366,7 +437,7 @@ def simulate_fully_actuated(
     args = _arguments(
         params, controller, t_final, method=method, rtol=rtol, atol=atol, sample_dt=sample_dt,
         dt=dt, max_step=max_step, plant=None, progress=progress, max_steps=max_steps,
-        max_wall_time=max_wall_time,
+        max_wall_time=max_wall_time, engine_arg=engine,
     )  # fmt: skip
     if not isinstance(controller, Controller):
         raise TypeError(
@@ -388,9 +459,9 @@ def plant_for(params: SystemParams, controller: Any, args: _Arguments) -> Plant:
         return RigidPlant(params)
     if not is_symbolic(controller):
         return CallablePlant(params)
-    if args.engine == "hybrid":
+    if args.plant_kind == "hybrid":
         return HybridPlant(params)
-    if args.engine == "plant":
+    if args.plant_kind == "plant":
         assert isinstance(args.plant, PlantOptions)
         return RealisticPlant(params, args.plant)
     return IdealPlant(params, "vehicle")
@@ -435,8 +506,10 @@ class IdealPlant:
         if args.method == "euler":
             run = Euler(args.dt).integrate(loop, s0, args.t_final, supervision)
         else:
+            fast = fast_loop(controller, ("loop", self.params, self.kind), loop.rhs,
+                             loop.monitor, args)  # fmt: skip
             run = args.adaptive().integrate(
-                loop.fast_rhs, loop.fast_monitor, s0, args.t_final, supervision
+                loop.fast_rhs, loop.fast_monitor, s0, args.t_final, supervision, fast
             )
         outputs = sample_outputs(loop, run.t, run.states)
         return assemble(
@@ -445,16 +518,39 @@ class IdealPlant:
         )  # fmt: skip
 
 
+def fast_loop(
+    controller: Any, key: Any, rhs: ca.Function, monitor: ca.Function, args: _Arguments
+) -> CompiledLoop | None:
+    """The compiled engine's loop of ``rhs`` and ``monitor`` if the run takes it (compiled
+    once per controller and ``key``), else None. Without a working compiler the default falls
+    back to SciPy, once per controller and ``key``; an explicit ``engine="compiled"`` raises."""
+    if args.engine != "compiled":
+        return None
+
+    def build() -> CompiledLoop | CompileError:
+        try:
+            return CompiledLoop(rhs, monitor)
+        except CompileError as exc:
+            return exc
+
+    built = cached(controller, "compiled", key, build)
+    if isinstance(built, CompileError):
+        if args.engine_requested == "compiled":
+            raise RuntimeError(f"engine = 'compiled': {built}; pass engine='scipy'") from built
+        return None
+    return built
+
+
 def _plant_functions(
     controller: Controller, params: SystemParams, options: PlantOptions
-) -> tuple[dict[str, Any], ca.Function]:
+) -> tuple[dict[str, Any], ca.Function, dict[str, ca.Function]]:
 
-    def build() -> tuple[dict[str, Any], ca.Function]:
+    def build() -> tuple[dict[str, Any], ca.Function, dict[str, ca.Function]]:
         fns = plant_functions(controller, params, options)
         compile_ = compile_function if controller.compiled else (lambda fn: fn)
         built = {name: compile_(fn) for name, fn in fns.items()}
         fast: dict[str, Any] = {name: FastFunction(fn) for name, fn in built.items()}
-        return fast, built["cont_outputs"]  # the latter mapped over the samples
+        return fast, built["cont_outputs"], fns  # the 2nd mapped over the samples
 
     return cached(controller, "plants", (params, options), build)
 
@@ -472,7 +568,7 @@ class RealisticPlant:
     ) -> SimulationResult:
         wall0 = time.perf_counter()
         params, options = self.params, self.options
-        fns, cont_outputs = _plant_functions(controller, params, options)
+        fns, cont_outputs, graphs = _plant_functions(controller, params, options)
         s0 = initial_extended_state(controller, zbar0, options)
         budget = args.budget()
         if options.control_rate is None:
@@ -483,8 +579,10 @@ class RealisticPlant:
                 ZBAR_SIZE,
             )  # fmt: skip
             supervision = Supervision(budget, probe, args.progress)
+            fast = fast_loop(controller, ("plant", params, options), graphs["rhs"],
+                             graphs["monitor"], args)  # fmt: skip
             run = args.adaptive().integrate(
-                fns["rhs"], fns["monitor"], s0, args.t_final, supervision
+                fns["rhs"], fns["monitor"], s0, args.t_final, supervision, fast
             )
             f = cont_outputs
             if len(run.t):

@@ -26,7 +26,10 @@ from numpy.typing import NDArray
 from scipy.integrate import DOP853, RK45, Radau
 
 from ..state import ZBAR_SIZE
+from .compiled import TOO_SMALL_STEP, Code, CompiledLoop
 from .events import (
+    DEFAULT_STEPS,
+    STEPS_PER_SECOND,
     Budget,
     NonFiniteTime,
     Probe,
@@ -53,6 +56,9 @@ __all__ = ["SOLVERS", "Adaptive", "Euler", "ZeroOrderHold"]
 SOLVERS: dict[str, Any] = {"DOP853": DOP853, "RK45": RK45, "Radau": Radau}
 
 Fn = Callable[..., Any]
+
+#: SciPy raises a smaller ``rtol`` to this (with a warning): the compiled engine does the same.
+SCIPY_MIN_RTOL = 100 * float(np.finfo(float).eps)
 
 
 @dataclass(frozen=True)
@@ -113,7 +119,7 @@ def _euler(
                 status, message, t_event, count = Status.BUDGET_EXCEEDED, over, t, k + 1
                 break
     ts = np.arange(count, dtype=float) * dt
-    stats: dict[str, Any] = {"method": "euler", "dt": dt, "steps": count}
+    stats: dict[str, Any] = {"method": "euler", "dt": dt, "steps": count, "engine": "python"}
     return Integration(ts, states[:count], status, message, t_event, stats)
 
 
@@ -136,15 +142,90 @@ class Adaptive:
         s0: NDArray[np.float64],
         t_final: float,
         supervision: Supervision,
+        compiled: CompiledLoop | None = None,
     ) -> Integration:
         """Integrate ``s' = rhs(t, s)[0]`` from ``s0``, watching ``monitor(t, s)[0]`` (the
-        margins of :data:`tetherbar.sim.margins.MARGINS`, the first ones or all)."""
-        run = _adaptive(
-            rhs, monitor, s0, t_final, SOLVERS[self.method], self.rtol, self.atol,
-            self.sample_dt, self.max_step, supervision,
-        )  # fmt: skip
-        run.stats.update({"method": self.method, "rtol": self.rtol, "atol": self.atol})
+        margins of :data:`tetherbar.sim.margins.MARGINS`, the first ones or all).
+
+        With ``compiled`` (the same ``rhs`` and ``monitor`` compiled with SciPy's DOP853 in C,
+        :class:`~tetherbar.sim.compiled.CompiledLoop`) and ``method = "DOP853"``, the steps
+        run in C (``stats["engine"] = "compiled"``); else SciPy steps (``"scipy"``). Events,
+        statuses and messages are the same either way."""
+        if compiled is not None and self.method == "DOP853":
+            run = _adaptive_compiled(
+                compiled, monitor, s0, t_final, self.rtol, self.atol, self.sample_dt,
+                self.max_step, supervision,
+            )  # fmt: skip
+            engine = "compiled"
+        else:
+            run = _adaptive(
+                rhs, monitor, s0, t_final, SOLVERS[self.method], self.rtol, self.atol,
+                self.sample_dt, self.max_step, supervision,
+            )  # fmt: skip
+            engine = "scipy"
+        run.stats.update({"method": self.method, "rtol": self.rtol, "atol": self.atol,
+                          "engine": engine})  # fmt: skip
         return run
+
+
+def _grid(t_final: float, sample_dt: float) -> NDArray[np.float64]:
+    """The sample times: every ``sample_dt`` from 0, and ``t_final``."""
+    n_grid = int(math.floor(t_final / sample_dt + 1e-9)) + 1
+    grid: NDArray[np.float64] = np.arange(n_grid, dtype=float) * sample_dt
+    if grid[-1] < t_final - 1e-12:
+        grid = np.append(grid, t_final)
+    return grid
+
+
+def _initial_stop(
+    monitor: Fn, s0: NDArray[np.float64], probe: Probe
+) -> tuple[NDArray[np.float64], tuple[Status, str] | None]:
+    """The margins at the initial state, and how the run ends there, if it does."""
+    m0 = monitor(0.0, s0)[0]
+    j = violation(m0)
+    if j is None:
+        return m0, None
+    if not all_finite(m0):
+        return m0, (Status.NON_FINITE, probe.message(0.0, s0, 0.0))
+    return m0, (MARGIN_STATUS[j], domain_message(j, 0.0, float(m0[j])))
+
+
+def _failed_step(
+    monitor: Fn,
+    m0: NDArray[np.float64],
+    t_old: float,
+    y_old: NDArray[np.float64],
+    msg: str | None,
+    watched: tuple[float, NDArray[np.float64]] | None,
+    probe: Probe,
+) -> tuple[Status, str, float]:
+    """A step that failed (or reached a non-finite state) after ``(t_old, y_old)``: a domain
+    edge next to it, else the first non-finite evaluation, else the integrator's failure."""
+    edge = failure(monitor, m0, t_old, y_old, msg)
+    if edge is not None:
+        return edge[0], edge[1], t_old
+    if watched is not None:
+        return Status.NON_FINITE, probe.message(watched[0], watched[1], t_old), watched[0]
+    return Status.INTEGRATOR_FAILURE, failure_message(t_old, msg, monitor, y_old), t_old
+
+
+def _edge_stop(
+    monitor: Fn,
+    dense: Any,
+    t_old: float,
+    t_new: float,
+    margins: NDArray[np.float64],
+    j: int,
+    probe: Probe,
+) -> tuple[float, NDArray[np.float64], tuple[Status, str, float]]:
+    """A step whose end has margin ``j`` at or past its threshold: where the run stops, the
+    state there, and how it ends."""
+    if all_finite(margins):
+        t_stop, j = locate(monitor, dense, t_old, t_new, j)
+        y_stop = dense(t_stop)
+        value = float(monitor(t_stop, y_stop)[0][j])
+        return t_stop, y_stop, (MARGIN_STATUS[j], domain_message(j, t_stop, value), t_stop)
+    return _non_finite_in_step(monitor, dense, t_old, t_new, probe)
 
 
 def _adaptive(
@@ -160,11 +241,8 @@ def _adaptive(
     supervision: Supervision,
 ) -> Integration:
     progress, budget, probe = supervision.progress, supervision.budget, supervision.probe
-    n_grid = int(math.floor(t_final / sample_dt + 1e-9)) + 1
-    grid = np.arange(n_grid) * sample_dt
-    if grid[-1] < t_final - 1e-12:
-        grid = np.append(grid, t_final)
-    counter = {"nfev": 0}
+    grid = _grid(t_final, sample_dt)
+    counter = {"nfev": 0, "dense": 0}
     watch = Watch()
 
     def fun(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -174,18 +252,16 @@ def _adaptive(
             watch.seen(t, y)
         return out
 
+    def dense_output() -> Any:
+        counter["dense"] += 1
+        return solver.dense_output()
+
     ts: list[float] = [0.0]
     states: list[NDArray[np.float64]] = [s0.copy()]
-    m0 = monitor(0.0, s0)[0]
-    j = violation(m0)
     stats: dict[str, Any] = {"steps": 0}
-    if j is not None:
-        if not all_finite(m0):
-            message = probe.message(0.0, s0, 0.0)
-            return Integration(np.array(ts), np.array(states), Status.NON_FINITE, message, 0.0,
-                               stats)  # fmt: skip
-        return Integration(np.array(ts), np.array(states), MARGIN_STATUS[j],
-                           domain_message(j, 0.0, float(m0[j])), 0.0, stats)  # fmt: skip
+    m0, start = _initial_stop(monitor, s0, probe)
+    if start is not None:
+        return Integration(np.array(ts), np.array(states), start[0], start[1], 0.0, stats)
     try:
         solver = solver_cls(fun, 0.0, s0, t_final, rtol=rtol, atol=atol, max_step=max_step)
     except NonFiniteTime:
@@ -197,6 +273,7 @@ def _adaptive(
         return Integration(np.array(ts), np.array(states), Status.NON_FINITE, message, 0.0, stats)
     next_sample = 1
     status, message, t_event = Status.SUCCESS, "reached t_final", None
+    accepted = 0
     while solver.status == "running":
         t_old, y_old = solver.t, solver.y.copy()
         msg, broken = watch.step(solver)
@@ -204,19 +281,15 @@ def _adaptive(
         if broken or solver.status == "failed" or not np.all(np.isfinite(solver.y)):
             # the last accepted state is kept; the cause is a domain edge next to it, else the
             # first non-finite evaluation, else the integrator's own failure
-            edge = failure(monitor, m0, t_old, y_old, msg)
-            if edge is not None:
-                status, message, t_event = edge[0], edge[1], t_old
-            elif watch.t is not None and watch.y is not None:
-                status, t_event = Status.NON_FINITE, watch.t
-                message = probe.message(watch.t, watch.y, t_old)
-            else:
-                status, t_event = Status.INTEGRATOR_FAILURE, t_old
-                message = failure_message(t_old, msg, monitor, y_old)
+            watched = (watch.t, watch.y) if watch.t is not None and watch.y is not None else None
+            status, message, t_event = _failed_step(monitor, m0, t_old, y_old, msg, watched,
+                                                    probe)  # fmt: skip
             if ts[-1] < t_old:
                 ts.append(t_old)
                 states.append(y_old)
+            accepted += solver.status != "failed" and not broken
             break
+        accepted += 1
         t_new = solver.t
         if progress is not None:
             progress(t_new)
@@ -226,14 +299,8 @@ def _adaptive(
         t_stop = t_new
         stop = None
         if j is not None:
-            dense = solver.dense_output()
-            if all_finite(margins):
-                t_stop, j = locate(monitor, dense, t_old, t_new, j)
-                y_stop = dense(t_stop)
-                value = float(monitor(t_stop, y_stop)[0][j])
-                stop = (MARGIN_STATUS[j], domain_message(j, t_stop, value), t_stop)
-            else:
-                t_stop, y_stop, stop = _non_finite_in_step(monitor, dense, t_old, t_new, probe)
+            dense = dense_output()
+            t_stop, y_stop, stop = _edge_stop(monitor, dense, t_old, t_new, margins, j, probe)
         else:
             over = budget.exceeded(stats["steps"], t_new, t_new - t_old)
             if over is not None:
@@ -243,7 +310,7 @@ def _adaptive(
             if grid[next_sample] == t_new:
                 y_s = solver.y.copy()
             else:
-                dense = dense or solver.dense_output()
+                dense = dense or dense_output()
                 y_s = dense(grid[next_sample])
             ts.append(float(grid[next_sample]))
             states.append(y_s)
@@ -255,7 +322,100 @@ def _adaptive(
                 states.append(y_stop)
             break
     stats["nfev"] = counter["nfev"]
+    if solver_cls is DOP853:
+        # each attempt evaluates 12 stages; the first derivative, the first step's probe and
+        # 3 stages per dense output are the other evaluations
+        attempts = (counter["nfev"] - 2 - 3 * counter["dense"]) // 12
+        stats["rejected"] = attempts - accepted
+    stats["accepted"] = accepted
     return Integration(np.array(ts), np.array(states), status, message, t_event, stats)
+
+
+#: The compiled engine returns to Python after this many steps, or this much simulated time
+#: (s), when there is a ``progress`` to call or a ``max_wall_time`` to check.
+CHUNK_STEPS, CHUNK_TIME = 500, 0.5
+
+
+def _adaptive_compiled(
+    loop: CompiledLoop,
+    monitor: Fn,
+    s0: NDArray[np.float64],
+    t_final: float,
+    rtol: float,
+    atol: float,
+    sample_dt: float,
+    max_step: float,
+    supervision: Supervision,
+) -> Integration:
+    """:func:`_adaptive` with DOP853 stepped in C (:mod:`tetherbar.sim.compiled`): the same
+    steps, samples, events and messages; ``progress`` and the wall-clock budget are served
+    every :data:`CHUNK_STEPS` steps or :data:`CHUNK_TIME` of simulated time."""
+    progress, budget, probe = supervision.progress, supervision.budget, supervision.probe
+    grid = _grid(t_final, sample_dt)
+    stats: dict[str, Any] = {"steps": 0}
+    m0, start = _initial_stop(monitor, s0, probe)
+    if start is not None:
+        return Integration(np.array([0.0]), s0[None].copy(), start[0], start[1], 0.0, stats)
+    run = loop.start(
+        s0, t_final, grid, rtol=max(rtol, SCIPY_MIN_RTOL), atol=atol, max_step=max_step,
+        max_steps=budget.max_steps, default_steps=DEFAULT_STEPS,
+        steps_per_second=STEPS_PER_SECOND,
+    )  # fmt: skip
+    status, message, t_event = Status.SUCCESS, "reached t_final", None
+    extra: tuple[float, NDArray[np.float64]] | None = None  # a last state off the grid
+    filled: int | None = None  # samples written here after an event, else by the C code
+    if run.init() != Code.STARTED:
+        status, message, t_event = Status.NON_FINITE, probe.message(0.0, s0, 0.0), 0.0
+        code = Code.F0_BAD
+    else:
+        chunked = progress is not None or budget.max_wall_time is not None
+        chunk_steps, chunk_time = (CHUNK_STEPS, CHUNK_TIME) if chunked else (0, math.inf)
+        code = Code.CHUNK
+    while code == Code.CHUNK:
+        code = run.advance(chunk_steps, run.t + chunk_time)
+        steps = run.counts()["steps"]
+        if code in (Code.SMALL, Code.BROKEN, Code.Y_BAD):
+            t_old, y_old = (run.t_old, run.y_old) if code == Code.Y_BAD else (run.t, run.y)
+            msg = {Code.SMALL: TOO_SMALL_STEP, Code.Y_BAD: None}.get(
+                code, f"the integrator's step reached t = {run.broken_time}"
+            )
+            status, message, t_event = _failed_step(monitor, m0, t_old, y_old.copy(), msg,
+                                                    run.watched, probe)  # fmt: skip
+            extra = (t_old, y_old.copy())
+            break
+        if progress is not None:
+            progress(run.t)
+        if code == Code.EDGE:
+            dense = run.dense()
+            t_stop, y_stop, stop = _edge_stop(monitor, dense, run.t_old, run.t, run.margins,
+                                              run.edge, probe)  # fmt: skip
+            k = run.next_sample
+            while k < len(grid) and grid[k] <= t_stop + 1e-12:
+                run.samples[k] = run.y if grid[k] == run.t else dense(grid[k])
+                k += 1
+            filled = k
+            status, message, t_event = stop
+            extra = (t_stop, y_stop)
+        elif code == Code.BUDGET:
+            over = budget.steps_exceeded(steps, run.t, run.t - run.t_old)
+            status, message, t_event = Status.BUDGET_EXCEEDED, str(over), run.t
+            extra = (run.t, run.y.copy())
+        elif code == Code.CHUNK:
+            over = budget.wall_exceeded(steps, run.t)
+            if over is not None:
+                status, message, t_event = Status.BUDGET_EXCEEDED, over, run.t
+                extra = (run.t, run.y.copy())
+                break
+    n = run.next_sample if filled is None else filled
+    ts, states = grid[:n].copy(), run.samples[:n].copy()
+    if extra is not None and ts[-1] < extra[0]:
+        ts = np.append(ts, extra[0])
+        states = np.vstack([states, extra[1]])
+    counts = run.counts()
+    accepted = counts["steps"] - (code in (Code.SMALL, Code.BROKEN))
+    stats.update(steps=counts["steps"], nfev=counts["nfev"], rejected=counts["rejected"],
+                 accepted=accepted)  # fmt: skip
+    return Integration(ts, states, status, message, t_event, stats)
 
 
 def _non_finite_in_step(
@@ -387,5 +547,5 @@ class ZeroOrderHold:
                 progress(t + period)
         applied = {name: np.array(values) for name, values in rec.items()}
         stats = {"method": "zoh-rk4", "control_rate_hz": self.control_rate, "substeps": n_sub,
-                 "steps": len(ts)}  # fmt: skip
+                 "steps": len(ts), "engine": "python"}  # fmt: skip
         return Integration(np.array(ts), np.array(states), status, message, t_event, stats, applied)

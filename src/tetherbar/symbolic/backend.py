@@ -572,3 +572,57 @@ def cache_lock(key: str) -> Iterator[None]:
         yield
     finally:
         os.close(fd)  # releases the lock
+
+
+def compile_library(name: str, text: str, flags: tuple[str, ...] = ("-O2",)) -> Path:
+    """The shared library of the C source ``text``, from the compile cache.
+
+    As :func:`compile_function` keeps a CasADi graph's library (and under the same key: the
+    source, CasADi's version, the compiler and its ``--version``, the flags; written, then
+    renamed into place with its checksum, loaded only when the checksum matches), for C that
+    is not one CasADi function: the compiled engine's closed loop and DOP853 driver
+    (:mod:`tetherbar.sim.compiled`). Processes building the same library wait for each other
+    (:func:`cache_lock`). A cache that cannot be written falls back, with one warning, to this
+    process's temporary directory.
+
+    Raises
+    ------
+    RuntimeError
+        No C compiler (:class:`NoCompilerError`), ``$CC`` is not a command line, or the
+        compiler failed on ``text`` (the end of its output is in the message).
+    """
+    try:
+        cc = find_compiler()
+    except ValueError as exc:
+        raise RuntimeError(str(exc)) from exc
+    identity = "\0".join((ca.__version__, *cc, _compiler_identity(cc), *flags))
+    key = hashlib.sha256(text.encode() + b"\0" + identity.encode()).hexdigest()[:20]
+    lib_name = f"{name}_{key}.so"
+    candidates: list[Path | None] = []
+    try:
+        candidates.append(_cache_dir())
+    except OSError as exc:
+        _warn_once("cache", f"the compiled-mode cache {cache_root()} cannot be used "
+                   f"({exc.strerror or exc}); compiling into a temporary directory of this "
+                   "process instead")  # fmt: skip
+    candidates.append(None)
+    for candidate in candidates:
+        directory = _private_cache() if candidate is None else candidate
+        lib = directory / lib_name
+        with cache_lock(lib_name):
+            if _verified(lib):
+                return lib
+            try:
+                return _build(directory, lib_name, text, cc, flags)
+            except subprocess.CalledProcessError as exc:
+                err = exc.stderr.decode(errors="replace").strip()[-400:] if exc.stderr else ""
+                raise RuntimeError(
+                    f"{shlex.join(cc)} failed on {name} (exit {exc.returncode}): {err}"
+                ) from exc
+            except OSError as exc:
+                if candidate is None or not _within(exc.filename, directory):
+                    raise RuntimeError(f"could not compile {name}: {exc}") from exc
+                _warn_once("cache", f"the compiled-mode cache {directory} is not writable "
+                           f"({exc.strerror or exc}); compiling into a temporary directory of "
+                           "this process instead")  # fmt: skip
+    raise AssertionError("not reached: the private directory returns or raises")
