@@ -13,7 +13,10 @@ rtol = atol = 1e-13):
   9.9e-8 m at 2e-3, 1e-3, 5e-4 s: second order, the hold's.
 - closed loop, the paper's circle: MuJoCo's loop holds each command over ``control_dt`` where
   tetherbar's is continuous, so the difference is first order in ``control_dt``: over 1 s,
-  ``|e_p|`` differs by 1.8e-4, 9.0e-5, 4.5e-5 m at 2e-3, 1e-3, 5e-4 s.
+  ``|e_p|`` differs by 1.8e-4, 9.0e-5, 4.5e-5 m at 2e-3, 1e-3, 5e-4 s. Over 30 s (slow test)
+  both converge: final ``|e_p|`` 1.3e-7 m (tetherbar), 1.4e-7 m (MuJoCo, law at 1 kHz).
+- slack cables (vehicles on free joints, tendons): the tendons stretch by 3.2e-7 m at
+  dt = 5e-4 s, and the run stays within 3.0e-6 m of the rigid variant's over 1 s.
 """
 
 from __future__ import annotations
@@ -116,11 +119,13 @@ def test_mujoco_body_frame_velocity_convention():
         assert not np.allclose(out[:3], w, atol=1e-3)  # the world frame differs here
 
 
+@pytest.mark.parametrize("variant", ["rigid", "slack"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_state_round_trip(seed):
-    """set_state then state gives x back to rounding, for random rotations and body rates."""
+def test_state_round_trip(seed, variant):
+    """set_state then state gives x back to rounding, for random rotations and body rates
+    (vehicles on ball joints at rigid cables' ends, or on free joints)."""
     x = random_rigid_state(PAPER, np.random.default_rng(seed))
-    plant = MujocoRigidPlant(PAPER, SKEWED)
+    plant = MujocoRigidPlant(PAPER, SKEWED, variant)
     plant.set_state(x)
     np.testing.assert_allclose(plant.state(), x, rtol=0, atol=1e-13)
 
@@ -262,6 +267,51 @@ def test_closed_loop_follows_tetherbars_run(circle):
     np.testing.assert_allclose(res.omega_r, rigid.world_rates(res.rigid_state), atol=1e-14)
 
 
+def test_slack_cables_fly_like_rigid_ones_while_taut(circle):
+    """Vehicles on free joints tied by tendons: while the cables are taut they stretch by
+    about 3e-7 m at dt = 5e-4 s (the tendon's stiffness follows the step, solref = 2 dt), and
+    the run stays within 3.0e-6 m of the rigid variant's (asserted: 1e-5 m; 1.1e-7 m at 1e-4 s)."""
+    tc, x0, _ = circle
+    runs = {c: fly_rigid_mujoco(tc.params, tc, x0, 1.0, dt=5e-4, control_dt=1e-3, cables=c)
+            for c in ("rigid", "slack")}  # fmt: skip
+    slack = runs["slack"]
+    assert slack.status is tb.Status.SUCCESS, slack.message
+    assert slack.stats["slack_intervals"] == [] and slack.stats["plant"].endswith("slack")
+    assert 0.0 < slack.stats["max_cable_stretch_m"] < 1e-6
+    assert np.linalg.norm(slack.e_p - runs["rigid"].e_p, axis=1).max() < 1e-5
+    # the tensions after the first 0.05 s, in which the stiff tendons take up the load
+    np.testing.assert_allclose(slack.tensions[5:], runs["rigid"].tensions[5:], atol=1e-4)
+
+
+@pytest.mark.parametrize("stop", [False, True])
+def test_a_slack_start_is_reported(circle, stop):
+    """Vehicle 1 starts 5 cm nearer its attachment point than l1: cable 1 is slack from t = 0,
+    snaps taut within 0.1 s (flown on), or the run stops there (stop_on_slack)."""
+    tc, x0, _ = circle
+    x = x0.copy()
+    z = x[XR.z]
+    attach = tb.state.bar_position(z) + tc.params.d1 * tb.state.bar_direction(z)
+    p1 = tb.state.vehicle_positions(z)[0]
+    x[XR.z] = tb.state.z_from_blocks(
+        tb.state.bar_position(z), tb.state.bar_direction(z),
+        [attach + (p1 - attach) * (1.0 - 0.05 / tc.params.l1), tb.state.vehicle_positions(z)[1]],
+        tb.state.bar_velocity(z), tb.state.bar_angular_velocity(z),
+        tb.state.vehicle_velocities(z),
+    )  # fmt: skip
+    with pytest.raises(ValueError, match="x0 is not an admissible state"):
+        fly_rigid_mujoco(tc.params, tc, x, 0.2, dt=5e-4)  # the rigid cables cannot start there
+    res = fly_rigid_mujoco(tc.params, tc, x, 0.2, dt=5e-4, control_dt=1e-3, cables="slack",
+                           stop_on_slack=stop)  # fmt: skip
+    assert res.status is tb.Status.CABLE_SLACK
+    first = res.stats["slack_intervals"][0]
+    assert first[0] == 1 and first[1] == 0.0 and first[3] == pytest.approx(0.45, abs=1e-9)
+    assert "cable 1 went slack" in res.message
+    if stop:
+        assert len(res.t) == 1 and first[2] is None and "the run stopped there" in res.message
+    else:
+        assert len(res.t) == 21 and 0.0 < first[2] < 0.1  # taut again within 0.1 s
+
+
 def test_closed_loop_leaves_the_domain_with_its_status(circle):
     """A start with vehicle 1's thrust axis pointing at the bar: n1 . r1 < 0, the throttle is
     undefined at t = 0; the run stops there with THROTTLE_UNDEFINED and keeps that sample."""
@@ -310,6 +360,13 @@ BAD = [
      "MujocoRigidOptions.control_dt"),
     (lambda tc, x0: MujocoRigidOptions(vehicles="heavy"), TypeError,
      "MujocoRigidOptions.vehicles"),
+    (lambda tc, x0: MujocoRigidOptions(cables="elastic"), ValueError,
+     "MujocoRigidOptions.cables"),
+    (lambda tc, x0: MujocoRigidOptions(slack_tolerance=0.0), ValueError,
+     "MujocoRigidOptions.slack_tolerance"),
+    (lambda tc, x0: MujocoRigidOptions(stop_on_slack=1), TypeError,
+     "MujocoRigidOptions.stop_on_slack"),
+    (lambda tc, x0: MujocoRigidPlant(PAPER, VEHICLES, "elastic"), ValueError, "variant"),
     (lambda tc, x0: fly_rigid_mujoco(tc.params, tc.step4, x0, 0.1), TypeError,
      "TorqueController"),
     (lambda tc, x0: fly_rigid_mujoco(tc.params, tc, x0[:30], 0.1), ValueError, "x0"),

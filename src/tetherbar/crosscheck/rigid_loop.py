@@ -37,12 +37,16 @@ from ..sim.protocol import cached
 from ..sim.result import Integration, SimulationResult, Status, assemble
 from ..sim.rigid import check_rigid_state
 from ..sim.simulate import simulate
-from ..state import X_RIGID_SIZE, ZBAR, check_number, shorten
+from ..state import X_RIGID_SIZE, XR, ZBAR, ZBAR_SIZE, check_number, check_vector, shorten
 from ..symbolic import dynamics as dyn
-from .mjcf import DEFAULT_DT, check_params, load_mujoco
+from ..transforms import hover_state
+from .closed_loop import _slack_message as slack_message
+from .convert import check_initial_state
+from .mjcf import DEFAULT_DT, Variant, check_params, load_mujoco
 from .plant import step_grid, steps_per
 from .rigid_mjcf import check_vehicles
 from .rigid_plant import MujocoRigidPlant
+from .slack import SLACK_TOLERANCE, SlackMonitor
 
 __all__ = ["MujocoRigidOptions", "MujocoRigidClosedLoop", "fly_rigid_mujoco"]
 
@@ -70,6 +74,16 @@ class MujocoRigidOptions:
     vehicles : VehicleParams, optional
         The plant's vehicles (their inertias may differ from the controller's). Default: the
         controller's.
+    cables : {"rigid", "slack"}
+        ``"rigid"`` (default): tetherbar's rigid cables, each vehicle on a ball joint at its
+        cable's end. ``"slack"``: each vehicle on a free joint, tied by a tendon that goes slack
+        when the vehicle moves toward the bar (see
+        :func:`~tetherbar.crosscheck.rigid_mjcf.rigid_model_xml`).
+    slack_tolerance : float
+        A cable shorter than ``l_i`` by more than this (m) counts as slack (slack cables,
+        checked at every step).
+    stop_on_slack : bool
+        Stop when a cable goes slack (default: fly on and report it).
 
     Notes
     -----
@@ -82,8 +96,21 @@ class MujocoRigidOptions:
     dt: float = DEFAULT_DT
     control_dt: float | None = None
     vehicles: VehicleParams | None = None
+    cables: Variant = "rigid"
+    slack_tolerance: float = SLACK_TOLERANCE
+    stop_on_slack: bool = False
 
     def __post_init__(self) -> None:
+        if self.cables not in ("rigid", "slack"):
+            raise ValueError(
+                f"MujocoRigidOptions.cables must be 'rigid' or 'slack', got {shorten(self.cables)}"
+            )
+        check_number("MujocoRigidOptions.slack_tolerance", self.slack_tolerance)
+        if not isinstance(self.stop_on_slack, bool):
+            raise TypeError(
+                "MujocoRigidOptions.stop_on_slack must be True or False, got "
+                f"{shorten(self.stop_on_slack)}"
+            )
         dt = check_number("MujocoRigidOptions.dt", self.dt)
         control = check_number("MujocoRigidOptions.control_dt", self.control_dt, optional=True)
         if control is not None:
@@ -123,12 +150,32 @@ class MujocoRigidOptions:
         )
 
     def initial_state(self, params: Any, zbar0: ArrayLike) -> NDArray[np.float64]:
-        """The 48-state checked: admissible for ``params``, ``R_i`` on SO(3)."""
-        return check_rigid_state(check_params(params), "zbar0", zbar0)
+        """The 48-state checked: ``R_i`` on SO(3), ``z`` admissible for ``params`` (slack
+        cables: or vehicles nearer than ``l_i`` to their attachment points)."""
+        return check_start(check_params(params), "zbar0", zbar0, self.cables)
 
     def build(self, params: SystemParams) -> MujocoRigidClosedLoop:
         """The plant that flies the run."""
         return MujocoRigidClosedLoop(check_params(params), self)
+
+
+def check_start(
+    params: SystemParams, name: str, x: ArrayLike, cables: Variant
+) -> NDArray[np.float64]:
+    """The initial 48-state ``x`` checked for ``cables``, or raise ValueError naming ``name``.
+
+    Rigid cables: :func:`tetherbar.sim.rigid.check_rigid_state`. Slack cables: its checks of
+    the rotations, and ``z`` as :func:`~tetherbar.crosscheck.convert.check_initial_state`
+    accepts it for the slack variant (a cable may start slack).
+    """
+    if cables == "rigid":
+        return check_rigid_state(params, name, x)
+    arr = check_vector(name, x, X_RIGID_SIZE)
+    on_manifold = arr.copy()
+    on_manifold[XR.z] = hover_state(params)  # the rotations checked alone
+    check_rigid_state(params, name, on_manifold)
+    check_initial_state(params, name, zbar_of(arr), "slack", ZBAR_SIZE)
+    return arr
 
 
 def _sampler(controller: TorqueController, params: SystemParams) -> ca.Function:
@@ -229,8 +276,10 @@ class MujocoRigidClosedLoop:
         budget, progress = args.budget(), args.progress
 
         wall0 = time.perf_counter()
-        plant = MujocoRigidPlant(params, check_vehicles(vehicles), dt)
+        slack = options.cables == "slack"
+        plant = MujocoRigidPlant(params, check_vehicles(vehicles), options.cables, dt)
         plant.set_state(x0)
+        monitor = SlackMonitor(plant.base.lengths, options.slack_tolerance)
         samples: dict[str, list[Any]] = {k: [] for k in SAMPLED}
         U, tau = np.zeros(2), np.zeros((2, 3))
         x = x0
@@ -240,9 +289,11 @@ class MujocoRigidClosedLoop:
         for k in range(n_steps + 1):
             t = k * dt
             control_now, sample_now = k % every_control == 0, k % every_sample == 0 or k == n_steps
-            if control_now or sample_now:
+            if slack or control_now or sample_now:
                 x = plant.state()
-            over = budget.wall_exceeded(steps_done, t)
+            if slack and monitor.update(t, plant.base.cable_lengths()) and options.stop_on_slack:
+                status, t_event = Status.CABLE_SLACK, t
+            over = budget.wall_exceeded(steps_done, t) if status is Status.SUCCESS else None
             if over is not None:
                 status, message, t_event = Status.BUDGET_EXCEEDED, over, t
             if control_now and status is Status.SUCCESS:
@@ -256,7 +307,7 @@ class MujocoRigidClosedLoop:
                 for key, value in zip(SAMPLED, (t, x.copy(), U.copy(), tau.copy(), T),
                                       strict=True):  # fmt: skip
                     samples[key].append(value)
-                j = violation(T) if pushed is None else None
+                j = violation(T) if not slack and pushed is None else None
                 if j is not None:
                     pushed = (t, j, float(T[j]))
             if stopping:
@@ -275,6 +326,11 @@ class MujocoRigidClosedLoop:
             if progress is not None:
                 progress((k + 1) * dt)
         t_last = float(samples["t"][-1])
+        intervals = monitor.finish()
+        if intervals and status in (Status.SUCCESS, Status.CABLE_SLACK):
+            status, t_event = Status.CABLE_SLACK, intervals[0].t_start
+            message = slack_message(intervals, t_last, options.slack_tolerance,
+                                    options.stop_on_slack)  # fmt: skip
         if pushed is not None and status is Status.SUCCESS:
             status, t_event = MARGIN_STATUS[pushed[1]], pushed[0]
             message = _push_message(*pushed, t_last)
@@ -285,13 +341,17 @@ class MujocoRigidClosedLoop:
         drift = np.atleast_1d(orthogonality_drift(xs))
         stats_drift = float(drift.max())
         stats: dict[str, Any] = {
-            "plant": "mujoco-rigid-vehicles",
+            "plant": f"mujoco-rigid-vehicles-{options.cables}",
             "mujoco_version": plant.version,
             "dt": dt,
             "control_dt": dt * every_control,
             "steps": steps_done,
             "rotation_drift": stats_drift,
+            "slack_intervals": [(s.cable, s.t_start, s.t_end, s.min_length) for s in intervals],
         }
+        if slack:
+            stats["max_cable_stretch_m"] = max(monitor.max_stretch)
+            stats["min_cable_length_m"] = list(monitor.min_length)
         r = np.stack([zbars[:, ZBAR.r1], zbars[:, ZBAR.r2]], axis=1)
         applied = {
             "U": arr["U"],
@@ -340,6 +400,9 @@ def fly_rigid_mujoco(
     dt: float = DEFAULT_DT,
     control_dt: float | None = None,
     vehicles: VehicleParams | None = None,
+    cables: Variant = "rigid",
+    slack_tolerance: float = SLACK_TOLERANCE,
+    stop_on_slack: bool = False,
     sample_dt: float = 0.01,
     progress: Callable[[float], None] | None = None,
     max_wall_time: float | None = None,
@@ -352,10 +415,11 @@ def fly_rigid_mujoco(
         The plant (may differ from ``controller.params``).
     controller : TorqueController
     x0 : ndarray, shape (48,)
-        Initial state, admissible for ``params``, ``R_i`` on SO(3) (to 1e-9).
+        Initial state, ``R_i`` on SO(3) (to 1e-9), ``z`` admissible for ``params`` (slack
+        cables: or with a cable slack).
     t_final : float
         Duration, s (rounded to whole steps; at most ``MAX_SAMPLES`` steps).
-    dt, control_dt, vehicles
+    dt, control_dt, vehicles, cables, slack_tolerance, stop_on_slack
         As :class:`MujocoRigidOptions`.
     sample_dt : float
         Sampling interval of the result, a multiple of ``dt``, s.
@@ -368,7 +432,10 @@ def fly_rigid_mujoco(
     -------
     SimulationResult
         As :func:`tetherbar.simulate` returns for a :class:`tetherbar.TorqueController`
-        (``rigid_state``, ``torques``; ``stats`` has MuJoCo's version, steps and steps).
+        (``rigid_state``, ``torques``; ``stats`` has MuJoCo's version and steps). With slack
+        cables, ``CABLE_SLACK`` when a cable went slack (``stats["slack_intervals"]`` lists
+        ``(cable, t_start, t_end, shortest length)``; ``stats["max_cable_stretch_m"]``); with
+        rigid ones, ``CABLE_SLACK`` when a cable pushed (``T_i <= 0`` at a sample).
 
     Examples
     --------
@@ -382,7 +449,10 @@ def fly_rigid_mujoco(
     ('SUCCESS', (11, 48))
     """
     params = check_params(params)
-    options = MujocoRigidOptions(dt=dt, control_dt=control_dt, vehicles=vehicles)
+    options = MujocoRigidOptions(
+        dt=dt, control_dt=control_dt, vehicles=vehicles, cables=cables,
+        slack_tolerance=slack_tolerance, stop_on_slack=stop_on_slack,
+    )  # fmt: skip
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be a function of t or None, got {shorten(progress)}")
     args = _Run(
@@ -393,5 +463,5 @@ def fly_rigid_mujoco(
         max_wall_time=check_number("max_wall_time", max_wall_time, optional=True),
     )
     options.check_run(controller, None, args)
-    x_init = check_rigid_state(params, "x0", x0)
+    x_init = check_start(params, "x0", x0, options.cables)
     return options.build(params).fly(controller, x_init, args)

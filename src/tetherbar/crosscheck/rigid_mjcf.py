@@ -19,6 +19,12 @@ inertia ``J_i`` (:class:`tetherbar.VehicleParams`) that turns freely:
   as tetherbar's model applies ``U_i R_i e3`` and ``tau_i``; a wrench in ``xfrc_applied`` is a
   world-frame force held over the step while the body turns (first order in the step).
 
+The ``"slack"`` variant keeps the vehicles' bodies and motors, but each vehicle is a free
+body (a MuJoCo free joint) tied to its attachment point by a tendon limited to ``[0, l_i]``,
+with the stiffness of :func:`tetherbar.crosscheck.model_xml`'s slack variant: a cable pulls
+only while taut (stretched by about 1e-8 m) and goes slack when the vehicle moves toward the
+bar.
+
 **Inertias tetherbar's model does not have.** The bar's spin inertia is that of
 :data:`~tetherbar.crosscheck.mjcf.BAR_AXIAL_INERTIA_FRACTION`, as in the point-mass model. A
 cable body now carries the small sphere inertia :data:`CABLE_INERTIA_FRACTION` ``m_i l_i^2``
@@ -30,8 +36,10 @@ zero and plays no part; the inertia adds to the cable pendulum's by that fractio
 
 The conversions (:func:`vehicle_joint`): the vehicle's ball joint holds its rotation relative
 to the cable, ``R_cable^T R_i``, and its angular velocity relative to the cable, in the
-vehicle's frame: ``Omega_i - R_i^T omega_cable``. MuJoCo's free and ball joints take angular
-velocities in the child's (body) frame, tetherbar's convention for ``Omega_i``.
+vehicle's frame: ``Omega_i - R_i^T omega_cable``; a free joint (slack variant) holds ``R_i``
+itself and ``Omega_i``. MuJoCo's free and ball joints take angular velocities in the child's
+(body) frame, tetherbar's convention for ``Omega_i`` (checked in
+``tests/test_mujoco_rigid.py``).
 """
 
 from __future__ import annotations
@@ -42,7 +50,15 @@ from numpy.typing import NDArray
 from ..params import SystemParams
 from ..rigid import VehicleParams
 from ..state import check_number
-from .mjcf import BAR_AXIAL_INERTIA_FRACTION, DEFAULT_DT, check_params
+from .mjcf import (
+    BAR_AXIAL_INERTIA_FRACTION,
+    DEFAULT_DT,
+    SLACK_MARGIN,
+    SLACK_SOLIMP,
+    Variant,
+    check_params,
+    check_variant,
+)
 
 __all__ = [
     "ACTUATORS",
@@ -83,24 +99,33 @@ def _f(x: float) -> str:
 
 
 def rigid_model_xml(
-    params: SystemParams, vehicles: VehicleParams, *, dt: float = DEFAULT_DT
+    params: SystemParams,
+    vehicles: VehicleParams,
+    variant: Variant = "rigid",
+    *,
+    dt: float = DEFAULT_DT,
 ) -> str:
-    """MJCF of the bar, the rigid cables and the two rigid vehicles with thrust and torques.
+    """MJCF of the bar, the cables and the two rigid vehicles with thrust and torques.
 
     Parameters
     ----------
     params : SystemParams
     vehicles : VehicleParams
         The inertias ``J_i`` (body frame, at the centre of mass).
+    variant : {"rigid", "slack"}
+        ``"rigid"``: each vehicle on a ball joint at its rigid cable's end (tetherbar's model).
+        ``"slack"``: each vehicle a free body (free joint) tied to its attachment point by a
+        length-limited tendon, as in :func:`tetherbar.crosscheck.model_xml`'s slack variant.
     dt : float
         The step, s (RK4).
 
     Returns
     -------
     str
-        The model's XML: the bodies ``bar``, ``cable{i}``, ``vehicle{i}``, the joints ``bar``
-        (free), ``cable{i}``, ``vehicle{i}`` (ball), the sites ``attach{i}`` and
-        ``vehicle{i}``, and the motors of :data:`ACTUATORS` (``thrust1``, ``roll1``, ...).
+        The model's XML: the bodies ``bar``, ``vehicle{i}`` (and ``cable{i}``, rigid), the
+        joints ``bar`` (free), ``vehicle{i}`` (ball, rigid; free, slack), ``cable{i}`` (ball,
+        rigid), the tendons ``cable{i}`` (slack), the sites ``attach{i}`` and ``vehicle{i}``,
+        and the motors of :data:`ACTUATORS` (``thrust1``, ``roll1``, ...).
 
     Examples
     --------
@@ -108,14 +133,18 @@ def rigid_model_xml(
     >>> xml = rigid_model_xml(tb.SystemParams.paper(), tb.VehicleParams())
     >>> '<joint name="vehicle2" type="ball"/>' in xml, xml.count("<motor ")
     (True, 8)
+    >>> '<freejoint name="vehicle1"/>' in rigid_model_xml(tb.SystemParams.paper(),
+    ...                                                   tb.VehicleParams(), "slack")
+    True
     """
     P = check_params(params)
     V = check_vehicles(vehicles)
+    variant = check_variant(variant)
     dt = check_number("dt", dt)
     J_axial = BAR_AXIAL_INERTIA_FRACTION * P.J
     half = max(abs(P.d1), abs(P.d2), 0.05)
     lines = [
-        '<mujoco model="tetherbar-rigid-vehicles">',
+        f'<mujoco model="tetherbar-rigid-vehicles-{variant}">',
         '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
         f'  <option timestep="{_f(dt)}" integrator="RK4" gravity="0 0 {_f(-P.g)}">',
         '    <flag contact="disable"/>',
@@ -129,31 +158,53 @@ def rigid_model_xml(
         f'      <site name="attach1" pos="{_f(P.d1)} 0 0" size="0.02"/>',
         f'      <site name="attach2" pos="{_f(P.d2)} 0 0" size="0.02"/>',
     ]
-    actuators = []
+    actuators, free, tendons = [], [], []
     for i, (m_i, d_i, l_i) in enumerate(((P.m1, P.d1, P.l1), (P.m2, P.d2, P.l2)), start=1):
         J = V.J_array(i - 1)
         full = " ".join(_f(c) for c in (J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]))
-        cable_inertia = _f(CABLE_INERTIA_FRACTION * m_i * l_i**2)
-        lines += [
-            f'      <body name="cable{i}" pos="{_f(d_i)} 0 0">',
-            f'        <joint name="cable{i}" type="ball"/>',
-            f'        <inertial pos="0 0 0" mass="{_f(CABLE_MASS_FRACTION * m_i)}" '
-            f'diaginertia="{cable_inertia} {cable_inertia} {cable_inertia}"/>',
-            f'        <geom type="capsule" fromto="0 0 0 0 0 {_f(l_i)}" size="0.003"/>',
-            f'        <body name="vehicle{i}" pos="0 0 {_f(l_i)}">',
-            f'          <joint name="vehicle{i}" type="ball"/>',
-            f'          <inertial pos="0 0 0" mass="{_f(m_i)}" fullinertia="{full}"/>',
-            '          <geom type="box" size="0.16 0.16 0.02"/>',
-            f'          <site name="vehicle{i}" size="0.01"/>',
-            "        </body>",
-            "      </body>",
+        vehicle = [
+            f'<inertial pos="0 0 0" mass="{_f(m_i)}" fullinertia="{full}"/>',
+            '<geom type="box" size="0.16 0.16 0.02"/>',
+            f'<site name="vehicle{i}" size="0.01"/>',
         ]
+        if variant == "slack":
+            free += [
+                f'    <body name="vehicle{i}" pos="{_f(d_i)} 0 {_f(l_i)}">',
+                f'      <freejoint name="vehicle{i}"/>',
+                *(f"      {line}" for line in vehicle),
+                "    </body>",
+            ]
+            tendons += [
+                f'    <spatial name="cable{i}" limited="true" range="0 {_f(l_i)}" '
+                f'solreflimit="{_f(2.0 * dt)} 1" '
+                f'solimplimit="{" ".join(_f(x) for x in SLACK_SOLIMP)}" '
+                f'margin="{_f(SLACK_MARGIN)}" width="0.003">',
+                f'      <site site="attach{i}"/>',
+                f'      <site site="vehicle{i}"/>',
+                "    </spatial>",
+            ]
+        else:
+            cable_inertia = _f(CABLE_INERTIA_FRACTION * m_i * l_i**2)
+            lines += [
+                f'      <body name="cable{i}" pos="{_f(d_i)} 0 0">',
+                f'        <joint name="cable{i}" type="ball"/>',
+                f'        <inertial pos="0 0 0" mass="{_f(CABLE_MASS_FRACTION * m_i)}" '
+                f'diaginertia="{cable_inertia} {cable_inertia} {cable_inertia}"/>',
+                f'        <geom type="capsule" fromto="0 0 0 0 0 {_f(l_i)}" size="0.003"/>',
+                f'        <body name="vehicle{i}" pos="0 0 {_f(l_i)}">',
+                f'          <joint name="vehicle{i}" type="ball"/>',
+                *(f"          {line}" for line in vehicle),
+                "        </body>",
+                "      </body>",
+            ]
         actuators += [
             f'    <motor name="{name}{i}" site="vehicle{i}" gear="{gear}"/>'
             for name, gear in ACTUATORS
         ]
-    lines += ["    </body>", "  </worldbody>", "  <actuator>", *actuators, "  </actuator>"]
-    lines.append("</mujoco>")
+    lines += ["    </body>", *free, "  </worldbody>"]
+    if tendons:
+        lines += ["  <tendon>", *tendons, "  </tendon>"]
+    lines += ["  <actuator>", *actuators, "  </actuator>", "</mujoco>"]
     return "\n".join(lines) + "\n"
 
 

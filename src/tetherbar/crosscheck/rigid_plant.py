@@ -33,10 +33,24 @@ from ..state import (
     vehicle_velocities,
     z_of,
 )
-from .convert import OBJECT_ANGULAR, OBJECT_LINEAR, at
-from .mjcf import DEFAULT_DT, check_params
+from .convert import (
+    BALL_ANGULAR,
+    BALL_QUATERNION,
+    FREE_ANGULAR,
+    FREE_QUATERNION,
+    OBJECT_ANGULAR,
+    OBJECT_LINEAR,
+    at,
+)
+from .mjcf import DEFAULT_DT, Variant, check_params, check_variant
 from .plant import MujocoPlant, step_grid, steps_per
-from .rigid_mjcf import ACTUATORS, check_vehicles, rigid_model_xml, vehicle_joint
+from .rigid_mjcf import (
+    ACTUATORS,
+    check_vehicles,
+    quat_from_matrix,
+    rigid_model_xml,
+    vehicle_joint,
+)
 
 __all__ = [
     "InputHistory",
@@ -52,8 +66,6 @@ __all__ = [
 #: ``t -> (U (2,), tau (2, 3))``: thrusts along ``R_i e3``, N, and body-frame torques, N m.
 InputHistory = Callable[[float], tuple[ArrayLike, ArrayLike]]
 
-_BALL = slice(0, 4), slice(0, 3)  # a ball joint's qpos (quaternion), qvel (rate, child frame)
-
 
 class MujocoRigidPlant:
     """The MuJoCo model of the system with rigid vehicles, with tetherbar's 48-state.
@@ -63,6 +75,9 @@ class MujocoRigidPlant:
     params : SystemParams
     vehicles : VehicleParams
         The vehicles' inertias ``J_i``.
+    variant : {"rigid", "slack"}
+        The cables (:func:`~tetherbar.crosscheck.rigid_mjcf.rigid_model_xml`): rigid, or
+        tendons that go slack (the vehicles then on free joints).
     dt : float
         MuJoCo's step, s (RK4).
 
@@ -87,20 +102,27 @@ class MujocoRigidPlant:
     """
 
     def __init__(
-        self, params: SystemParams, vehicles: VehicleParams, dt: float = DEFAULT_DT
+        self,
+        params: SystemParams,
+        vehicles: VehicleParams,
+        variant: Variant = "rigid",
+        dt: float = DEFAULT_DT,
     ) -> None:
         self.params = check_params(params)
         self.vehicles = check_vehicles(vehicles)
+        self.variant: Variant = check_variant(variant)
         self.dt = check_number("dt", dt)
-        self.base = MujocoPlant(
-            params, "rigid", self.dt, xml=rigid_model_xml(params, vehicles, dt=self.dt)
-        )
+        xml = rigid_model_xml(params, vehicles, self.variant, dt=self.dt)
+        self.base = MujocoPlant(params, self.variant, self.dt, xml=xml)
         mj = self.mujoco = self.base.mujoco
         self.model, self.data = self.base.model, self.base.data
         joint = mj.mjtObj.mjOBJ_JOINT
         jids = [mj.mj_name2id(self.model, joint, f"vehicle{i}") for i in (1, 2)]
         self._qpos_adr = [int(self.model.jnt_qposadr[j]) for j in jids]
         self._dof_adr = [int(self.model.jnt_dofadr[j]) for j in jids]
+        #: the orientation and angular velocity of a vehicle's joint (ball, or free: slack)
+        slack = self.variant == "slack"
+        self._joint = (FREE_QUATERNION, FREE_ANGULAR) if slack else (BALL_QUATERNION, BALL_ANGULAR)
         act = mj.mjtObj.mjOBJ_ACTUATOR
         #: ``ctrl`` indices of vehicle i's thrust and torques, in the order of ``ACTUATORS``
         self._ctrl = [
@@ -125,19 +147,25 @@ class MujocoRigidPlant:
         """Set MuJoCo's ``qpos, qvel`` (and time) from a 48-state ``x`` (theory §9.1).
 
         ``z`` as :meth:`MujocoPlant.set_state` writes it (spin-free bar and cables); each
-        vehicle's ball joint from ``R_i`` and ``Omega_i`` (:func:`vehicle_joint`). The inputs
+        vehicle's ball joint from ``R_i`` and ``Omega_i`` (:func:`vehicle_joint`), or its free
+        joint (slack variant). The inputs
         are set to zero. ``x`` should be admissible with ``R_i`` on SO(3) (the closed loop and
         the open loop check it: :func:`tetherbar.sim.rigid.check_rigid_state`).
         """
         xx = np.asarray(x, dtype=float)
         self.base.set_state(z_of(xx), t)
         d, Rs, Oms = self.data, rotations(xx), body_rates(xx)
-        for i, cable in enumerate(self.base.cable_body_ids):
-            R_cable = d.xmat[cable].reshape(3, 3).copy()
-            w_cable = self._world_velocity(cable)[OBJECT_ANGULAR]
-            q_rel, w_rel = vehicle_joint(R_cable, w_cable, Rs[i], Oms[i])
-            d.qpos[at(self._qpos_adr[i], _BALL[0])] = q_rel
-            d.qvel[at(self._dof_adr[i], _BALL[1])] = w_rel
+        quaternion, angular = self._joint
+        for i in range(2):
+            if self.variant == "slack":  # a free joint: R_i and Omega_i themselves
+                q, w = quat_from_matrix(Rs[i]), Oms[i]
+            else:
+                cable = self.base.cable_body_ids[i]
+                R_cable = d.xmat[cable].reshape(3, 3).copy()
+                w_cable = self._world_velocity(cable)[OBJECT_ANGULAR]
+                q, w = vehicle_joint(R_cable, w_cable, Rs[i], Oms[i])
+            d.qpos[at(self._qpos_adr[i], quaternion)] = q
+            d.qvel[at(self._dof_adr[i], angular)] = w
         d.ctrl[:] = 0.0
         self.mujoco.mj_forward(self.model, d)
 
@@ -293,7 +321,7 @@ def run_rigid_open_loop(
         None if input_dt is None else steps_per("input_dt", check_number("input_dt", input_dt), dt)
     )
     wall0 = time.perf_counter()
-    plant = MujocoRigidPlant(params, vehicles, dt)
+    plant = MujocoRigidPlant(params, vehicles, "rigid", dt)
     plant.set_state(x_init)
     ts, states, Us, taus, Ts = [], [], [], [], []
     U, tau = check_inputs(inputs, 0.0)
