@@ -244,6 +244,18 @@ def test_budget_and_statuses_are_the_engines(rotorpy, ctrl, x0):
     assert 0.0 < res.t[-1] < 1.0 and len(res.t) == len(res.rotor_speeds)
 
 
+def test_rate_loop_flies_on_rotorpy(rotorpy, ctrl, x0):
+    """Step 4 behind a body-rate loop (the usual deployment) is a torque-level controller too:
+    RotorPy flies it, with step 4's V1..V4 recorded."""
+    from tetherbar.control import RateLoopController
+
+    loop = RateLoopController(ctrl.step4, ctrl.vehicles, rate_gain=50.0)
+    res = rp.fly_rotorpy(PARAMS, loop, x0, 0.2, aero=True)
+    assert res.status is tb.Status.SUCCESS, res.message
+    assert res.V.shape == (21, 4) and res.torques.shape == (21, 2, 3)
+    assert res.constraint_drift.max() < 1e-9
+
+
 def test_joint_probe_names_the_block(rotorpy, ctrl):
     pl = plant(True)
     y = pl.joint_state(ctrl.equilibrium(0.0), np.full(8, 700.0))

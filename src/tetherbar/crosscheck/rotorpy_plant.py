@@ -25,7 +25,7 @@ The coupling, at every evaluation of the vector field:
 
 The vehicles' accelerations are then exactly those of tetherbar's model for the forces ``u_i``,
 so the cable constraints hold up to the integration error; the result's ``constraint_drift``
-is the manifold residual at each sample (measured: below 1e-8 over 30 s). With ``aero=False``
+is the manifold residual at each sample (measured: below 1e-12 over 30 s). With ``aero=False``
 the engine is tetherbar's rotor-level plant written another way, and the two agree to the
 integration tolerance (``tests/test_rotorpy.py``). Not modelled: aerodynamics of the bar and the
 cables, ground contact, motor noise.
