@@ -323,3 +323,36 @@ class DenseStep:
                 y *= 1 - x
         y += self.y_old
         return y
+
+
+@functools.lru_cache(maxsize=32)
+def _mapped(function: ca.Function, n: int) -> ca.Function:
+    """``function.map(n)``, kept: building it costs about 13 ms for the paper's loop."""
+    return function.map(n)
+
+
+def evaluate_samples(
+    function: ca.Function, ts: NDArray[np.float64], states: NDArray[np.float64]
+) -> dict[str, NDArray[np.float64]] | None:
+    """The named outputs of ``function(t, s)`` at every sample, each of shape ``(n, size)``, in
+    one mapped call through CasADi's buffer interface, or None when an output is not dense.
+
+    A ``(size, n)`` CasADi matrix is stored column by column: exactly the bytes of a row-major
+    ``(n, size)`` array, so the samples go in and the outputs come out without conversion (the
+    DM round trip of :func:`tetherbar.sim.loops.sample_outputs` costs more than the call).
+    """
+    n = len(ts)
+    if n == 0 or not all(function.sparsity_out(i).is_dense() for i in range(function.n_out())):
+        return None
+    mapped = _mapped(function, n)
+    args = [np.ascontiguousarray(ts, dtype=float), np.ascontiguousarray(states, dtype=float)]
+    outs = {
+        function.name_out(i): np.empty((n, function.nnz_out(i))) for i in range(function.n_out())
+    }
+    buffer, trigger = mapped.buffer()
+    for i, a in enumerate(args):
+        buffer.set_arg(i, memoryview(a))  # type: ignore[arg-type]
+    for i, r in enumerate(outs.values()):
+        buffer.set_res(i, memoryview(r))  # type: ignore[arg-type]
+    trigger()
+    return outs

@@ -34,7 +34,7 @@ from ..model import check_admissible
 from ..params import SystemParams
 from ..state import Z_SIZE, ZBAR_SIZE, check_number
 from ..symbolic.backend import FastFunction, compile_function
-from .compiled import CompiledLoop, CompileError
+from .compiled import CompiledLoop, CompileError, evaluate_samples
 from .events import MAX_SAMPLES, Budget, Probe, Supervision, vehicle_stages
 from .generic import CallablePlant
 from .hybrid import HybridPlant
@@ -511,7 +511,7 @@ class IdealPlant:
             run = args.adaptive().integrate(
                 loop.fast_rhs, loop.fast_monitor, s0, args.t_final, supervision, fast
             )
-        outputs = sample_outputs(loop, run.t, run.states)
+        outputs = _sampled(loop, run.t, run.states)
         return assemble(
             run, outputs, vehicle=self.kind == "vehicle", mode=controller.mode, wall0=wall0,
             reference=controller.reference, d_i=(self.params.d1, self.params.d2),
@@ -539,6 +539,13 @@ def fast_loop(
             raise RuntimeError(f"engine = 'compiled': {built}; pass engine='scipy'") from built
         return None
     return built
+
+
+def _sampled(loop: Loop, ts: NDArray[np.float64], states: NDArray[np.float64]) -> dict[str, Any]:
+    """The loop's named outputs at the samples: through the buffers (the same numbers, a third
+    of the time), else :func:`~tetherbar.sim.loops.sample_outputs`."""
+    fast = evaluate_samples(loop.sample, ts, states)
+    return fast if fast is not None else sample_outputs(loop, ts, states)
 
 
 def _plant_functions(
@@ -585,7 +592,10 @@ class RealisticPlant:
                 fns["rhs"], fns["monitor"], s0, args.t_final, supervision, fast
             )
             f = cont_outputs
-            if len(run.t):
+            fast_outputs = evaluate_samples(f, run.t, run.states)
+            if fast_outputs is not None:
+                applied = fast_outputs
+            elif len(run.t):
                 res = f.map(len(run.t))(ca.DM(run.t).T, ca.DM(run.states.T))
                 applied = {f.name_out(i): np.asarray(res[i]).T for i in range(f.n_out())}
             else:
@@ -597,7 +607,7 @@ class RealisticPlant:
             assert run.applied is not None
             applied = run.applied
         loop = closed_loop(controller, params, "vehicle")
-        outputs = sample_outputs(loop, run.t, run.states[:, :ZBAR_SIZE])
+        outputs = _sampled(loop, run.t, run.states[:, :ZBAR_SIZE])
         stats = run.stats
         if options.thrust_max is not None and len(run.t):
             U = applied["U"]
