@@ -11,6 +11,7 @@ import platform
 import statistics
 import time
 
+import fast_path
 import mujoco_rigid
 import numpy as np
 import rotorpy_crosscheck
@@ -80,6 +81,8 @@ def main() -> None:
     mujoco_rigid.main(t_final=10.0, quick=True)  # prints a skip without mujoco
     print("\n## RotorPy's quadrotors on the bar (benchmarks/rotorpy_crosscheck.py)\n")
     rotorpy_crosscheck.main([])
+    print("\n## the compiled engine (benchmarks/fast_path.py)\n")
+    fast_path.main()
 
 
 if __name__ == "__main__":

@@ -214,7 +214,10 @@ def test_progress_is_called_and_resuming_keeps_the_steps(circle):
     assert all(b - a <= 0.6 for a, b in zip(calls, calls[1:], strict=False))
     # returning to Python every chunk changes nothing: the very same steps and samples
     np.testing.assert_array_equal(watched.state, plain.state)
-    assert watched.stats == plain.stats
+    timing = {"integration_s"}
+    assert {k: v for k, v in watched.stats.items() if k not in timing} == {
+        k: v for k, v in plain.stats.items() if k not in timing
+    }
 
 
 # --- where the compiled engine does not apply --------------------------------------------------

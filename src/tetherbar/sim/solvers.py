@@ -17,6 +17,7 @@ solver produced it.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -150,7 +151,9 @@ class Adaptive:
         With ``compiled`` (the same ``rhs`` and ``monitor`` compiled with SciPy's DOP853 in C,
         :class:`~tetherbar.sim.compiled.CompiledLoop`) and ``method = "DOP853"``, the steps
         run in C (``stats["engine"] = "compiled"``); else SciPy steps (``"scipy"``). Events,
-        statuses and messages are the same either way."""
+        statuses and messages are the same either way. ``stats["integration_s"]`` is the
+        wall time of the integration alone, s."""
+        wall0 = time.perf_counter()
         if compiled is not None and self.method == "DOP853":
             run = _adaptive_compiled(
                 compiled, monitor, s0, t_final, self.rtol, self.atol, self.sample_dt,
@@ -163,8 +166,9 @@ class Adaptive:
                 self.sample_dt, self.max_step, supervision,
             )  # fmt: skip
             engine = "scipy"
+        elapsed = time.perf_counter() - wall0
         run.stats.update({"method": self.method, "rtol": self.rtol, "atol": self.atol,
-                          "engine": engine})  # fmt: skip
+                          "engine": engine, "integration_s": elapsed})  # fmt: skip
         return run
 
 
