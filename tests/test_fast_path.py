@@ -15,6 +15,8 @@ the samples' difference divided by the margin's slope (held to 1e-9 s).
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
 
 import casadi as ca
@@ -118,6 +120,37 @@ def test_random_starts_are_the_scipy_runs(circle, seed):
     else:  # most of these starts turn a thrust normal to its cable within 0.5 s
         assert ref.status is tb.Status.THROTTLE_UNDEFINED
         assert_same_within_own_error(ref, fast, tight_run(P, circle, zbar0, 2.0))
+
+
+def test_max_step_is_honoured_as_scipy_does(circle):
+    ref, fast = both(P, circle, SETUP.zbar0, 1.0, max_step=0.01)
+    assert ref.stats["accepted"] >= 100  # every step is the largest allowed
+    assert_same_run(ref, fast)
+
+
+VDP_LOOP = """
+import casadi as ca
+from tetherbar.sim.compiled import CompiledLoop
+t, y = ca.SX.sym("t"), ca.SX.sym("y", 2)
+rhs = ca.Function("vdp_cache_rhs", [t, y], [ca.vertcat(y[1], 5 * (1 - y[0] ** 2) * y[1] - y[0])])
+loop = CompiledLoop(rhs, ca.Function("vdp_cache_monitor", [t, y], [ca.DM([1.0])]))
+"""
+
+
+def test_a_truncated_library_in_the_cache_is_built_again(tmp_path):
+    # another process built the library; a crash or a full disk truncated it afterwards (in a
+    # process that has it loaded, truncating it would break its mapping: hence the subprocess)
+    env = {**os.environ, "TETHERBAR_CACHE": str(tmp_path)}
+    subprocess.run([sys.executable, "-c", VDP_LOOP], check=True, env=env, timeout=120)
+    (lib,) = tmp_path.glob("dop853_vdp_cache_rhs_*.so")
+    lib.write_bytes(lib.read_bytes()[:100])
+    code = VDP_LOOP + (
+        "run = loop.start(ca.DM([2.0, 0.0]).full().ravel(), 1.0, [0.0, 1.0], rtol=1e-8, "
+        "atol=1e-8, max_step=1e9, max_steps=None, default_steps=10**6, steps_per_second=0.0)\n"
+        "assert run.init() == 0 and run.advance() == 1 and run.next_sample == 2\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=120)
+    assert lib.stat().st_size > 100  # compiled again and renamed into place, not loaded
 
 
 def test_the_default_is_the_compiled_engine(circle):

@@ -336,8 +336,9 @@ def _adaptive(
 
 
 #: The compiled engine returns to Python after this many steps, or this much simulated time
-#: (s), when there is a ``progress`` to call or a ``max_wall_time`` to check.
-CHUNK_STEPS, CHUNK_TIME = 500, 0.5
+#: (s), when there is a ``progress`` to call or a ``max_wall_time`` to check; without them,
+#: after :data:`INTERRUPT_STEPS` steps (about 0.1 s of CPU), so that Ctrl-C interrupts a run.
+CHUNK_STEPS, CHUNK_TIME, INTERRUPT_STEPS = 500, 0.5, 5000
 
 
 def _adaptive_compiled(
@@ -373,7 +374,8 @@ def _adaptive_compiled(
         code = Code.F0_BAD
     else:
         chunked = progress is not None or budget.max_wall_time is not None
-        chunk_steps, chunk_time = (CHUNK_STEPS, CHUNK_TIME) if chunked else (0, math.inf)
+        chunk_steps, chunk_time = (CHUNK_STEPS, CHUNK_TIME) if chunked else (INTERRUPT_STEPS,
+                                                                             math.inf)  # fmt: skip
         code = Code.CHUNK
     while code == Code.CHUNK:
         code = run.advance(chunk_steps, run.t + chunk_time)
