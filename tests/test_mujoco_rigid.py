@@ -28,6 +28,7 @@ from _shared import VEHICLES
 import tetherbar as tb
 from tetherbar import rigid
 from tetherbar.sim.protocol import PlantSpec
+from tetherbar.sim.rotors import RotorOptions, allocation_matrix
 from tetherbar.state import XR
 
 mujoco = pytest.importorskip(
@@ -153,6 +154,30 @@ def test_inputs_are_a_thrust_along_body_z_and_torques_in_the_body_frame():
         np.testing.assert_allclose(acc[:3], R @ f[XR.Omega[i]], rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(acc[3:] - [0, 0, PAPER.g], a_tb[i], rtol=1e-9, atol=1e-9)
     assert np.abs(f[XR.Omega1]).max() > 1.0  # the torques turn the vehicles
+
+
+def test_rotor_sites_give_the_rotor_plants_allocation():
+    """Four rotor thrusts applied by MuJoCo at their sites (the geometry tetherbar.sim.rotors
+    documents: arms at 45 + 90 j deg, alternate spins) move the vehicles as the thrust and
+    torques (U, tau) = M f of that plant's allocation matrix do in tetherbar's model."""
+    x = random_rigid_state(PAPER, np.random.default_rng(11), moving=False)
+    rotors = RotorOptions.for_system(PAPER)
+    plant = MujocoRigidPlant(PAPER, SKEWED, rotors=rotors)
+    plant.set_state(x)
+    f = np.array([[3.0, 4.5, 2.0, 5.0], [6.0, 3.5, 4.0, 2.5]])  # N, all different
+    plant.apply_rotors(f)
+    mujoco.mj_forward(plant.model, plant.data)
+    mujoco.mj_rnePostConstraint(plant.model, plant.data)
+    wrench = np.array([allocation_matrix(rotors.rotors[i]) @ f[i] for i in range(2)])
+    np.testing.assert_allclose(plant.thrusts(), f.sum(axis=1), rtol=1e-15)
+    field = tb.model.vector_field_rigid(PAPER, SKEWED, x, wrench[:, 0], wrench[:, 1:])
+    acc = np.zeros(6)
+    for i, body in enumerate(plant.base.vehicle_ids):
+        mujoco.mj_objectAcceleration(plant.model, plant.data, mujoco.mjtObj.mjOBJ_BODY, body,
+                                     acc, 0)  # fmt: skip
+        R = rigid.rotations(x)[i]
+        np.testing.assert_allclose(acc[:3], R @ field[XR.Omega[i]], rtol=1e-9, atol=1e-9)
+    assert np.abs(wrench[:, 1:]).min() > 1e-3  # every torque component is exercised
 
 
 def test_tensions_match_the_model():
@@ -312,6 +337,28 @@ def test_a_slack_start_is_reported(circle, stop):
         assert len(res.t) == 21 and 0.0 < first[2] < 0.1  # taut again within 0.1 s
 
 
+def test_closed_loop_on_rotors_follows_tetherbars_rotor_plant(circle):
+    """The preset's rotors on MuJoCo (each rotor's thrust and drag at its site; the rotor
+    plant's allocation and 40-ms motor lag) against tetherbar's rotor plant, 1 s. The law's
+    hold over control_dt is the difference, larger than with exact torques because the law
+    acts through the motors' lag: 7.0e-3 m in e_p at 1e-3 s (1.5e-3 m at 2.5e-4 s: first
+    order), asserted below 1.5e-2 m."""
+    tc, x0, _ = circle
+    rotors = tb.config.load_scenario("paper-circle-rigid").rotor_options()
+    ref = tb.simulate(tc.params, tc, x0, 1.0, plant=rotors)
+    res = fly_rigid_mujoco(tc.params, tc, x0, 1.0, dt=5e-4, control_dt=1e-3, rotors=rotors)
+    assert res.status is tb.Status.SUCCESS, res.message
+    assert res.rotor_speeds.shape == (101, 2, 4)
+    rot = rotors.rotors[0]
+    assert rot.speed_min - 1e-9 <= res.rotor_speeds.min() <= res.rotor_speeds.max() <= rot.speed_max
+    assert np.linalg.norm(res.e_p - ref.e_p, axis=1).max() < 1.5e-2
+    np.testing.assert_allclose(res.tensions, ref.tensions, atol=3e-2)  # 1.2e-2 N measured
+    # the same samples have their yaw torque cut (2 of 101), within one sample
+    for key in ("yaw_saturated_fraction", "roll_pitch_saturated_fraction"):
+        assert abs(res.stats[key] - ref.stats[key]) <= 1.0 / 101 + 1e-12, key
+    assert res.stats["yaw_saturated_fraction"] > 0.0
+
+
 def test_closed_loop_leaves_the_domain_with_its_status(circle):
     """A start with vehicle 1's thrust axis pointing at the bar: n1 . r1 < 0, the throttle is
     undefined at t = 0; the run stops there with THROTTLE_UNDEFINED and keeps that sample."""
@@ -367,6 +414,12 @@ BAD = [
     (lambda tc, x0: MujocoRigidOptions(stop_on_slack=1), TypeError,
      "MujocoRigidOptions.stop_on_slack"),
     (lambda tc, x0: MujocoRigidPlant(PAPER, VEHICLES, "elastic"), ValueError, "variant"),
+    (lambda tc, x0: MujocoRigidOptions(rotors="quad"), TypeError, "MujocoRigidOptions.rotors"),
+    (lambda tc, x0: MujocoRigidPlant(PAPER, VEHICLES, rotors=4), TypeError, "rotors"),
+    (lambda tc, x0: MujocoRigidPlant(PAPER, VEHICLES).apply_rotors(np.ones((2, 4))),
+     ValueError, "apply(U, tau)"),
+    (lambda tc, x0: MujocoRigidPlant(PAPER, VEHICLES, rotors=RotorOptions()).apply(
+        np.ones(2), np.zeros((2, 3))), ValueError, "apply_rotors(f)"),
     (lambda tc, x0: fly_rigid_mujoco(tc.params, tc.step4, x0, 0.1), TypeError,
      "TorqueController"),
     (lambda tc, x0: fly_rigid_mujoco(tc.params, tc, x0[:30], 0.1), ValueError, "x0"),
@@ -414,3 +467,16 @@ def test_step5_flies_mujoco_on_the_paper_circle(circle):
     assert res.V[-1, 4] < 1e-6 * res.V[0, 4]
     # the hold at 1 kHz: the runs differ by about 3e-4 m along the way (first order)
     assert np.linalg.norm(res.e_p - ref.e_p, axis=1).max() < 1e-3
+
+
+@pytest.mark.slow
+def test_step5_flies_mujocos_rotors_on_the_paper_circle(circle):
+    """30 s on MuJoCo's rotors (law at 1 kHz) and on tetherbar's rotor plant: both SUCCESS,
+    final |e_p| 1.35e-6 m (tetherbar) and 1.6e-6 m (MuJoCo), minimum tension 1.88 and 1.84 N."""
+    tc, x0, _ = circle
+    rotors = tb.config.load_scenario("paper-circle-rigid").rotor_options()
+    ref = tb.simulate(tc.params, tc, x0, 30.0, plant=rotors)
+    res = fly_rigid_mujoco(tc.params, tc, x0, 30.0, dt=5e-4, control_dt=1e-3, rotors=rotors)
+    assert ref.status is tb.Status.SUCCESS and res.status is tb.Status.SUCCESS, res.message
+    assert np.linalg.norm(res.e_p[-1]) < 1e-5 and np.linalg.norm(ref.e_p[-1]) < 1e-5
+    assert res.tensions.min() > 1.5 and abs(res.tensions.min() - ref.tensions.min()) < 0.1

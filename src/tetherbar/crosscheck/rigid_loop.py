@@ -36,6 +36,7 @@ from ..sim.margins import MARGIN_STATUS, MARGINS
 from ..sim.protocol import cached
 from ..sim.result import Integration, SimulationResult, Status, assemble
 from ..sim.rigid import check_rigid_state
+from ..sim.rotors import RotorOptions, allocate, allocation_matrix
 from ..sim.simulate import simulate
 from ..state import X_RIGID_SIZE, XR, ZBAR, ZBAR_SIZE, check_number, check_vector, shorten
 from ..symbolic import dynamics as dyn
@@ -84,6 +85,10 @@ class MujocoRigidOptions:
         checked at every step).
     stop_on_slack : bool
         Stop when a cable goes slack (default: fly on and report it).
+    rotors : RotorOptions, optional
+        Fly the vehicles on their four rotors (:class:`RotorDrive`: the rotor-level plant's
+        allocation and motor lag, each rotor's thrust and drag torque applied by MuJoCo at
+        its site). Default: the thrust and torques applied exactly.
 
     Notes
     -----
@@ -99,8 +104,14 @@ class MujocoRigidOptions:
     cables: Variant = "rigid"
     slack_tolerance: float = SLACK_TOLERANCE
     stop_on_slack: bool = False
+    rotors: RotorOptions | None = None
 
     def __post_init__(self) -> None:
+        if self.rotors is not None and not isinstance(self.rotors, RotorOptions):
+            raise TypeError(
+                "MujocoRigidOptions.rotors must be a tetherbar.sim.RotorOptions or None, got "
+                f"{type(self.rotors).__name__}"
+            )
         if self.cables not in ("rigid", "slack"):
             raise ValueError(
                 f"MujocoRigidOptions.cables must be 'rigid' or 'slack', got {shorten(self.cables)}"
@@ -246,8 +257,88 @@ def _push_message(t: float, j: int, value: float, t_last: float) -> str:
     )
 
 
-#: What the loop records at each sample.
+#: What the loop records at each sample (and what its drive adds: :attr:`Drive.recorded`).
 SAMPLED = ("t", "x", "U", "tau", "tensions")
+
+
+class Drive:
+    """How the loop applies a command: ``(U, tau)`` held as MuJoCo's controls."""
+
+    recorded: tuple[str, ...] = ()
+
+    def __init__(self, plant: MujocoRigidPlant) -> None:
+        self.plant = plant
+        self.U, self.tau = np.zeros(2), np.zeros((2, 3))
+
+    def command(self, U: NDArray[np.float64], tau: NDArray[np.float64]) -> None:
+        """A new command of the law."""
+        self.U, self.tau = U, tau
+
+    def record(self) -> dict[str, Any]:
+        """What the vehicles apply now: ``U``, ``tau`` (and the drive's own records)."""
+        return {"U": self.U.copy(), "tau": self.tau.copy()}
+
+    def now(self) -> None:
+        """Set MuJoCo's controls to what the vehicles apply now."""
+        self.plant.apply(self.U, self.tau)
+
+    def hold(self, dt: float) -> None:
+        """Set the controls held over the next step of ``dt``."""
+        self.plant.apply(self.U, self.tau)
+
+    def advance(self, dt: float) -> None:
+        """After a step of ``dt``."""
+
+
+class RotorDrive(Drive):
+    """The rotor-level plant's actuation (:mod:`tetherbar.sim.rotors`) on MuJoCo's rotors: a
+    command is allocated to rotor speeds (:func:`tetherbar.sim.rotors.allocate`, saturated
+    with its priorities), the speeds follow them with the first-order motor lag (exactly,
+    over each step: the commanded speeds are held), and each rotor applies ``k_f w^2`` at its
+    site (at the speed of the step's midpoint). The motors start at the speeds of the first
+    command, as in :class:`tetherbar.sim.rigid.RigidPlant`."""
+
+    recorded = ("rotor_speeds", "alpha", "beta")
+
+    def __init__(self, plant: MujocoRigidPlant, rotors: RotorOptions) -> None:
+        super().__init__(plant)
+        assert rotors.rotors is not None
+        rots = rotors.rotors
+        self.k_f = np.array([[r.k_f] for r in rots])
+        self.T_m = np.array([[r.motor_time_constant] for r in rots])
+        self.M = [allocation_matrix(r) for r in rots]
+        U, tau = ca.SX.sym("U", 2), ca.SX.sym("tau", 6)
+        out = [allocate(r, U[i], tau[3 * i : 3 * i + 3]) for i, r in enumerate(rots)]
+        self.allocate = ca.Function(
+            "allocate", [U, tau], [ca.vertcat(*(o[k] for o in out)) for k in range(3)]
+        )
+        self.w, self.w_c = np.zeros((2, 4)), np.zeros((2, 4))
+        self.alpha, self.beta = np.ones(2), np.ones(2)
+        self.started = False
+
+    def command(self, U: NDArray[np.float64], tau: NDArray[np.float64]) -> None:
+        f, alpha, beta = (np.asarray(v, dtype=float).ravel()
+                          for v in self.allocate(U, np.ravel(tau)))  # fmt: skip
+        self.w_c = np.sqrt(np.maximum(f.reshape(2, 4), 0.0) / self.k_f)
+        self.alpha, self.beta = alpha, beta
+        if not self.started:
+            self.w, self.started = self.w_c.copy(), True
+
+    def record(self) -> dict[str, Any]:
+        f = self.k_f * self.w**2
+        wrench = np.array([self.M[i] @ f[i] for i in range(2)])
+        return {"U": wrench[:, 0], "tau": wrench[:, 1:], "rotor_speeds": self.w.copy(),
+                "alpha": self.alpha.copy(), "beta": self.beta.copy()}  # fmt: skip
+
+    def now(self) -> None:
+        self.plant.apply_rotors(self.k_f * self.w**2)
+
+    def hold(self, dt: float) -> None:
+        w_mid = self.w_c + (self.w - self.w_c) * np.exp(-0.5 * dt / self.T_m)
+        self.plant.apply_rotors(self.k_f * w_mid**2)
+
+    def advance(self, dt: float) -> None:
+        self.w = self.w_c + (self.w - self.w_c) * np.exp(-dt / self.T_m)
 
 
 @dataclass(frozen=True)
@@ -277,11 +368,12 @@ class MujocoRigidClosedLoop:
 
         wall0 = time.perf_counter()
         slack = options.cables == "slack"
-        plant = MujocoRigidPlant(params, check_vehicles(vehicles), options.cables, dt)
+        plant = MujocoRigidPlant(params, check_vehicles(vehicles), options.cables, dt,
+                                 rotors=options.rotors)  # fmt: skip
         plant.set_state(x0)
+        drive = Drive(plant) if options.rotors is None else RotorDrive(plant, options.rotors)
         monitor = SlackMonitor(plant.base.lengths, options.slack_tolerance)
-        samples: dict[str, list[Any]] = {k: [] for k in SAMPLED}
-        U, tau = np.zeros(2), np.zeros((2, 3))
+        samples: dict[str, list[Any]] = {k: [] for k in (*SAMPLED, *drive.recorded)}
         x = x0
         status, message, t_event = Status.SUCCESS, "reached t_final", None
         pushed: tuple[float, int, float] | None = None
@@ -298,22 +390,23 @@ class MujocoRigidClosedLoop:
                 status, message, t_event = Status.BUDGET_EXCEEDED, over, t
             if control_now and status is Status.SUCCESS:
                 try:
-                    U, tau = controller.torque_command(t, x)
+                    drive.command(*controller.torque_command(t, x))
                 except ControlDomainError as exc:
                     (status, message), t_event = _control_error(controller, exc, t, x), t
             stopping = status is not Status.SUCCESS or k == n_steps
             if (sample_now or stopping) and (status is not Status.NON_FINITE or k == 0):
-                T = plant.tensions(U, tau)
-                for key, value in zip(SAMPLED, (t, x.copy(), U.copy(), tau.copy(), T),
-                                      strict=True):  # fmt: skip
+                drive.now()
+                T = plant.tensions()
+                for key, value in {"t": t, "x": x.copy(), **drive.record(), "tensions": T}.items():
                     samples[key].append(value)
                 j = violation(T) if not slack and pushed is None else None
                 if j is not None:
                     pushed = (t, j, float(T[j]))
             if stopping:
                 break
-            plant.apply(U, tau)
+            drive.hold(dt)
             plant.step(t)
+            drive.advance(dt)
             steps_done += 1
             if plant.unstable():
                 status, t_event = Status.INTEGRATOR_FAILURE, t
@@ -349,6 +442,11 @@ class MujocoRigidClosedLoop:
             "rotation_drift": stats_drift,
             "slack_intervals": [(s.cable, s.t_start, s.t_end, s.min_length) for s in intervals],
         }
+        if options.rotors is not None and len(ts):
+            stats["plant"] += f", rotors: {options.rotors!r}"
+            for name, key in (("roll_pitch", "alpha"), ("yaw", "beta")):
+                cut = arr[key] < 1.0 - 1e-12
+                stats[f"{name}_saturated_fraction"] = float(cut.any(axis=1).mean())
         if slack:
             stats["max_cable_stretch_m"] = max(monitor.max_stretch)
             stats["min_cable_length_m"] = list(monitor.min_length)
@@ -368,6 +466,8 @@ class MujocoRigidClosedLoop:
         result.rigid_state = xs[:keep]
         result.torques = arr["tau"][:keep]
         result.rotation_drift = drift[:keep]
+        if options.rotors is not None:
+            result.rotor_speeds = arr["rotor_speeds"][:keep]
         result.wall_time_s = time.perf_counter() - wall0
         return result
 
@@ -403,6 +503,7 @@ def fly_rigid_mujoco(
     cables: Variant = "rigid",
     slack_tolerance: float = SLACK_TOLERANCE,
     stop_on_slack: bool = False,
+    rotors: RotorOptions | None = None,
     sample_dt: float = 0.01,
     progress: Callable[[float], None] | None = None,
     max_wall_time: float | None = None,
@@ -419,7 +520,7 @@ def fly_rigid_mujoco(
         cables: or with a cable slack).
     t_final : float
         Duration, s (rounded to whole steps; at most ``MAX_SAMPLES`` steps).
-    dt, control_dt, vehicles, cables, slack_tolerance, stop_on_slack
+    dt, control_dt, vehicles, cables, slack_tolerance, stop_on_slack, rotors
         As :class:`MujocoRigidOptions`.
     sample_dt : float
         Sampling interval of the result, a multiple of ``dt``, s.
@@ -451,7 +552,7 @@ def fly_rigid_mujoco(
     params = check_params(params)
     options = MujocoRigidOptions(
         dt=dt, control_dt=control_dt, vehicles=vehicles, cables=cables,
-        slack_tolerance=slack_tolerance, stop_on_slack=stop_on_slack,
+        slack_tolerance=slack_tolerance, stop_on_slack=stop_on_slack, rotors=rotors,
     )  # fmt: skip
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be a function of t or None, got {shorten(progress)}")

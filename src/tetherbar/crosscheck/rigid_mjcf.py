@@ -44,11 +44,14 @@ itself and ``Omega_i``. MuJoCo's free and ball joints take angular velocities in
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
 from ..params import SystemParams
 from ..rigid import VehicleParams
+from ..sim.rotors import SPINS, RotorOptions
 from ..state import check_number
 from .mjcf import (
     BAR_AXIAL_INERTIA_FRACTION,
@@ -67,6 +70,7 @@ __all__ = [
     "check_vehicles",
     "quat_from_matrix",
     "rigid_model_xml",
+    "rotor_sites",
     "vehicle_joint",
 ]
 
@@ -104,6 +108,7 @@ def rigid_model_xml(
     variant: Variant = "rigid",
     *,
     dt: float = DEFAULT_DT,
+    rotors: RotorOptions | None = None,
 ) -> str:
     """MJCF of the bar, the cables and the two rigid vehicles with thrust and torques.
 
@@ -118,6 +123,11 @@ def rigid_model_xml(
         length-limited tendon, as in :func:`tetherbar.crosscheck.model_xml`'s slack variant.
     dt : float
         The step, s (RK4).
+    rotors : RotorOptions, optional
+        Drive each vehicle by its four rotors instead (:func:`rotor_sites`): a motor
+        ``rotor{i}{j}`` per rotor, whose control is the rotor's thrust ``f_j`` (N) along the
+        body ``z`` axis at the rotor's site, with its drag torque ``s_j (k_m / k_f) f_j`` about
+        that axis. The rotor speeds and their lag are the closed loop's.
 
     Returns
     -------
@@ -167,6 +177,17 @@ def rigid_model_xml(
             '<geom type="box" size="0.16 0.16 0.02"/>',
             f'<site name="vehicle{i}" size="0.01"/>',
         ]
+        if rotors is not None:
+            sites = rotor_sites(rotors, i - 1)
+            vehicle += [
+                f'<site name="rotor{i}{j + 1}" pos="{_f(x)} {_f(y)} 0" size="0.01"/>'
+                for j, (x, y, _) in enumerate(sites)
+            ]
+            actuators += [
+                f'    <motor name="rotor{i}{j + 1}" site="rotor{i}{j + 1}" '
+                f'gear="0 0 1 0 0 {_f(drag)}"/>'
+                for j, (_, _, drag) in enumerate(sites)
+            ]
         if variant == "slack":
             free += [
                 f'    <body name="vehicle{i}" pos="{_f(d_i)} 0 {_f(l_i)}">',
@@ -197,15 +218,34 @@ def rigid_model_xml(
                 "        </body>",
                 "      </body>",
             ]
-        actuators += [
-            f'    <motor name="{name}{i}" site="vehicle{i}" gear="{gear}"/>'
-            for name, gear in ACTUATORS
-        ]
+        if rotors is None:
+            actuators += [
+                f'    <motor name="{name}{i}" site="vehicle{i}" gear="{gear}"/>'
+                for name, gear in ACTUATORS
+            ]
     lines += ["    </body>", *free, "  </worldbody>"]
     if tendons:
         lines += ["  <tendon>", *tendons, "  </tendon>"]
     lines += ["  <actuator>", *actuators, "  </actuator>", "</mujoco>"]
     return "\n".join(lines) + "\n"
+
+
+def rotor_sites(rotors: RotorOptions, i: int) -> list[tuple[float, float, float]]:
+    """Vehicle ``i``'s (0 or 1) rotors as ``(x_j, y_j, s_j k_m / k_f)``: the positions (m) in
+    the body frame and the drag torque per newton of thrust (m), signed by the spin.
+
+    From the geometry :mod:`tetherbar.sim.rotors` documents, not from its allocation matrix
+    (which MuJoCo's forces at these sites then check): arms of length ``L`` at 45, 135, 225
+    and 315 deg from the body ``x`` axis, spins :data:`tetherbar.sim.rotors.SPINS`.
+    """
+    assert rotors.rotors is not None
+    rot = rotors.rotors[i]
+    out = []
+    for j, spin in enumerate(SPINS):
+        angle = math.radians(45.0 + 90.0 * j)
+        out.append((rot.arm_length * math.cos(angle), rot.arm_length * math.sin(angle),
+                    spin * rot.k_m / rot.k_f))  # fmt: skip
+    return out
 
 
 def quat_from_matrix(R: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..model import tensions, vector_field_rigid
 from ..params import SystemParams
 from ..rigid import VehicleParams, body_rates, orthogonality_drift, rotations
+from ..sim.rotors import RotorOptions
 from ..state import (
     XR,
     bar_position,
@@ -80,6 +81,9 @@ class MujocoRigidPlant:
         tendons that go slack (the vehicles then on free joints).
     dt : float
         MuJoCo's step, s (RK4).
+    rotors : RotorOptions, optional
+        Drive the vehicles by their four rotors' thrusts (:meth:`apply_rotors`) instead of a
+        thrust and body torques (:meth:`apply`).
 
     Attributes
     ----------
@@ -107,12 +111,18 @@ class MujocoRigidPlant:
         vehicles: VehicleParams,
         variant: Variant = "rigid",
         dt: float = DEFAULT_DT,
+        *,
+        rotors: RotorOptions | None = None,
     ) -> None:
+        if rotors is not None and not isinstance(rotors, RotorOptions):
+            raise TypeError(
+                f"rotors must be a tetherbar.sim.RotorOptions or None, got {type(rotors).__name__}"
+            )
         self.params = check_params(params)
         self.vehicles = check_vehicles(vehicles)
         self.variant: Variant = check_variant(variant)
         self.dt = check_number("dt", dt)
-        xml = rigid_model_xml(params, vehicles, self.variant, dt=self.dt)
+        xml = rigid_model_xml(params, vehicles, self.variant, dt=self.dt, rotors=rotors)
         self.base = MujocoPlant(params, self.variant, self.dt, xml=xml)
         mj = self.mujoco = self.base.mujoco
         self.model, self.data = self.base.model, self.base.data
@@ -124,11 +134,16 @@ class MujocoRigidPlant:
         slack = self.variant == "slack"
         self._joint = (FREE_QUATERNION, FREE_ANGULAR) if slack else (BALL_QUATERNION, BALL_ANGULAR)
         act = mj.mjtObj.mjOBJ_ACTUATOR
-        #: ``ctrl`` indices of vehicle i's thrust and torques, in the order of ``ACTUATORS``
+        #: ``ctrl`` indices of vehicle i's thrust and torques (in the order of ``ACTUATORS``),
+        #: or of its rotors 1..4
+        names = [n for n, _ in ACTUATORS] if rotors is None else ["rotor"] * 4
+        suffix = [""] * 4 if rotors is None else [str(j) for j in range(1, 5)]
         self._ctrl = [
-            np.array([mj.mj_name2id(self.model, act, f"{name}{i}") for name, _ in ACTUATORS])
+            np.array([mj.mj_name2id(self.model, act, f"{n}{i}{k}")
+                      for n, k in zip(names, suffix, strict=True)])
             for i in (1, 2)
-        ]
+        ]  # fmt: skip
+        self.rotors = rotors
         self._buf6 = np.zeros(6)
 
     @property
@@ -184,24 +199,49 @@ class MujocoRigidPlant:
 
     def apply(self, U: ArrayLike, tau: ArrayLike) -> None:
         """Set the inputs, held over the next steps: thrusts ``U`` (2,) along the body ``z``
-        axes, N, and body-frame torques ``tau`` (2, 3), N m."""
+        axes, N, and body-frame torques ``tau`` (2, 3), N m (a model without rotors)."""
+        if self.rotors is not None:
+            raise ValueError(
+                "this model's vehicles are driven by their rotors: set the rotor thrusts with "
+                "apply_rotors(f), not apply(U, tau)"
+            )
         U_ = np.asarray(U, dtype=float)
         tau_ = np.asarray(tau, dtype=float).reshape(2, 3)
         for i in range(2):
             self.data.ctrl[self._ctrl[i][0]] = U_[i]
             self.data.ctrl[self._ctrl[i][1:]] = tau_[i]
 
-    def tensions(self, U: ArrayLike, tau: ArrayLike) -> NDArray[np.float64]:
-        """Cable tensions ``(T1, T2)``, N, at the current state under the inputs ``(U, tau)``.
+    def apply_rotors(self, f: ArrayLike) -> None:
+        """Set the rotor thrusts ``f`` (2, 4), N, held over the next steps (a model with
+        rotors): each along the body ``z`` axis at its rotor, with its drag torque."""
+        if self.rotors is None:
+            raise ValueError("this model has no rotors: set (U, tau) with apply(U, tau)")
+        f_ = np.asarray(f, dtype=float).reshape(2, 4)
+        for i in range(2):
+            self.data.ctrl[self._ctrl[i]] = f_[i]
+
+    def thrusts(self) -> NDArray[np.float64]:
+        """The collective thrusts ``U`` (2,), N, of the inputs set."""
+        ctrl = self.data.ctrl
+        if self.rotors is None:
+            return np.array([ctrl[c[0]] for c in self._ctrl])
+        return np.array([ctrl[c].sum() for c in self._ctrl])
+
+    def tensions(
+        self, U: ArrayLike | None = None, tau: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
+        """Cable tensions ``(T1, T2)``, N, at the current state under the inputs set (or
+        ``(U, tau)``, set first).
 
         As :meth:`MujocoPlant.tensions`, from MuJoCo's own accelerations: ``T_i = n_i . (U_i
-        r_i - m_i (a_i + g e3))``, ``r_i`` the vehicle's body ``z`` axis. Sets the inputs.
+        r_i - m_i (a_i + g e3))``, ``r_i`` the vehicle's body ``z`` axis.
         """
         mj, m, d, res = self.mujoco, self.model, self.data, self._buf6
-        self.apply(U, tau)
+        if U is not None:
+            self.apply(U, np.zeros((2, 3)) if tau is None else tau)
         mj.mj_forward(m, d)
         mj.mj_rnePostConstraint(m, d)
-        U_ = np.asarray(U, dtype=float)
+        U_ = self.thrusts()
         out = np.empty(2)
         for i, vid in enumerate(self.base.vehicle_ids):
             mj.mj_objectAcceleration(m, d, mj.mjtObj.mjOBJ_BODY, vid, res, 0)
