@@ -1,6 +1,8 @@
 """Cost of step 5's torque-level law (issue 11's goals), as ratios against step 4 in the same run.
 
-Run: ``.venv/bin/python benchmarks/torque_controller.py`` (needs gcc for the C figures).
+Run: ``.venv/bin/python benchmarks/torque_controller.py [--accuracy]`` (needs gcc for the C
+figures). With ``--accuracy``, the rigid and point-mass runs at ``rtol = atol`` of 1e-10,
+1e-9 and 1e-8, each compared with the same run at 1e-13: their cost at equal accuracy.
 
 Figures (each the median of 5 repetitions, cycling over 16 seeded admissible states):
 
@@ -9,12 +11,19 @@ Figures (each the median of 5 repetitions, cycling over 16 seeded admissible sta
 - the exported C (``export_c`` of the TorqueController) per call, a C timing loop with
   ``clock_gettime`` at ``-O2`` (as benchmarks/c_latency.py); reference: step 4's exported
   ``vehicle_command``;
-- a 30-s run of the paper's circle with rigid vehicles (``tb.simulate`` with the
-  TorqueController, compiled), reference: today's point-mass vehicles (``tb.Controller``, exact
-  mode, compiled), both with the default tolerances.
+- the compiled closed loop per call, the function the integrator calls: the rigid vehicles'
+  (``TorqueController.closed_loop``, 48 states) against the point-mass vehicles' (the closed
+  loop of ``tb.sim.loops.closed_loop``, 30 states);
+- 30-s runs of the paper's circle, compiled, at the presets' tolerances (DOP853,
+  ``rtol = atol = 1e-10``): the preset ``paper-circle-rigid``'s system on the ideal rigid plant
+  (``rotors.enabled=false``) and on its rotor plant, against the preset ``paper-circle``
+  (today's point-mass vehicles, ``tb.Controller``). With each run its steps and right-hand side
+  evaluations: the wall-time ratio is the ratio of evaluations times the ratio of the cost of
+  one evaluation (the closed loop's C and the integrator's work per evaluation).
 
 Goals: compiled ``torque_command`` <= 50 us from Python, <= 5 us as C; the 30-s rigid run
-<= 3x the point-mass one. Compilation (cached on disk) is outside every figure.
+<= 3x the point-mass one. Compilation (cached on disk) is outside every figure. The machine is
+shared: the figures are noisy (each ratio is of two figures measured in the same run).
 """
 
 from __future__ import annotations
@@ -22,6 +31,8 @@ from __future__ import annotations
 import shutil
 import statistics
 import subprocess
+import sys
+import time
 from typing import Any
 
 import numpy as np
@@ -29,7 +40,10 @@ from _machine import describe
 from _timing import c_per_call_us, per_call_us
 
 import tetherbar as tb
+import tetherbar.sim.loops
+from tetherbar.config import load_scenario
 from tetherbar.rigid import rigid_state, zbar_of
+from tetherbar.state import XR
 
 STATES = 16
 T_RUN = 30.0
@@ -61,14 +75,43 @@ def rigid_states(tc: tb.TorqueController) -> list[tuple[float, np.ndarray]]:
     return out
 
 
-def run_wall_s(params: tb.SystemParams, ctrl: Any, x0: np.ndarray) -> tuple[float, Any]:
-    """Median wall time of 3 runs of ``T_RUN`` s (after a 1-s warm-up run)."""
-    tb.simulate(params, ctrl, x0, 1.0)
-    walls, res = [], None
+def run_wall_s(scenario: Any) -> tuple[float, float, Any, Any]:
+    """Median wall time and median CPU time of this process over 3 runs of the scenario (after
+    a 1-s warm-up run), s, and the last result. On a shared machine the CPU time is the steadier
+    figure: the wall time also counts the time other processes held the cores. Also returns
+    the controller."""
+    ctrl = scenario.controller(compiled=True)
+    scenario.with_overrides(["duration=1.0"]).simulate(controller=ctrl)
+    walls, cpus, res = [], [], None
     for _ in range(3):
-        res = tb.simulate(params, ctrl, x0, T_RUN)
+        c0 = time.process_time()
+        res = scenario.simulate(controller=ctrl)
+        cpus.append(time.process_time() - c0)
         walls.append(res.wall_time_s)
-    return statistics.median(walls), res
+    return statistics.median(walls), statistics.median(cpus), res, ctrl
+
+
+def accuracy(scenario: Any, ctrl: Any) -> list[tuple[str, int, float, float, float]]:
+    """The scenario at ``rtol = atol`` of 1e-10, 1e-9 and 1e-8: per tolerance, its evaluations,
+    CPU time (s), and largest error over the samples in ``z`` and, for rigid vehicles, in the
+    body rates (rad/s), against the same run at ``rtol = atol = 1e-13``."""
+    ref = scenario.with_overrides(["integrator.rtol=1e-13", "integrator.atol=1e-13"]).simulate(
+        controller=ctrl
+    )
+    rates = np.r_[XR.Omega1, XR.Omega2]
+    rows = []
+    for tol in ("1e-10", "1e-9", "1e-8"):
+        run = scenario.with_overrides([f"integrator.rtol={tol}", f"integrator.atol={tol}"])
+        run.simulate(controller=ctrl)
+        c0 = time.process_time()
+        res = run.simulate(controller=ctrl)
+        cpu = time.process_time() - c0
+        z_err = float(np.abs(res.state[:, : XR.z.stop] - ref.state[:, : XR.z.stop]).max())
+        w_err = float("nan")
+        if res.rigid_state is not None:
+            w_err = float(np.abs(res.rigid_state[:, rates] - ref.rigid_state[:, rates]).max())
+        rows.append((tol, res.stats["nfev"], cpu, z_err, w_err))
+    return rows
 
 
 def main() -> None:
@@ -101,17 +144,25 @@ def main() -> None:
     else:
         print("gcc not found on PATH: the C figures are skipped")
 
-    x0 = rigid_state(s.zbar0)
-    try:
-        rigid_wall, rigid_res = run_wall_s(s.params, tc[True], x0)
-    except TypeError as exc:  # a tb.simulate that does not run a TorqueController yet
-        if "TorqueController" in str(exc):
-            raise
-        rigid_wall, rigid_res = float("nan"), None
-        print(f"rigid run skipped: {exc}")
-    point_wall, point_res = run_wall_s(s.params, step4[True], s.zbar0)
-    rows.append((f"paper circle, {T_RUN:g} s run, compiled, default tolerances (s)",
-                 rigid_wall, point_wall, "<= 3x"))  # fmt: skip
+    # the closed loops the integrators call, compiled, on the same states
+    point_loop = tb.sim.loops.closed_loop(step4[True], s.params, "vehicle")
+    loop_rigid = per_call_us(tc[True].closed_loop, cases, 5000)
+    loop_point = per_call_us(point_loop.fast_rhs, zcases, 5000)
+    rows.append(("closed loop per call, compiled, from Python (us)", loop_rigid, loop_point, ""))
+
+    duration = [f"duration={T_RUN}", "compiled=true"]
+    runs = {
+        "rigid": load_scenario("paper-circle-rigid", [*duration, "rotors.enabled=false"]),
+        "rotors": load_scenario("paper-circle-rigid", duration),
+        "point": load_scenario("paper-circle", duration),
+    }
+    walls, cpus, results, ctrls = {}, {}, {}, {}
+    for key, scenario in runs.items():
+        walls[key], cpus[key], results[key], ctrls[key] = run_wall_s(scenario)
+    for what, times in (("wall", walls), ("CPU", cpus)):
+        label = f"paper circle, {T_RUN:g} s run, {{}} plant, compiled, {what} time (s)"
+        rows.append((label.format("rigid"), times["rigid"], times["point"], "<= 3x"))
+        rows.append((label.format("rotor"), times["rotors"], times["point"], ""))
 
     print("\nreference: step 4 (tb.Controller, exact mode, point-mass vehicles) in the same "
           f"mode; {STATES} states cycled; the exported step-5 C has its common subexpressions "
@@ -120,11 +171,27 @@ def main() -> None:
     print("|---|---:|---:|---:|---|")
     for label, value, ref, goal in rows:
         print(f"| {label} | {value:.3g} | {ref:.3g} | {value / ref:.2f}x | {goal} |")
-    if rigid_res is not None:
-        print(f"\nrigid run: {rigid_res.status.name}, {rigid_res.stats.get('nfev')} evaluations, "
-              f"SO(3) drift {rigid_res.stats.get('rotation_drift', float('nan')):.2g}; "
-              f"point-mass run: {point_res.status.name}, {point_res.stats.get('nfev')} "
-              "evaluations")  # fmt: skip
+
+    print("\n| 30-s run (rtol = atol = 1e-10) | status | steps | evaluations | "
+          "CPU us per evaluation | CPU (s) |")  # fmt: skip
+    print("|---|---|---:|---:|---:|---:|")
+    for key, res in results.items():
+        nfev = res.stats["nfev"]
+        print(f"| {key} | {res.status.name} | {res.stats['steps']} | {nfev} | "
+              f"{cpus[key] / nfev * 1e6:.1f} | {cpus[key]:.3f} |")  # fmt: skip
+    r, p = results["rigid"].stats, results["point"].stats
+    print(
+        f"\nrigid against point mass (CPU): {cpus['rigid'] / cpus['point']:.2f}x = "
+        f"{r['nfev'] / p['nfev']:.2f}x the evaluations ({r['steps'] / p['steps']:.2f}x the "
+        f"steps) times {cpus['rigid'] / r['nfev'] / (cpus['point'] / p['nfev']):.2f}x the "
+        f"cost of one evaluation; SO(3) drift {r.get('rotation_drift', float('nan')):.2g}"
+    )
+    if "--accuracy" in sys.argv[1:]:
+        print("\n| 30-s run | rtol = atol | evaluations | CPU (s) | largest error in z | "
+              "in Omega_i (rad/s) |\n|---|---:|---:|---:|---:|---:|")  # fmt: skip
+        for key in ("rigid", "point"):
+            for tol, nfev, cpu, z_err, w_err in accuracy(runs[key], ctrls[key]):
+                print(f"| {key} | {tol} | {nfev} | {cpu:.3f} | {z_err:.2g} | {w_err:.2g} |")
 
 
 if __name__ == "__main__":
