@@ -119,59 +119,78 @@ def comparison_table(rows: list[tuple[str, str, str, dict[str, Any]]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def cell(m: dict[str, Any]) -> str:
+    """A sweep's cell: the RMS error, or how and when the run left the domain."""
+    return number(m["rms_e"]) if m["ok"] else m["status"]
+
+
 def sweep_table(
     title: str, values: tuple[float, ...], runs: dict[str, list[dict[str, Any]]]
 ) -> str:
-    lines = [f"| {title} | rigid plant | RMS \\|e_p\\| (m) | rotor plant | RMS \\|e_p\\| (m) | "
-             "rotor saturation |", "|---|---|---|---|---|---|"]  # fmt: skip
+    """One row per value, one column per (loop, plant) of ``runs``: the RMS of |e_p| over the
+    last TAIL seconds, m."""
+    names = list(runs)
+    lines = [f"| {title} | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     for k, v in enumerate(values):
-        rig, rot = runs["rigid"][k], runs["rotors"][k]
-        sat = "" if rot["saturation"] is None else f"{rot['saturation']:.1%}"
-        lines.append(f"| {v:g} | {rig['status']} | {number(rig['rms_e'])} | {rot['status']} | "
-                     f"{number(rot['rms_e'])} | {sat} |")  # fmt: skip
+        lines.append(f"| {v:g} | " + " | ".join(cell(runs[n][k]) for n in names) + " |")
     return "\n".join(lines) + "\n"
 
 
-def sweep(sc: Any, make: Any, values: tuple[float, ...]) -> dict[str, list[dict[str, Any]]]:
+def sweep(sc: Any, loops: dict[str, Any], values: tuple[float, ...]) -> dict[str, list[Any]]:
+    """Each loop of ``loops`` (a function of the swept value -> the loop's keyword arguments)
+    on both plants, over ``values``."""
     step5 = sc.controller()
-    out: dict[str, list[dict[str, Any]]] = {"rigid": [], "rotors": []}
-    for v in values:
-        for plant in out:
-            law = RateLoopController(step5.step4, step5.vehicles, **make(v))
-            out[plant].append(fly(sc, law, plant == "rotors"))
+    out: dict[str, list[dict[str, Any]]] = {}
+    for name, make in loops.items():
+        for plant in ("rigid", "rotor"):
+            out[f"{name}, {plant} plant"] = [
+                fly(sc, RateLoopController(step5.step4, step5.vehicles, **make(v)),
+                    plant == "rotor")
+                for v in values
+            ]  # fmt: skip
     return out
+
+
+LAW_COLORS = {"step 5": "C0", "rate loop, PID 500 Hz": "C1", "rate loop, P 500 Hz": "C3",
+              "PID": "C1", "PD": "C4"}  # fmt: skip
 
 
 def draw(main: dict[tuple[str, str, str], dict[str, Any]], gains: Any, rates: Any,
          reference_rms: dict[str, float]) -> Figure:  # fmt: skip
-    fig = Figure(figsize=(9.0, 6.6), layout="constrained")
+    """Top: |e_p|(t) on the rotors, circle and eight; bottom: the RMS of |e_p| over the last
+    TAIL seconds on the circle against k_rate and rate_hz (a cross: the run left the domain)."""
+    fig = Figure(figsize=(9.0, 6.8), layout="constrained")
     axes = fig.subplots(2, 2)
-    colors = {"step 5": "C0", "rate loop, PID 500 Hz": "C1", "rate loop, P 500 Hz": "C3"}
     for ax, ref in zip(axes[0], DURATIONS, strict=True):
-        for name, color in colors.items():
+        for name in ("step 5", "rate loop, PID 500 Hz", "rate loop, P 500 Hz"):
             m = main[(ref, "rotors", name)]
-            label = name if m["ok"] else f"{name} ({m['status'].lower()})"
-            ax.semilogy(m["t"], m["e"], color=color, label=label)
+            label = name if m["ok"] else f"{name}: {m['status']}"
+            ax.semilogy(m["t"], m["e"], color=LAW_COLORS[name], label=label)
         ax.set(title=f"{ref}, rotor plant", xlabel="t (s)", ylabel="|e_p| (m)")
         ax.grid(True, which="both")
         ax.legend(loc="upper right")
-    for ax, (values, runs, what) in zip(axes[1], ((GAINS, gains, "k_rate (1/s), at 500 Hz"),
-                                                  (RATES, rates, "rate_hz (Hz), k_rate = 50 1/s")),
-                                        strict=True):  # fmt: skip
-        for plant, marker in (("rigid", "o"), ("rotors", "s")):
-            rms = np.array([r["rms_e"] for r in runs[plant]])
+    panels = ((GAINS, gains, "k_rate (1/s), at 500 Hz"),
+              (RATES, rates, "rate_hz (Hz), k_rate = 50 1/s"))  # fmt: skip
+    for ax, (values, runs, what) in zip(axes[1], panels, strict=True):
+        x = np.array(values)
+        rms_all = np.array([[r["rms_e"] for r in rs] for rs in runs.values()])
+        floor = np.nanmin(np.append(rms_all, list(reference_rms.values()))) / 2
+        for name, rs in runs.items():
+            loop, plant = name.split(", ")
+            rms = np.array([r["rms_e"] for r in rs])
             ok = np.isfinite(rms)
-            ax.loglog(np.array(values)[ok], rms[ok], marker=marker, label=f"PID, {plant} plant")
+            style_ = {"color": LAW_COLORS[loop], "ls": "-" if plant == "rigid plant" else "--",
+                      "marker": "o" if plant == "rigid plant" else "s"}  # fmt: skip
+            ax.loglog(x[ok], rms[ok], label=name, **style_)
             if (~ok).any():
-                floor = np.nanmin(rms) / 3 if ok.any() else 1e-6
-                color = ax.lines[-1].get_color()
-                ax.loglog(np.array(values)[~ok], np.full((~ok).sum(), floor), "x", ms=9,
-                          color=color, label=f"left the domain ({plant})")  # fmt: skip
-        for plant, ls in (("rigid", ":"), ("rotors", "--")):
+                ax.loglog(x[~ok], np.full((~ok).sum(), floor), "x", ms=9, mew=2,
+                          color=style_["color"])  # fmt: skip
+        for plant, ls in (("rigid", ":"), ("rotor", "-.")):
             ax.axhline(reference_rms[plant], color="C0", ls=ls, label=f"step 5, {plant} plant")
-        ax.set(title=f"circle: RMS |e_p| over the last {TAIL:g} s", xlabel=what, ylabel="m")
+        ax.set(title=f"circle: RMS |e_p| over the last {TAIL:g} s (x: left the domain)",
+               xlabel=what, ylabel="m")  # fmt: skip
         ax.grid(True, which="both")
-        ax.legend(loc="best")
+        ax.legend(loc="best", fontsize=6)
     return fig
 
 
@@ -194,8 +213,10 @@ def main() -> None:
                 main_runs[(ref, plant, name)] = fly(sc, law, plant == "rotors")
     rows = [(ref, plant, name, m) for (ref, plant, name), m in main_runs.items()]
     circle = scenario("circle", DURATIONS["circle"])
-    gains = sweep(circle, lambda k: {**PID, "rate_gain": k}, GAINS)
-    rates = sweep(circle, lambda f: {**PID, "rate_hz": f}, RATES)
+    pd = {**PID, "integral_gain": 0.0}
+    gains = sweep(circle, {"PD": lambda k: {**pd, "rate_gain": k},
+                           "PID": lambda k: {**PID, "rate_gain": k}}, GAINS)  # fmt: skip
+    rates = sweep(circle, {"PID": lambda f: {**PID, "rate_hz": f}}, RATES)
     text = (
         comparison_table(rows)
         + "\n"
@@ -208,7 +229,8 @@ def main() -> None:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "rate_loop_comparison.md").write_text(text)
         reference_rms = {
-            p: main_runs[("circle", p, "step 5")]["rms_e"] for p in ("rigid", "rotors")
+            "rigid": main_runs[("circle", "rigid", "step 5")]["rms_e"],
+            "rotor": main_runs[("circle", "rotors", "step 5")]["rms_e"],
         }
         with style():
             fig = draw(main_runs, gains, rates, reference_rms)
