@@ -13,6 +13,17 @@ chunk continues the same sequence of steps.
 
 The events, statuses and messages stay those of :mod:`tetherbar.sim.solvers`, which drives a
 run (``Adaptive.integrate(..., compiled=loop)``).
+
+Why a port rather than SUNDIALS: CasADi's CVODES on the same compiled closed loop (Adams,
+functional iteration, the Jacobian never used: the external function is loaded with
+``enable_fd`` rather than given a compiled Jacobian) runs the paper's 30-s circle in about
+8 ms, but 7.3e-9 away from SciPy's DOP853 at ``rtol = 1e-10`` (1.1e-11 at ``rtol = 1e-12``,
+9 ms); BDF with Newton iteration, 13-17 ms and 4e-7 away. It takes other steps than the
+reference, so no sample or event can be compared step by step; it has no hook at each
+accepted step (the margins), no dense output of the step to locate an event on to machine
+precision, and resuming it for a progress report restarts it at order 1. The port keeps all
+of that and the reference's trajectory (2e-13 to 6e-13 on every sample of the paper's circle,
+the same 1078 steps), at about 20 ms of CPU.
 """
 
 from __future__ import annotations
