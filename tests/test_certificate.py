@@ -96,6 +96,24 @@ def test_argmins_lie_on_their_boundary_and_are_admissible(cert, ctrl) -> None:
             assert m.value == pytest.approx(d["V"][0], rel=1e-8)
 
 
+def test_argmin_shares(cert) -> None:
+    """The share of each term of V4 at each boundary's argmin: the terms of the best minimum
+    over the minimised function; at the paper's gains the bar's term dominates both."""
+    shares = cert.argmin_shares
+    assert shares["slack"] is None and set(shares) == set(cert.levels)
+    for b in ("throttle", "force"):
+        best = cert.best(b)
+        assert best is not None and best.value == cert.levels[b]
+        assert shares[b] == best.shares
+        assert sum(shares[b].values()) == pytest.approx(1.0)
+        assert all(0.0 <= v <= 1.0 for v in shares[b].values())
+        for k, v in shares[b].items():
+            assert v == pytest.approx(best.terms[k] / best.value, rel=1e-8)
+        assert max(shares[b], key=lambda k: shares[b][k]) == "bar" == best.dominant
+    assert set(shares["throttle"]) == {"bar", "cable directions", "cable rates",
+                                       "thrust directions"}  # fmt: skip
+
+
 def _certified_starts_stay(cert, ctrl, count: int, seed: int) -> tuple[int, int]:
     """Seeded starts at t = 0 spread across the certified boundary (the equilibrium perturbed at
     several scales): every certified one stays in the domain with taut cables."""
@@ -183,8 +201,13 @@ def _check_command(code: int, out: str, data: dict) -> None:
     assert code == 0
     assert "perpendicular to its cable" in out and "not certified" in out
     assert "enters the certified set at t =" in out
-    assert {"level", "levels", "argmins", "initial_value", "certified", "entry_time_s"} <= set(data)
+    assert "terms there: bar " in out  # the share of each term of V4 at each argmin
+    assert {"level", "levels", "argmins", "initial_value", "certified", "entry_time_s",
+            "argmin_shares"} <= set(data)  # fmt: skip
     assert set(data["levels"]) == {"slack", "throttle", "force"}
+    assert data["argmin_shares"]["slack"] is None
+    assert sum(data["argmin_shares"]["throttle"].values()) == pytest.approx(1.0)
+    assert "sharper" not in data
     assert data["certified"] is False and data["entry_time_s"] > 0.0
     assert data["initial_value"] > data["level"]
 

@@ -10,6 +10,7 @@ below 1e-9 (a correct implementation meets it to about 1e-15).
 
 from __future__ import annotations
 
+import json
 import math
 
 import casadi as ca
@@ -28,6 +29,7 @@ from tetherbar.analysis.sharper import (
     ratio_graph,
     weighted_graph,
 )
+from tetherbar.cli.app import main
 from tetherbar.state import ZBAR, X
 
 TOL = 1e-9
@@ -207,7 +209,7 @@ def test_shares_on_many_starts(ctrl) -> None:
     certs = {"V4": certify(ctrl, seed=1, starts=8),
              "V_ag": certify_weighted(ctrl, seed=1, starts=8)}  # fmt: skip
     table = share_table(certs, ctrl, 1000, seed=4, t_final=10.0, high=0.0)
-    print({k: (v, f"{v / table['taut']:.1%}") for k, v in table.items()})
+    print(table, {k: f"{table[k] / table['taut']:.1%}" for k in ("V4", "V_ag", "union")})
     assert table["V_ag"] > table["V4"] >= 100 and table["taut"] - table["union"] >= 100
     assert table["left"] >= 20  # the sample reaches starts that leave the domain
 
@@ -247,3 +249,38 @@ def test_refused_outside_exact_mode(scenario) -> None:
     ctrl = tb.Controller(scenario.params, scenario.gains, scenario.build_reference(), mode="paper")
     with pytest.raises(ValueError, match="mode"):
         certify_weighted(ctrl, starts=1)
+
+
+def test_command_with_sharper(tmp_path, capsys, monkeypatch, cert4, sharp) -> None:
+    """``tetherbar certify --sharper``: both certificates printed and in certificate.json (the
+    module's certificates, no second IPOPT run)."""
+    from tetherbar.cli.commands import certify as command
+
+    monkeypatch.setattr(command, "certify", lambda *a, **k: cert4)
+    monkeypatch.setattr(command, "certify_weighted", lambda *a, **k: sharp)
+    code = main(["certify", "paper-circle", "--out", str(tmp_path), "--starts", "1", "--sharper"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "sharper: V = (alpha-1) V1 + (1-gamma) V2 + gamma V4" in out and "bar      level" in out
+    assert out.count("enters the certified set at t =") == 2
+    data = json.loads((tmp_path / "certificate.json").read_text())
+    s = data["sharper"]
+    assert s["alpha"] == sharp.alpha and s["gamma"] == sharp.gamma
+    assert s["level"] == sharp.level and s["certified"] is False
+    assert 0.0 < s["entry_time_s"] <= data["entry_time_s"]
+    assert s["initial_value"] == pytest.approx(sharp.value(0.0, tb.paper.initial_state(
+        sharp.controller.params)), rel=1e-9)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("argv", "word"),
+    [
+        (["--sharper", "--gamma", "0"], "--gamma"),
+        (["--sharper", "--gamma", "1.5"], "--gamma"),
+        (["--sharper", "--gamma", "x"], "--gamma"),
+    ],
+)
+def test_command_bad_input(tmp_path, capsys, argv, word) -> None:
+    code = main(["certify", "paper-circle", "--out", str(tmp_path), *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and word in err and "Traceback" not in err

@@ -21,12 +21,13 @@ from typing import Any
 import numpy as np
 
 from ...analysis.certificate import Certificate, certify
+from ...analysis.sharper import DEFAULT_GAMMA, WeightedCertificate, certify_weighted
 from ...control import Controller
 from ...state import bar_angular_velocity, bar_velocity, show_path
 from ..exits import EXIT_OK, UsageError
 from ._shared import Command, add_out_dir, add_scenario_arguments, jsonable, load, number
 
-__all__ = ["COMMAND", "arguments", "run", "describe_minimum"]
+__all__ = ["COMMAND", "arguments", "run", "describe_minimum", "describe_shares"]
 
 COMMAND = Command(
     name="certify",
@@ -49,6 +50,24 @@ def arguments(p: argparse.ArgumentParser) -> None:
                    help="IPOPT starts per boundary problem (default 8)")  # fmt: skip
     p.add_argument("--seed", type=number(0, 2**32 - 1, integer=True), default=0, metavar="N",
                    help="seed of the starts (default 0)")  # fmt: skip
+    p.add_argument("--sharper", action="store_true",
+                   help="also compute the sharper certificate of the weighted function "
+                   "(alpha-1) V1 + (1-gamma) V2 + gamma V4 (docs/certificate.md; about as long "
+                   "again)")  # fmt: skip
+    p.add_argument("--gamma", type=number(0.0, 1.0, lo_open=True), default=DEFAULT_GAMMA,
+                   metavar="G",
+                   help=f"with --sharper: the weight gamma in (0, 1] of the cable-rate and "
+                   f"thrust terms (default {DEFAULT_GAMMA:g})")  # fmt: skip
+
+
+def describe_shares(cert: Certificate, boundary: str) -> str:
+    """The share of each term of the certificate's function at the best minimum of
+    ``boundary``, in words."""
+    best = cert.best(boundary)
+    if best is None:
+        return ""
+    parts = ", ".join(f"{k} {100 * v:.3g} %" for k, v in best.shares.items())
+    return f"terms there: {parts}"
 
 
 def describe_minimum(cert: Certificate, boundary: str) -> str:
@@ -104,28 +123,71 @@ def run(args: argparse.Namespace) -> int:
     print(f"  reference times searched: {window}, [{cert.time_window[0]:g}, "
           f"{cert.time_window[1]:g}] s" + ("" if cert.periodic else
           ": the certificate holds only up to the horizon"))  # fmt: skip
-    for b in ("slack", "throttle", "force"):
-        print(f"  {b:8s} level {cert.levels[b]:.6g}  ({cert.labels[b]})")
-        if b != "slack":
-            print(f"           {describe_minimum(cert, b)}")
-    print(f"  level (the minimum): {cert.level:.6g}")
+    _print_levels(cert)
     print(f"  V4 at the initial state: {v0:.6g}: " + ("CERTIFIED, the cables stay taut for all "
           "time" if certified else "not certified"))  # fmt: skip
-    entry: float | None = 0.0 if certified else None
-    if not certified:
-        result = scenario.simulate(controller=ctrl)
-        entry = cert.entry_time(result)
-        if entry is None:
-            print(f"  the simulated run ({result.status.name}, {result.t[-1]:g} s) never enters "
-                  "the certified set")  # fmt: skip
-        else:
-            print(f"  the simulated run enters the certified set at t = {entry:.4g} s: taut "
-                  "for all time from then on")  # fmt: skip
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    result = None if certified else scenario.simulate(controller=ctrl)
+    entry = _entry(cert, result)
     payload: dict[str, Any] = cert.to_dict()
     payload.update(initial_value=v0, certified=certified, entry_time_s=entry, seconds=took)
+    if args.sharper:
+        started = time.perf_counter()
+        try:
+            sharp = certify_weighted(ctrl, gamma=args.gamma, seed=args.seed, horizon=horizon,
+                                     starts=args.starts)  # fmt: skip
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        took_sharp = time.perf_counter() - started
+        payload["sharper"] = _report_sharper(sharp, zbar0, scenario, ctrl, result, took_sharp)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     path = out / "certificate.json"
     path.write_text(json.dumps(jsonable(payload), indent=2) + "\n")
     print(f"wrote {show_path(path)}")
     return EXIT_OK
+
+
+def _print_levels(cert: Certificate) -> None:
+    for b in cert.levels:
+        print(f"  {b:8s} level {cert.levels[b]:.6g}  ({cert.labels[b]})")
+        if b in ("throttle", "force"):
+            print(f"           {describe_minimum(cert, b)}")
+            if cert.best(b) is not None:
+                print(f"           {describe_shares(cert, b)}")
+    print(f"  level (the minimum): {cert.level:.6g}")
+
+
+def _entry(cert: Certificate, result: Any) -> float | None:
+    """The entry time of ``result`` (``0`` when there is none: the start is certified),
+    printed."""
+    if result is None:
+        return 0.0
+    entry = cert.entry_time(result)
+    if entry is None:
+        print(f"  the simulated run ({result.status.name}, {result.t[-1]:g} s) never enters "
+              "the certified set")  # fmt: skip
+    else:
+        print(f"  the simulated run enters the certified set at t = {entry:.4g} s: taut "
+              "for all time from then on")  # fmt: skip
+    return entry
+
+
+def _report_sharper(
+    sharp: WeightedCertificate, zbar0: Any, scenario: Any, ctrl: Controller, result: Any,
+    took: float,
+) -> dict[str, Any]:  # fmt: skip
+    """Print the sharper certificate and return its JSON record."""
+    print(f"sharper: V = (alpha-1) V1 + (1-gamma) V2 + gamma V4 with alpha = {sharp.alpha:.4g}, "
+          f"gamma = {sharp.gamma:g} ({took:.1f} s; rho <= {sharp.ratio_found:.5g} on "
+          f"V1 <= {sharp.bar_level:g}, times {sharp.ratio_margin:g})")  # fmt: skip
+    _print_levels(sharp)
+    v0 = sharp.value(0.0, zbar0)
+    certified = sharp.certifies(0.0, zbar0)
+    print(f"  V at the initial state: {v0:.6g}: " + ("CERTIFIED, the cables stay taut for all "
+          "time" if certified else "not certified"))  # fmt: skip
+    if not certified and result is None:
+        result = scenario.simulate(controller=ctrl)
+    entry = _entry(sharp, None if certified else result)
+    record = sharp.to_dict()
+    record.update(initial_value=v0, certified=certified, entry_time_s=entry, seconds=took)
+    return record
