@@ -304,7 +304,7 @@ def test_without_a_compiler_the_default_falls_back_and_compiled_raises(monkeypat
     def no_compiler(rhs, monitor):
         raise CompileError("the compiled engine is not available here: no C compiler")
 
-    monkeypatch.setattr(sys.modules["tetherbar.sim.simulate"], "CompiledLoop", no_compiler)
+    monkeypatch.setattr(sys.modules["tetherbar.sim.compiled"], "CompiledLoop", no_compiler)
     ctrl = tb.Controller(P, G, HOVER, compiled=True)
     res = tb.simulate(P, ctrl, tb.paper.initial_state(P), 0.2)
     assert res.success and res.stats["engine"] == "scipy"

@@ -41,8 +41,12 @@ from numpy.typing import NDArray
 
 from ..symbolic.backend import compile_library, densified
 from .margins import THRESHOLDS
+from .protocol import cached
 
-__all__ = ["CompileError", "CompiledLoop", "CompiledRun", "DenseStep", "Code"]
+__all__ = [
+    "CompileError", "CompiledLoop", "CompiledRun", "DenseStep", "Code", "fast_loop",
+    "evaluate_samples",
+]  # fmt: skip
 
 #: ``scipy.integrate``'s message of a step below ten spacings of ``t``.
 TOO_SMALL_STEP = "Required step size is less than spacing between numbers."
@@ -334,6 +338,31 @@ class DenseStep:
                 y *= 1 - x
         y += self.y_old
         return y
+
+
+def fast_loop(
+    controller: Any, key: Any, rhs: ca.Function, monitor: ca.Function, args: Any
+) -> CompiledLoop | None:
+    """The compiled engine's loop of ``rhs`` and ``monitor`` if the run takes it
+    (``args.engine == "compiled"``, as :func:`tetherbar.simulate` chose it), compiled once per
+    controller and ``key`` (the plant's parameters and options), else None. Without a working
+    compiler the default falls back to SciPy, once per controller and ``key``; an explicit
+    ``engine="compiled"`` raises RuntimeError."""
+    if args.engine != "compiled":
+        return None
+
+    def build() -> CompiledLoop | CompileError:
+        try:
+            return CompiledLoop(rhs, monitor)
+        except CompileError as exc:
+            return exc
+
+    built = cached(controller, "compiled", key, build)
+    if isinstance(built, CompileError):
+        if args.engine_requested == "compiled":
+            raise RuntimeError(f"engine = 'compiled': {built}; pass engine='scipy'") from built
+        return None
+    return built
 
 
 @functools.lru_cache(maxsize=32)

@@ -34,7 +34,7 @@ from ..model import check_admissible
 from ..params import SystemParams
 from ..state import Z_SIZE, ZBAR_SIZE, check_number
 from ..symbolic.backend import FastFunction, compile_function
-from .compiled import CompiledLoop, CompileError, evaluate_samples
+from .compiled import evaluate_samples, fast_loop
 from .events import MAX_SAMPLES, Budget, Probe, Supervision, vehicle_stages
 from .generic import CallablePlant
 from .hybrid import HybridPlant
@@ -516,29 +516,6 @@ class IdealPlant:
             run, outputs, vehicle=self.kind == "vehicle", mode=controller.mode, wall0=wall0,
             reference=controller.reference, d_i=(self.params.d1, self.params.d2),
         )  # fmt: skip
-
-
-def fast_loop(
-    controller: Any, key: Any, rhs: ca.Function, monitor: ca.Function, args: _Arguments
-) -> CompiledLoop | None:
-    """The compiled engine's loop of ``rhs`` and ``monitor`` if the run takes it (compiled
-    once per controller and ``key``), else None. Without a working compiler the default falls
-    back to SciPy, once per controller and ``key``; an explicit ``engine="compiled"`` raises."""
-    if args.engine != "compiled":
-        return None
-
-    def build() -> CompiledLoop | CompileError:
-        try:
-            return CompiledLoop(rhs, monitor)
-        except CompileError as exc:
-            return exc
-
-    built = cached(controller, "compiled", key, build)
-    if isinstance(built, CompileError):
-        if args.engine_requested == "compiled":
-            raise RuntimeError(f"engine = 'compiled': {built}; pass engine='scipy'") from built
-        return None
-    return built
 
 
 def _sampled(loop: Loop, ts: NDArray[np.float64], states: NDArray[np.float64]) -> dict[str, Any]:
