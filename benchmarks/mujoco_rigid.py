@@ -12,10 +12,13 @@ Run: ``.venv/bin/python benchmarks/mujoco_rigid.py [--t-final 30] [--quick]`` (n
 2. open loop, smooth inputs (MuJoCo holds them at each step's midpoint; tetherbar applies them
    continuously). Good: order 2 (the hold's).
 3. closed loop: the preset ``paper-circle-rigid``'s law and start (step 5 and the yaw law) on
-   tetherbar's ideal rigid plant (``tb.simulate``, DOP853) and on MuJoCo (law at 1 kHz, held);
-   final ``|e_p|`` and yaw error, minimum tension, the largest ``|e_p|`` difference along the
-   run, and the wall time as a ratio to tetherbar's run measured in the same process (the
-   machine is shared: the absolute times are noisy, the ratios less so).
+   tetherbar's ideal rigid plant (``tb.simulate``, DOP853) and on MuJoCo (law at 1 kHz or
+   10 kHz, held; rigid cables, and slack ones with the vehicles on free joints); final
+   ``|e_p|`` and yaw error, minimum tension, the largest ``|e_p|`` difference along the run,
+   and the wall time as a ratio to tetherbar's run measured in the same process (the machine
+   is shared: the absolute times are noisy, the ratios less so).
+4. the same on rotors: tetherbar's rotor plant (``plant=RotorOptions``) and MuJoCo's vehicles
+   on their four rotors (the same allocation and motor lag, the thrusts at the rotor sites).
 """
 
 from __future__ import annotations
@@ -58,7 +61,7 @@ def open_loop(held: bool, steps: tuple[float, ...]) -> None:
         prev = (dt, e)
 
 
-def closed_loop(t_final: float, configs: tuple[tuple[float, float], ...]) -> None:
+def closed_loop(t_final: float, configs: tuple[tuple[float, float], ...], slack: bool) -> None:
     from tetherbar.crosscheck import fly_rigid_mujoco
 
     sc = tb.config.load_scenario("paper-circle-rigid")
@@ -88,6 +91,40 @@ def closed_loop(t_final: float, configs: tuple[tuple[float, float], ...]) -> Non
         res = fly_rigid_mujoco(P, tc, x0, t_final, dt=dt, control_dt=control_dt)
         row(f"MuJoCo, RK4 at {dt:g} s, law at {1 / control_dt:g} Hz", res,
             time.perf_counter() - t0)  # fmt: skip
+    if slack:
+        t0 = time.perf_counter()
+        res = fly_rigid_mujoco(P, tc, x0, t_final, dt=1e-4, control_dt=1e-3, cables="slack")
+        stretch = res.stats["max_cable_stretch_m"]
+        label = f"MuJoCo, slack cables (stretch {stretch:.1e} m), RK4 at 1e-4 s, law at 1000 Hz"
+        row(label, res, time.perf_counter() - t0)
+
+
+def rotors_loop(t_final: float, configs: tuple[tuple[float, float], ...]) -> None:
+    from tetherbar.crosscheck import fly_rigid_mujoco
+
+    sc = tb.config.load_scenario("paper-circle-rigid")
+    tc, rotors = sc.controller(), sc.rotor_options()
+    x0 = sc.initial_state(tc)
+    tb.simulate(sc.params, tc, x0, 0.2, plant=rotors)  # build once
+    t0 = time.perf_counter()
+    ref = tb.simulate(sc.params, tc, x0, t_final, plant=rotors)
+    wall_ref = time.perf_counter() - t0
+    print(f"\n### closed loop on rotors (the preset paper-circle-rigid), {t_final:g} s\n")
+    print("| plant | status | final \\|e_p\\| (m) | min tension (N) | yaw cut (samples) | "
+          "max \\|e_p\\| diff (m) | wall (s) | wall / tetherbar's |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    runs = [("tetherbar's rotor plant (DOP853)", ref, wall_ref)]
+    for dt, control_dt in configs:
+        t0 = time.perf_counter()
+        res = fly_rigid_mujoco(sc.params, tc, x0, t_final, dt=dt, control_dt=control_dt,
+                               rotors=rotors)  # fmt: skip
+        runs.append((f"MuJoCo rotors, RK4 at {dt:g} s, law at {1 / control_dt:g} Hz", res,
+                     time.perf_counter() - t0))  # fmt: skip
+    for label, res, wall in runs:
+        diff = np.linalg.norm(res.e_p - ref.e_p, axis=1).max()
+        print(f"| {label} | {res.status.name} | {np.linalg.norm(res.e_p[-1]):.2e} | "
+              f"{res.tensions.min():.3f} | {res.stats['yaw_saturated_fraction']:.2%} | "
+              f"{diff:.1e} | {wall:.1f} | {wall / wall_ref:.2f} |")  # fmt: skip
 
 
 def main(t_final: float = 30.0, quick: bool = False) -> None:
@@ -102,7 +139,8 @@ def main(t_final: float = 30.0, quick: bool = False) -> None:
               (1e-2, 5e-3, 2.5e-3, 1.25e-3, 6.25e-4, 1e-4))  # fmt: skip
     open_loop(False, (2e-3, 1e-3) if quick else (2e-3, 1e-3, 5e-4, 1e-4))
     configs = ((5e-4, 1e-3),) if quick else ((5e-4, 1e-3), (1e-4, 1e-3), (1e-4, 1e-4))
-    closed_loop(t_final, configs)
+    closed_loop(t_final, configs, slack=not quick)
+    rotors_loop(t_final, ((5e-4, 1e-3),) if quick else ((5e-4, 1e-3), (2.5e-4, 2.5e-4)))
 
 
 if __name__ == "__main__":

@@ -13,7 +13,10 @@ One concept per module:
 - :mod:`~tetherbar.crosscheck.open_loop`: a prescribed force history on MuJoCo, and its
   agreement with tetherbar's model;
 - :mod:`~tetherbar.crosscheck.closed_loop`: tetherbar's controller flying MuJoCo, as a plant
-  of :func:`tetherbar.simulate` (``plant=MujocoOptions(...)``) or through :func:`fly_mujoco`.
+  of :func:`tetherbar.simulate` (``plant=MujocoOptions(...)``) or through :func:`fly_mujoco`;
+- :mod:`~tetherbar.crosscheck.rigid_mjcf`, :mod:`~tetherbar.crosscheck.rigid_plant`,
+  :mod:`~tetherbar.crosscheck.rigid_loop`: the vehicles as rigid bodies (theory §9), their
+  open-loop agreement with the rigid model, and step 5 flying them (:func:`fly_rigid_mujoco`).
 """
 
 from .closed_loop import MujocoClosedLoop, MujocoOptions, fly_mujoco

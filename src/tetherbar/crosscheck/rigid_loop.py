@@ -2,16 +2,18 @@
 
 :class:`MujocoRigidOptions` is a :class:`tetherbar.sim.protocol.PlantSpec`: it checks a run of
 a :class:`tetherbar.TorqueController` and builds :class:`MujocoRigidClosedLoop`, which flies
-the law on the model of :func:`~tetherbar.crosscheck.rigid_mjcf.rigid_model_xml` (the vehicles
-rigid bodies on ball joints at the cables' ends, driven by a thrust along their body ``z``
-axes and body torques). :func:`fly_rigid_mujoco` runs it with the options as keywords.
+the law on the model of :func:`~tetherbar.crosscheck.rigid_mjcf.rigid_model_xml`: the vehicles
+rigid bodies on ball joints at the rigid cables' ends (or on free joints, tied by cables that
+go slack), driven by a thrust along their body ``z`` axes and body torques (or by their four
+rotors, :class:`RotorDrive`). :func:`fly_rigid_mujoco` runs it with the options as keywords.
 
 At every control update the law reads MuJoCo's 48-state (:meth:`MujocoRigidPlant.state`) and
 returns ``(U, tau)`` (:meth:`TorqueController.torque_command`), held until the next update
 (zero-order hold; by default every MuJoCo step). The run ends as tetherbar's own runs do: a
 domain edge of the law stops it with the status and message of :mod:`tetherbar.sim.margins`
 (``NON_FINITE`` for a non-finite command); a rigid cable that pushed (``T_i <= 0`` at a
-sample) is reported as ``CABLE_SLACK`` at the end, the trajectory flown on; MuJoCo's own
+sample), or a slack cable that went slack, is reported as ``CABLE_SLACK`` at the end, the
+trajectory flown on (or stopped there: ``stop_on_slack``); MuJoCo's own
 failure is ``INTEGRATOR_FAILURE`` and a run over ``max_wall_time`` ``BUDGET_EXCEEDED``.
 """
 
@@ -191,19 +193,19 @@ def check_start(
 
 def _sampler(controller: TorqueController, params: SystemParams) -> ca.Function:
     """What :func:`tetherbar.sim.result.assemble` reads at each sample, as one function of
-    ``(t, x)``: step 4's diagnostics at ``zbar``, ``V1..V5``, ``W1..W5``, the heading margins,
-    the reference and the manifold residual of the plant ``params``."""
+    ``(t, x)``: step 4's diagnostics at ``zbar``, ``V1..V5``, ``W1..W5``, the reference and
+    the manifold residual of the plant ``params`` (the heading margins are checked by
+    :meth:`TorqueController.torque_command` at every update)."""
 
     def build() -> ca.Function:
         t, x = ca.SX.sym("t"), ca.SX.sym("x", X_RIGID_SIZE)
         zbar = dyn.zbar_of(x)
         d4 = controller.step4.graphs.diagnostics(t=t, zbar=zbar)
         V, W = controller.graphs.lyapunov(t, x)
-        law = controller.graphs.torque(t=t, x=x)
         ref = controller.reference
         outputs = {
             **{k: d4[k] for k in ("e_p", "cos_theta", "cos_gamma", "T_cl_norm", "n_dot_r")},
-            "V": V, "W": W, "heading_margin": law["heading_margin"],
+            "V": V, "W": W,
             "ref_p": ref.position(t), "ref_n": ref.direction(t),
             "drift": ca.mmax(ca.fabs(dyn.constraint_residual(params, zbar))),
         }  # fmt: skip

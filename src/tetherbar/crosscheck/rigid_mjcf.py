@@ -19,6 +19,11 @@ inertia ``J_i`` (:class:`tetherbar.VehicleParams`) that turns freely:
   as tetherbar's model applies ``U_i R_i e3`` and ``tau_i``; a wrench in ``xfrc_applied`` is a
   world-frame force held over the step while the body turns (first order in the step).
 
+With ``rotors`` (:func:`rotor_sites`), each vehicle is driven by its four rotors instead: a
+motor per rotor at its site on the arm, along the body ``z`` axis, with its drag torque about
+it (gear ``(0, 0, 1, 0, 0, s_j k_m / k_f)``), so that MuJoCo turns the rotor thrusts into body
+torques by their lever arms, independently of the rotor plant's allocation matrix.
+
 The ``"slack"`` variant keeps the vehicles' bodies and motors, but each vehicle is a free
 body (a MuJoCo free joint) tied to its attachment point by a tendon limited to ``[0, l_i]``,
 with the stiffness of :func:`tetherbar.crosscheck.model_xml`'s slack variant: a cable pulls
