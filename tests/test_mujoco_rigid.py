@@ -1,8 +1,9 @@
 """MuJoCo with rigid vehicles (issue 11, item 5): the model, the 48-state conversions, the
 open-loop agreement with tetherbar's rigid model, and step 5 flying MuJoCo.
 
-Tolerances, and where they come from (measured with ``benchmarks/mujoco_rigid.py``, MuJoCo
-4.0.1; the open loop over 0.5 s from :func:`wobbling_inputs`, tetherbar by DOP853 at
+Tolerances, and where they come from (measured with MuJoCo 4.0.1: the open-loop and 30-s
+figures are printed by ``benchmarks/mujoco_rigid.py``, the 1-s ones by the runs of these tests;
+the open loop over 0.5 s from :func:`wobbling_inputs`, tetherbar by DOP853 at
 rtol = atol = 1e-13):
 
 - open loop, inputs held over 0.01 s (both engines apply the same piecewise-constant inputs, so
