@@ -263,6 +263,7 @@ def test_command_with_sharper(tmp_path, capsys, monkeypatch, cert4, sharp) -> No
     assert code == 0
     assert "sharper: V = (alpha-1) V1 + (1-gamma) V2 + gamma V4" in out and "bar      level" in out
     assert out.count("enters the certified set at t =") == 2
+    assert "the bar term of V4 dominates" in out and "the bar term of V dominates" in out
     data = json.loads((tmp_path / "certificate.json").read_text())
     s = data["sharper"]
     assert s["alpha"] == sharp.alpha and s["gamma"] == sharp.gamma

@@ -61,8 +61,8 @@ def arguments(p: argparse.ArgumentParser) -> None:
 
 
 def describe_shares(cert: Certificate, boundary: str) -> str:
-    """The share of each term of the certificate's function at the best minimum of
-    ``boundary``, in words."""
+    """The share of each term of the certificate's function (``V4``, or the weighted ``V`` of
+    :mod:`tetherbar.analysis.sharper`) at the best minimum of ``boundary``, in words."""
     best = cert.best(boundary)
     if best is None:
         return ""
@@ -76,6 +76,7 @@ def describe_minimum(cert: Certificate, boundary: str) -> str:
     if best is None:
         return "no local minimum found (the level is infinite: raise --starts)"
     zb = best.zbar
+    name = "V" if isinstance(cert, WeightedCertificate) else "V4"
     turn = float(np.linalg.norm(bar_angular_velocity(zb)))
     speed = float(np.linalg.norm(bar_velocity(zb)))
     i = next(c for c in best.kind if c.isdigit())
@@ -86,7 +87,7 @@ def describe_minimum(cert: Certificate, boundary: str) -> str:
     }[best.kind[0]]
     return (
         f"{what} while the bar turns at {turn:.3g} rad/s and moves at {speed:.3g} m/s "
-        f"(t = {best.t:.3g} s); the {best.dominant} term of V4 dominates "
+        f"(t = {best.t:.3g} s); the {best.dominant} term of {name} dominates "
         f"({best.terms[best.dominant]:.4g} of {best.value:.4g})"
     )
 
