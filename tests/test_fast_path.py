@@ -160,6 +160,10 @@ def test_the_default_is_the_compiled_engine(circle):
     assert slow.stats["engine"] == "scipy"  # compiled=False: the SciPy path, silently
     rk45 = tb.simulate(P, circle, SETUP.zbar0, 0.5, method="RK45")
     assert rk45.stats["engine"] == "scipy"
+    paper = tb.Controller(P, G, REF, mode="paper", compiled=True)
+    assert tb.simulate(P, paper, SETUP.zbar0, 0.1).stats["engine"] == "python"  # Euler steps
+    hybrid = tb.simulate(P, circle, SETUP.zbar0, 0.1, plant=PlantOptions(slack="hybrid"))
+    assert hybrid.stats["engine"] == "scipy"
 
 
 def test_fully_actuated_cable_slack_is_the_scipy_event():

@@ -409,7 +409,12 @@ def simulate(
         s0 = check_rigid_state(params, "zbar0", zbar0)
     else:
         s0 = check_admissible(params, "zbar0", zbar0, ZBAR_SIZE)
-    return plant_for(params, controller, args).fly(controller, s0, args)
+    result = plant_for(params, controller, args).fly(controller, s0, args)
+    if isinstance(args.plant, PlantSpec):  # e.g. MujocoOptions: "mujoco"
+        result.stats.setdefault("engine", type(args.plant).__name__.removesuffix("Options").lower())
+    else:  # the hybrid plant steps SciPy's DOP853 between its events
+        result.stats.setdefault("engine", "scipy")
+    return result
 
 
 def simulate_fully_actuated(
