@@ -612,7 +612,7 @@ def wobbling_inputs(
     (``Omega_i`` up to 1 rad/s). The inputs: each vehicle's hover thrust plus
     ``0.1 amplitude U_hover,i sin(w t)``, and body torques of ``0.05 amplitude`` N m times
     sinusoids of 3 to 9 rad/s, on every axis (the yaw torque a fifth of that). With the
-    paper's parameters and the default inertias the cables stay taut (tensions about 2 to 3 N
+    paper's parameters and the default inertias the cables stay taut (tensions 2.2 to 5.3 N
     over 0.5 s).
 
     Returns
