@@ -366,10 +366,11 @@ class TorqueController:
         W5 = ca.vertcat(lyap["W"], W4 + W_yaw + W_rate)
 
         x_dot = dyn.vector_field_rigid(P, V, x, U, tau_vec)
-        # Step 4 enters three times (its vehicle law, its Lyapunov terms, its diagnostics for
-        # rc_i), each inlined with its own copy of the shared subexpressions, and the jtimes of
-        # omega_d differentiates every copy: merging them (casadi.cse: the same operations on
-        # the same operands, so the same values) cuts the per-step graphs by about 3x.
+        # Step 4's graphs are inlined here three times (its vehicle law, its Lyapunov terms,
+        # its diagnostics for rc_i), each with repeated subexpressions of its own, and the jtimes
+        # of omega_d differentiates them as they are. Merging structurally identical
+        # subexpressions (casadi.cse: the same operations on the same operands, hence the same
+        # values) shrinks the torque graph from about 42500 to 14000 instructions.
         U, tau_vec, margins, heading_margin, x_dot, V5, W5 = ca.cse(
             [U, tau_vec, margins, heading_margin, x_dot, V5, W5]
         )
