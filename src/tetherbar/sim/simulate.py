@@ -369,12 +369,13 @@ def simulate(
         Most wall-clock seconds the integration may take; then ``BUDGET_EXCEEDED`` (checked
         after each step, or with the compiled engine every 500 steps or 0.5 s simulated).
     engine : {"compiled", "scipy"}, optional
-        ``"compiled"``: DOP853 stepped in C with the closed loop (:mod:`tetherbar.sim.compiled`,
-        a port of SciPy's DOP853: the same steps, samples, events and statuses, about 10 times
-        faster); ``"scipy"``: SciPy's DOP853 stepping in Python, the reference. Default: the
-        compiled engine where it applies (a :class:`tetherbar.Controller` with
-        ``compiled=True``, method DOP853, the ideal plant or continuous plant options), else
-        the other engines. ``stats["engine"]`` says which ran.
+        ``"compiled"``: DOP853 stepped in C with the closed loop
+        (:mod:`tetherbar.sim.compiled`, a port of SciPy's DOP853: the same steps, samples,
+        events and statuses; the paper's 30-s circle about 8 times faster); ``"scipy"``:
+        SciPy's DOP853 stepping in Python, the reference. Default: the compiled engine where
+        it applies (a :class:`tetherbar.Controller` with ``compiled=True``, method DOP853, the
+        ideal plant or continuous plant options), else the other engines.
+        ``stats["engine"]`` says which ran.
 
     Returns
     -------

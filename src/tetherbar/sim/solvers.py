@@ -7,7 +7,8 @@ solver produced it.
 
 - :class:`Adaptive`: SciPy's DOP853 (or RK45, Radau), tolerance-controlled, sampled on a
   uniform grid from the dense output, the domain monitored at every accepted step (an event is
-  located by root finding on the dense output).
+  located by root finding on the dense output); DOP853 also steps in C, the same steps, when
+  it is given the loop compiled by :mod:`tetherbar.sim.compiled` (the compiled engine).
 - :class:`Euler`: ``s_{k+1} = Proj(s_k + dt F(t_k, s_k))`` (the paper's Section 8), sampled
   every step.
 - :class:`ZeroOrderHold`: the controller's command held for each period, the plant integrated
