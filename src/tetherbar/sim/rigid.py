@@ -1,6 +1,7 @@
 """Rigid vehicles flown by step 5's torques (theory §9): the 48-state plant of the one engine.
 
-:class:`RigidPlant` flies a :class:`tetherbar.TorqueController` on the model with rigid
+:class:`RigidPlant` flies a :class:`tetherbar.TorqueController` (or step 4 behind a body-rate
+loop, :class:`tetherbar.control.RateLoopController`) on the model with rigid
 vehicles (:func:`tetherbar.symbolic.dynamics.vector_field_rigid`) with the plant's parameters
 (which may differ from the controller's) and the controller's vehicles. The law's CasADi graph
 (``torque``) is composed with the plant into one closed loop, integrated by the adaptive solver
@@ -15,6 +16,18 @@ The rotations are integrated as 3x3 matrices in the state (no projection between
 the default tolerances (``rtol = atol = 1e-10``) their distance from SO(3),
 ``max |R_i^T R_i - I|``, stays near 1e-10 over a 30-s run. It is measured at every sample and
 reported in ``stats["rotation_drift"]`` (the largest) and ``SimulationResult.rotation_drift``.
+
+A continuous rate loop's integral ``I_i' = e_i`` is integrated with the plant (after ``x``
+and the rotor speeds). A **sampled** rate loop (``rate_hz``) is flown period by period: at
+``t_k = k / rate_hz`` its command is computed from the state and the margins are checked, then
+the plant is integrated to ``t_{k+1}`` under that command by RK4 substeps of at most
+:data:`HOLD_SUBSTEP` (2 per period at 500 Hz), the command and the substeps of
+:data:`PERIODS_PER_CALL` periods composed into one CasADi call. Fixed steps rather than the
+adaptive integrator restarted at each sample: the held command makes the right-hand side smooth
+inside each period (the fastest mode left is the 40-ms motor lag), so a fixed RK4 step resolves
+it to 1e-8 over seconds (halving the substep changes the state 16 times less), whereas DOP853
+would pay its start-up and error control again at every one of the 15,000 samples of a 30-s run
+at 500 Hz. A domain edge is detected at the sample that first sees it (within one period).
 """
 
 from __future__ import annotations
@@ -411,7 +424,8 @@ class RigidPlant:
     """The rigid vehicles with parameters ``params`` (theory §9.1) flown by a
     :class:`~tetherbar.control.torque.TorqueController` (adaptive solvers only), or by
     step 4 behind a body-rate loop (:class:`~tetherbar.control.rate_loop.RateLoopController`,
-    whose ``V``, ``W`` are step 4's ``V1..V4``, ``W1..W4``).
+    whose ``V``, ``W`` are step 4's ``V1..V4``, ``W1..W4``; sampled, it is flown under a
+    zero-order hold, module docstring), on the ideal torques or on ``rotors``.
 
     The result's ``state`` is ``zbar = (z, r_1, r_2)`` (so every metric, figure and file of a
     point-mass run applies), ``rigid_state`` the 48-state, ``omega_r`` the vehicles'
