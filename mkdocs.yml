@@ -110,6 +110,7 @@ nav:
   - The tension map: tension-map.md
   - Certified taut cables: certificate.md
   - Rigid vehicles: rigid-vehicles.md
+  - Rigid vehicles on MuJoCo and RotorPy: independent-engines.md
   - The controller as C: c-export.md
   - Speed: speed.md
   - Reliability: reliability.md
