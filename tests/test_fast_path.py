@@ -29,7 +29,7 @@ import tetherbar as tb
 from tetherbar.control.torque import TorqueController
 from tetherbar.rigid import VehicleParams
 from tetherbar.sim import PlantOptions
-from tetherbar.sim.compiled import Code, CompiledLoop, CompileError
+from tetherbar.sim.compiled import TOO_SMALL_STEP, Code, CompiledLoop, CompileError
 
 P, G, REF = SETUP.params, SETUP.gains, SETUP.reference
 HOVER = tb.reference.Hover((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
@@ -392,3 +392,36 @@ def test_c_dop853_steps_as_scipy_does(problem, rtol):
             k += 1
     assert run.t == ref.t == t_final
     assert rejected > 0 and k == len(grid)
+
+
+def blow_up_loop():
+    """``y' = y^2``, ``y(0) = 1``: ``y = 1 / (1 - t)`` ceases to exist at ``t = 1``."""
+    t, y = ca.SX.sym("t"), ca.SX.sym("y", 1)
+    rhs = ca.Function("blowup_rhs", [t, y], [y**2])
+    return CompiledLoop(rhs, ca.Function("blowup_monitor", [t, y], [ca.DM([1.0])]))
+
+
+def test_c_dop853_fails_where_scipy_does():
+    run = blow_up_loop().start(np.array([1.0]), 2.0, np.array([0.0, 2.0]), rtol=1e-8, atol=1e-8,
+                               max_step=np.inf, max_steps=None, default_steps=10**7,
+                               steps_per_second=0.0)  # fmt: skip
+    assert run.init() == Code.STARTED
+    assert run.advance() == Code.SMALL  # no step longer than ten spacings of t is accurate
+    ref = DOP853(lambda t, y: y**2, 0.0, np.array([1.0]), 2.0, rtol=1e-8, atol=1e-8)
+    steps = 0
+    while ref.status == "running":
+        message = ref.step()
+        steps += 1
+    assert ref.status == "failed" and message == TOO_SMALL_STEP
+    assert run.counts()["steps"] == steps and run.t == pytest.approx(ref.t, rel=1e-12)
+    assert run.counts()["nfev"] == ref.nfev
+
+
+def test_c_dop853_refuses_a_non_finite_start():
+    t, y = ca.SX.sym("t"), ca.SX.sym("y", 1)
+    loop = CompiledLoop(ca.Function("pole_rhs", [t, y], [y / t]),
+                        ca.Function("pole_monitor", [t, y], [ca.DM([1.0])]))  # fmt: skip
+    run = loop.start(np.array([1.0]), 1.0, np.array([0.0, 1.0]), rtol=1e-8, atol=1e-8,
+                     max_step=np.inf, max_steps=None, default_steps=10,
+                     steps_per_second=0.0)  # fmt: skip
+    assert run.init() == Code.F0_BAD
