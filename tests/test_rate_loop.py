@@ -183,6 +183,45 @@ def test_on_the_rotors_the_derivative_term_is_needed(rotor_start):
     assert res.tensions.min() > 1.0
 
 
+#: The paper-circle-rate-loop preset's loop.
+PID = {"rate_gain": 50.0, "integral_gain": 100.0, "derivative_gain": 0.5, "rate_hz": 500.0}
+
+
+def test_on_the_rotors_the_integral_needs_gain(rotor_start):
+    """With the preset's integral (100 1/s^2) the loop needs k_rate >= 20 1/s on the rotors, as
+    measured over 30 s (examples/compare_rate_loop.py): at 10 1/s it leaves the domain before
+    2 s, at 20 1/s it flies (3 s here)."""
+    x0, rotors = rotor_start
+    low = tb.simulate(P, RateLoopController(STEP4, VEH, **{**PID, "rate_gain": 10.0}), x0, 2.0,
+                      plant=rotors)  # fmt: skip
+    assert low.status is tb.Status.THROTTLE_UNDEFINED and low.t[-1] < 2.0
+    ok = tb.simulate(P, RateLoopController(STEP4, VEH, **{**PID, "rate_gain": 20.0}), x0, 3.0,
+                     plant=rotors)  # fmt: skip
+    assert ok.status is tb.Status.SUCCESS, ok.message
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("change", "ok"),
+    [({"rate_gain": 20.0}, True), ({"rate_gain": 10.0}, False), ({"rate_hz": 200.0}, True),
+     ({"rate_hz": 100.0}, False), ({"integral_gain": 0.0, "rate_gain": 5.0}, True)],
+)  # fmt: skip
+def test_pid_on_the_rotors_where_it_breaks(rotor_start, change, ok):
+    """The preset's PID on the rotors over the paper's 30 s, as measured (docs/rigid-vehicles.md):
+    SUCCESS from k_rate = 20 1/s and from 200 Hz, out of the domain at 10 1/s and at 100 Hz;
+    without the integral (PD) it flies down to 5 1/s, with the lag error about 5e-3 m s/k_rate;
+    with it about 2e-5 m."""
+    x0, rotors = rotor_start
+    res = tb.simulate(P, RateLoopController(STEP4, VEH, **{**PID, **change}), x0, SETUP.t_final,
+                      plant=rotors)  # fmt: skip
+    assert (res.status is tb.Status.SUCCESS) is ok, res.message
+    if ok:
+        e = np.linalg.norm(res.e_p[res.t >= 20.0], axis=1)
+        rms = np.sqrt(np.mean(e**2))
+        bound = 6e-3 / change["rate_gain"] if change.get("integral_gain") == 0.0 else 3e-5
+        assert rms < bound, rms
+
+
 def test_continuous_integral_is_integrated_with_the_plant():
     """A continuous PI loop carries I (6) after x in the integrator's state: the run converges
     like the proportional loop over the first seconds, and differs from it."""
