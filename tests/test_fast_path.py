@@ -37,6 +37,8 @@ HOVER = tb.reference.Hover((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
 SAMPLE_TOL = 1e-9
 #: Event times: the samples' tolerance over the margins' slopes (order 1 per second here).
 EVENT_TOL = 1e-9
+#: The state where a run stops at a singular edge (``assert_same_within_own_error``).
+LAST_SAMPLE_TOL = 1e-7
 
 
 @pytest.fixture(scope="module")
@@ -83,9 +85,12 @@ def assert_same_within_own_error(ref, fast, tight):
     np.testing.assert_array_equal(fast.t[:n], ref.t[:n])
     own = np.abs(tight.state[:n] - ref.state[:n]).max()
     np.testing.assert_allclose(fast.state[:n], ref.state[:n], rtol=0, atol=2 * own + SAMPLE_TOL)
+    # the stop itself is inside the last step, on its dense output, whose error the step's
+    # estimate no longer bounds next to the edge: the reference and its rtol / 100 run differ
+    # there by up to 9e-8 (test_throttle_undefined_is_the_scipy_event), hence LAST_SAMPLE_TOL
     own_last = np.abs(tight.state[-1] - ref.state[-1]).max()
     np.testing.assert_allclose(fast.state[-1], ref.state[-1], rtol=0,
-                               atol=2 * own_last + SAMPLE_TOL)  # fmt: skip
+                               atol=max(2 * own_last, LAST_SAMPLE_TOL))  # fmt: skip
     own_event = abs(tight.t_event - ref.t_event)
     assert fast.t_event == pytest.approx(ref.t_event, abs=2 * own_event + EVENT_TOL)
 

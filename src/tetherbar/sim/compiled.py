@@ -54,8 +54,10 @@ TOO_SMALL_STEP = "Required step size is less than spacing between numbers."
 
 #: Compiler flags of the library: ``-march=native`` halves the time of the generated closed loop
 #: (measured: 1.3 against 2.4 us per call of the paper's closed loop, mostly from FMA), so the
-#: library is built for this CPU (its model is part of the source, hence of the cache key).
-FLAGS = ("-O2", "-march=native")
+#: library is built for this CPU (its model is part of the source, hence of the cache key);
+#: ``-O3`` takes 10% off the paper's 30-s circle (15.5 against 17.3 ms of CPU) for 0.7 s more
+#: of compilation, once (2.5 s against 1.8 s). A compiler that refuses them gets ``-O2``.
+FLAGS = ("-O3", "-march=native")
 
 
 class CompileError(RuntimeError):
@@ -189,7 +191,7 @@ class CompiledLoop:
             try:
                 path = compile_library(f"dop853_{rhs.name()}", source, FLAGS)
             except RuntimeError:  # a compiler without -march=native
-                path = compile_library(f"dop853_{rhs.name()}", source, FLAGS[:1])
+                path = compile_library(f"dop853_{rhs.name()}", source, ("-O2",))
             lib = ctypes.CDLL(str(path))
         except (RuntimeError, OSError) as exc:
             raise CompileError(f"the compiled engine is not available here: {exc}") from exc
