@@ -57,6 +57,8 @@ TOO_SMALL_STEP = "Required step size is less than spacing between numbers."
 #: library is built for this CPU (its model is part of the source, hence of the cache key);
 #: ``-O3`` takes 10% off the paper's 30-s circle (15.5 against 17.3 ms of CPU) for 0.7 s more
 #: of compilation, once (2.5 s against 1.8 s). A compiler that refuses them gets ``-O2``.
+#: Where the CPU cannot be told apart (no /proc/cpuinfo), no ``-march=native``: a cache
+#: shared by two machines must not hand one the other's instructions.
 FLAGS = ("-O3", "-march=native")
 
 
@@ -189,7 +191,8 @@ class CompiledLoop:
         source = _source(rhs, monitor)
         try:
             try:
-                path = compile_library(f"dop853_{rhs.name()}", source, FLAGS)
+                flags = FLAGS if "flags" in _cpu() or "Features" in _cpu() else ("-O3",)
+                path = compile_library(f"dop853_{rhs.name()}", source, flags)
             except RuntimeError:  # a compiler without -march=native
                 path = compile_library(f"dop853_{rhs.name()}", source, ("-O2",))
             lib = ctypes.CDLL(str(path))
