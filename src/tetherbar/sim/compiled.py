@@ -182,6 +182,11 @@ class CompiledLoop:
         rhs, monitor = densified(rhs), densified(monitor)
         self.size = int(rhs.nnz_in(1))
         self.n_margins = int(monitor.nnz_out(0))
+        if not 1 <= self.n_margins <= len(THRESHOLDS):
+            raise ValueError(
+                f"monitor must return 1 to {len(THRESHOLDS)} margins (tetherbar.sim.margins), "
+                f"got {self.n_margins}"
+            )
         if rhs.nnz_out(0) != self.size or monitor.nnz_in(1) != self.size:
             raise ValueError(
                 f"rhs and monitor must take and return states of one size, got rhs "
