@@ -128,6 +128,36 @@ def test_argmins_of_the_weighted_function(sharp: WeightedCertificate, ctrl) -> N
     assert best is not None and best.dominant == "bar"
 
 
+def test_weighted_derivative_nonpositive_in_the_certified_set(sharp, ctrl) -> None:
+    """Step 3 of the proof at sampled states: inside {V_ag < level} and the domain, V1 is below
+    bar_level, rho below the bound used, and W_ag <= 0 (states at random times, perturbed at
+    scales on both sides of the level)."""
+    f = weighted_graph(ctrl, sharp.alpha, sharp.gamma)
+    rng = np.random.default_rng(8)
+    P = ctrl.params
+    inside = 0
+    for _ in range(400):
+        t = float(rng.uniform(0.0, 15.0))
+        x = np.asarray(tb.transforms.to_cascade(P, ctrl.equilibrium(t)[ZBAR.z])).ravel()
+        scale = 10.0 ** rng.uniform(-3.0, -1.0)
+        x = x + scale * rng.standard_normal(24)
+        unit = [x[s] / np.linalg.norm(x[s]) for s in (X.n, X.n1, X.n2)]
+        r = tb.state.thrust_directions(ctrl.equilibrium(t)).reshape(2, 3)
+        zb = tb.transforms.admissible_state(
+            P, x[X.p], *unit, v=x[X.v], omega=x[X.omega], omega1=x[X.omega1],
+            omega2=x[X.omega2], r=r + scale * rng.standard_normal((2, 3)),
+        )  # fmt: skip
+        if not sharp.certifies(t, zb):
+            continue
+        inside += 1
+        V, W, rho = (float(v) for v in f(t, zb)[:3])
+        assert V == pytest.approx(sharp.value(t, zb), rel=1e-12)
+        assert ctrl.diagnostics(t, zb)["V"][0] < sharp.bar_level
+        assert rho <= sharp.ratio_found * sharp.ratio_margin
+        assert W <= 0.0, (t, V, W)
+    assert 50 < inside < 400  # both sides of the level are sampled
+
+
 def test_rho_bound_at_random_bar_states(sharp: WeightedCertificate, ctrl) -> None:
     """No sampled bar state with V1 <= bar_level has rho above the supremum IPOPT found (a check
     that can fail: a larger rho would mean the search missed a maximum)."""
