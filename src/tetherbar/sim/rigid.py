@@ -314,7 +314,8 @@ def _fly_sampled(
     """The sampled rate loop from ``s0``: at each ``t_k = k / rate_hz`` the command is computed
     and the margins checked, then held while RK4 substeps integrate the plant to ``t_{k+1}``.
     The result is sampled at the first control instant on or after each multiple of
-    ``sample_dt`` (every instant if ``sample_dt`` is shorter than the period)."""
+    ``sample_dt`` (every instant if ``sample_dt`` is shorter than the period); the run ends at
+    the last control instant not after ``t_final``."""
     assert controller.rate_hz is not None
     rate = controller.rate_hz
     period = 1.0 / rate
