@@ -262,3 +262,26 @@ def test_compiler_check_reports_warnings(controller: tb.TorqueController, tmp_pa
     quiet.chmod(0o755)
     files = export_c(controller, tmp_path / "b", compiler=str(quiet))
     assert [p.name for p in files][0] == "tetherbar_controller.h"
+
+
+def test_cli_export_c_rigid_scenario_uses_its_vehicles(tmp_path: Path) -> None:
+    """A scenario's [vehicles] table (inertias, step 5's gains) is what is exported."""
+    out = tmp_path / "c"
+    argv = ["export-c", "paper-circle-rigid", "--set", "vehicles.inertia1=[0.02, 0.02, 0.03]"]
+    assert main([*argv, "--set", "vehicles.k_w=45", "--out", str(out)]) == 0
+    header = (out / "tetherbar_controller.h").read_text()
+    assert "J1 = [0.02, 0.0, 0.0;" in header  # not the default vehicles
+    assert "k_w       = 45.0" in header
+
+
+def test_cli_export_c_rate_loop_scenario_exports_step_4(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The rate-loop deployment runs step 4 beside the flight controller's rate loop: step 4 is
+    exported, and stderr says so."""
+    out = tmp_path / "c"
+    assert main(["export-c", "paper-circle-rate-loop", "--out", str(out)]) == 0
+    header = (out / "tetherbar_controller.h").read_text()
+    assert "torque_command" not in header
+    assert "tetherbar_controller_vehicle_command" in header
+    assert "exporting step 4" in capsys.readouterr().err

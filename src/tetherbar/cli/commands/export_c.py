@@ -100,11 +100,21 @@ def controller_for(
             "on its parameters, gains and reference (export is exact mode only)",
             file=sys.stderr,
         )
-    vehicles = getattr(s, "vehicles", None)
-    if torque or vehicles is not None:
-        if not isinstance(vehicles, VehicleParams):
-            vehicles = VehicleParams.for_system(s.params)
+    rate_loop = s.rigid and s.vehicles is not None and s.vehicles.get("law") == "rate-loop"
+    if rate_loop and not torque:
+        print(
+            f"tetherbar export-c: {scenario!r} flies step 4 behind a body-rate loop "
+            "(vehicles.law = 'rate-loop'); exporting step 4, the part that runs beside the flight "
+            "controller's own rate loop (--torque exports step 5 for these vehicles instead)",
+            file=sys.stderr,
+        )
+    elif torque or s.rigid:
         try:
+            if s.rigid and not rate_loop:
+                law = s.controller(compiled=False)  # the table's inertias, gains and headings
+                assert isinstance(law, TorqueController)
+                return law
+            vehicles = s.vehicle_params() if s.rigid else VehicleParams.for_system(s.params)
             return TorqueController(s.params, vehicles, s.gains, s.build_reference())
         except ValueError as exc:
             raise UsageError(f"{scenario}: {exc}") from exc
