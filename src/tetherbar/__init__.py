@@ -16,7 +16,14 @@ from .control import (
 )
 from .params import Gains, SystemParams
 from .rigid import VehicleParams
-from .sim import PlantOptions, SimulationResult, Status, simulate, simulate_fully_actuated
+from .sim import (
+    PlantOptions,
+    SimulationResult,
+    Status,
+    simulate,
+    simulate_fully_actuated,
+    simulate_many,
+)
 
 __all__ = [
     "ControlDomainError",
@@ -38,6 +45,7 @@ __all__ = [
     "results",
     "simulate",
     "simulate_fully_actuated",
+    "simulate_many",
     "state",
     "transforms",
 ]

@@ -2,6 +2,7 @@
 result and its status.
 
 Modules: :mod:`~tetherbar.sim.simulate` (:func:`simulate`, the ideal and realistic plants),
+:mod:`~tetherbar.sim.batch` (:func:`simulate_many`: many runs per call),
 :mod:`~tetherbar.sim.protocol` (what a controller and a plant must offer),
 :mod:`~tetherbar.sim.solvers` (adaptive, Euler, zero-order hold),
 :mod:`~tetherbar.sim.margins` (the table of the domain's edges),
@@ -15,6 +16,7 @@ Modules: :mod:`~tetherbar.sim.simulate` (:func:`simulate`, the ideal and realist
 :mod:`~tetherbar.sim.rotors` (the rotor-level plant: X quadrotors, motor lag, allocation).
 """
 
+from .batch import BatchResult, simulate_many
 from .plant import Noise, PlantOptions, Wind, mismatched
 from .protocol import VehicleController
 from .result import SimulationResult, Status
@@ -22,6 +24,7 @@ from .rotors import RotorOptions, Rotors
 from .simulate import PAPER_DT, simulate, simulate_fully_actuated
 
 __all__ = [
+    "BatchResult",
     "PAPER_DT",
     "Noise",
     "PlantOptions",
@@ -34,4 +37,5 @@ __all__ = [
     "mismatched",
     "simulate",
     "simulate_fully_actuated",
+    "simulate_many",
 ]

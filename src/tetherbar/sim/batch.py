@@ -1,0 +1,461 @@
+"""Many closed-loop runs per call: :func:`simulate_many`.
+
+A run of :func:`tetherbar.simulate` checks its arguments, looks up its closed loop and compiled
+engine, integrates, evaluates every output at every sample and assembles a
+:class:`~tetherbar.sim.result.SimulationResult`. Over many runs of one structure (one
+controller, one plant) :func:`simulate_many` checks the arguments and looks the loop up once,
+integrates each run in the compiled engine (:mod:`tetherbar.sim.compiled`), evaluates the
+samples of many runs in one mapped call of the loop's ``sample`` function (blocks of
+:data:`BLOCK` samples), and keeps of each
+run its status, message, event time, solver statistics and the run metrics
+(:data:`tetherbar.sim.metrics.METRICS`), computed from the same samples as
+:func:`tetherbar.simulate`'s, so the same numbers; the whole result only when asked
+(``results=True``). Memory is then flat in the number of runs but for these few numbers.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..control.controller import Controller
+from ..control.rate_loop import RateLoopController
+from ..control.torque import TorqueController
+from ..model import check_admissible
+from ..params import SystemParams
+from ..state import ZBAR_SIZE
+from .compiled import evaluate_samples, fast_loop
+from .events import Supervision
+from .loops import closed_loop, sample_outputs
+from .metrics import METRICS
+from .protocol import PlantSpec, VehicleController
+from .result import Integration, SimulationResult, Status, assemble
+from .simulate import _arguments, loop_probe, simulate
+
+__all__ = ["BLOCK", "BatchResult", "sample_blocks", "simulate_many"]
+
+#: Samples evaluated per mapped call of the loop's ``sample`` function: the samples of many
+#: runs are packed into blocks of this size (the rest in powers of two), so a dozen mapped
+#: functions serve runs of any length.
+BLOCK = 2048
+
+#: The metrics whose value is one number per vehicle (the others are one number per run).
+_PER_VEHICLE = ("final_gamma_deg",)
+
+#: The solver statistics kept per run, as in ``SimulationResult.stats``.
+_STATS = ("steps", "nfev", "rejected", "accepted")
+#: Statistics that are times of a run (not kept: its share is the metric ``wall_time_s``).
+_TIMES = ("integration_s",)
+
+
+@dataclass
+class BatchResult:
+    """How each run of :func:`simulate_many` ended, in the order of its initial states.
+
+    Attributes
+    ----------
+    status : list of Status
+    message : list of str
+    t_event : ndarray, shape (n,)
+        Time each run ended early, s; NaN after ``SUCCESS`` (``SimulationResult.t_event`` is
+        None then).
+    metrics : dict of str to ndarray
+        The run metrics of :data:`tetherbar.sim.metrics.METRICS` by name: shape (n,), or
+        (n, 2) for ``final_gamma_deg``; NaN where a metric is None or does not apply.
+    stats : dict of str to ndarray
+        Solver statistics per run (``steps``, ``nfev``, ``rejected``, ``accepted``; -1 where
+        the solver does not report one).
+    engine : list of str
+        The engine of each run (``stats["engine"]`` of its result: ``"compiled"``,
+        ``"scipy"``, ``"python"``).
+    settings : list of dict
+        The other statistics of each run's result that are not counts or times (``method``,
+        ``rtol``, ``atol``, ``engine``...; one dict shared by the runs that have the same).
+    mode : list of str
+        Each run's controller mode.
+    results : list of SimulationResult or None
+        Each run's whole result (``results=True``), else None.
+    structures : int
+        Distinct structures (controller and plant parameters): closed loops looked up or
+        compiled, once each.
+    wall_time_s : float
+        Wall-clock time of the whole call, s (each run's share is ``metrics["wall_time_s"]``).
+    """
+
+    status: list[Status]
+    message: list[str]
+    t_event: NDArray[np.float64]
+    metrics: dict[str, NDArray[np.float64]]
+    stats: dict[str, NDArray[np.int64]]
+    engine: list[str]
+    mode: list[str]
+    settings: list[dict[str, Any]]
+    results: list[SimulationResult] | None = None
+    structures: int = 0
+    wall_time_s: float = 0.0
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    def summary(self, i: int) -> dict[str, Any]:
+        """Run ``i`` as :meth:`SimulationResult.summary` names it: status, message, mode, the
+        metrics (None where NaN), the statistics as ``stats_<name>``."""
+        out: dict[str, Any] = {
+            "status": self.status[i].name,
+            "message": self.message[i],
+            "mode": self.mode[i],
+        }
+        for m in METRICS:
+            v = self.metrics[m.name][i]
+            if m.name in _PER_VEHICLE:
+                out[m.name] = None if np.isnan(v).any() else [float(x) for x in v]
+            else:
+                out[m.name] = None if math.isnan(v) else float(v)
+        for k, v in self.stats.items():
+            if v[i] >= 0:
+                out[f"stats_{k}"] = int(v[i])
+        out.update({f"stats_{k}": v for k, v in self.settings[i].items()})
+        return out
+
+
+def _per_run(value: Any, n: int, name: str, kind: type, what: str) -> list[Any]:
+    """``value`` for every run: one of ``kind`` for all, or a sequence of ``n`` of them."""
+    if isinstance(value, kind):
+        return [value] * n
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        items = list(value)
+        if len(items) != n:
+            raise ValueError(
+                f"{name} must be one {what} or a sequence of one per initial state ({n}), got "
+                f"a sequence of {len(items)}"
+            )
+        for i, item in enumerate(items):
+            if not isinstance(item, kind):
+                raise TypeError(f"{name}[{i}] must be a {what}, got {type(item).__name__}")
+        return items
+    raise TypeError(
+        f"{name} must be a {what} or a sequence of them (one per initial state), got "
+        f"{type(value).__name__}"
+    )
+
+
+def _initial_states(initial_states: Any) -> list[Any]:
+    if isinstance(initial_states, np.ndarray):
+        if initial_states.ndim != 2:
+            raise ValueError(
+                "initial_states must be an array of shape (n, 30) (one state per row) or a "
+                f"sequence of states, got an array of shape {initial_states.shape}"
+            )
+        return list(initial_states)
+    if isinstance(initial_states, (str, bytes)) or not isinstance(initial_states, Sequence):
+        raise TypeError(
+            "initial_states must be an array of shape (n, 30) or a sequence of states, got "
+            f"{type(initial_states).__name__}"
+        )
+    return list(initial_states)
+
+
+@dataclass
+class _Pending:
+    """Runs integrated whose samples are not yet evaluated."""
+
+    runs: list[tuple[int, Integration, float, Any, SystemParams]] = field(default_factory=list)
+    samples: int = 0
+
+
+def simulate_many(
+    params: SystemParams | Sequence[SystemParams],
+    controller: Controller | VehicleController | Sequence[Controller | VehicleController],
+    initial_states: ArrayLike | Sequence[ArrayLike],
+    t_final: float,
+    *,
+    results: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    **options: Any,
+) -> BatchResult:
+    """Fly many runs, each as :func:`tetherbar.simulate` would, and keep how each ended.
+
+    Parameters
+    ----------
+    params : SystemParams or sequence of SystemParams
+        The plant of every run, or one per run (parameter mismatch).
+    controller : Controller or VehicleController, or a sequence of them
+        The controller of every run, or one per run.
+    initial_states : array_like, shape (n, 30), or sequence of n states
+        Each run's initial ``zbar``, on the manifold of its plant (checked, all of them before
+        any run starts; the message names the index).
+    t_final : float
+        Duration of every run, s.
+    results : bool
+        Keep each run's whole :class:`~tetherbar.sim.result.SimulationResult` too
+        (:attr:`BatchResult.results`); memory then grows with the number of runs and samples.
+    progress : callable, optional
+        ``progress(done, n)`` after each run.
+    **options
+        Any keyword of :func:`tetherbar.simulate` but ``progress`` (``method``, ``rtol``,
+        ``atol``, ``sample_dt``, ``dt``, ``max_step``, ``plant``, ``max_steps``,
+        ``max_wall_time``, ``engine``), the same for every run.
+
+    Returns
+    -------
+    BatchResult
+        Statuses, messages, event times, metrics and statistics by run, in order.
+
+    Notes
+    -----
+    Runs are grouped by structure, a controller and the plant's parameters: the closed loop of
+    each structure is built (compiled, with a :class:`tetherbar.Controller` of
+    ``compiled=True``) once, and its runs share it. The parameters and gains are constants of
+    the generated code today, so each distinct ``SystemParams`` of the plant (and each
+    controller) is one more closed loop and one more compile (cached on disk afterwards).
+
+    The batched path (one argument check, samples of many runs evaluated in one mapped call,
+    no whole result unless asked) is that of the compiled engine on the paper's plant (a
+    :class:`tetherbar.Controller` with ``compiled=True``, method DOP853, no plant options);
+    every other run (``engine="scipy"``, plant options, the Euler scheme, another controller)
+    is one call of :func:`tetherbar.simulate`. Either way each run's status, message, event
+    time and metrics are those :func:`tetherbar.simulate` gives it (the same samples, the same
+    arithmetic), wall time excepted: a run's ``wall_time_s`` is its integration and its share
+    of the batched evaluation.
+
+    Examples
+    --------
+    >>> import numpy as np, tetherbar as tb
+    >>> p = tb.SystemParams.paper()
+    >>> ctrl = tb.Controller(p, tb.Gains.paper(p), tb.reference.Circle())
+    >>> starts = np.stack([ctrl.equilibrium(0.0)] * 2)
+    >>> batch = tb.simulate_many(p, ctrl, starts, 0.5)
+    >>> [s.name for s in batch.status], batch.metrics["tension_min_N"].shape
+    (['SUCCESS', 'SUCCESS'], (2,))
+    """
+    wall0 = time.perf_counter()
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be a function of (done, n) or None, got "
+                        f"{type(progress).__name__}")  # fmt: skip
+    starts = _initial_states(initial_states)
+    n = len(starts)
+    plants = _per_run(params, n, "params", SystemParams, "tetherbar.SystemParams")
+    if isinstance(controller, Sequence) and not isinstance(controller, str):
+        ctrls = list(controller)
+        if len(ctrls) != n:
+            raise ValueError(
+                "controller must be one controller or a sequence of one per initial state "
+                f"({n}), got a sequence of {len(ctrls)}"
+            )
+    else:
+        ctrls = [controller] * n
+    groups: dict[tuple[int, SystemParams], list[int]] = {}
+    for i in range(n):
+        groups.setdefault((id(ctrls[i]), plants[i]), []).append(i)
+    out = _Collector(n, results)
+    done = 0
+    # every argument and every initial state is checked before any run starts
+    plans = [_plan(plants[idx[0]], ctrls[idx[0]], t_final, options) for idx in groups.values()]
+    checked = {
+        i: check_admissible(plants[i], f"initial_states[{i}]", starts[i], ZBAR_SIZE)
+        for i in range(n)
+        if _zbar_start(ctrls[i], options)
+    }
+    for idx, plan in zip(groups.values(), plans, strict=True):
+        ctrl, plant = ctrls[idx[0]], plants[idx[0]]
+        if plan is None:
+            for i in idx:
+                t0 = time.perf_counter()
+                res = simulate(plant, ctrl, checked.get(i, starts[i]), t_final, **options)
+                out.add(i, res, time.perf_counter() - t0)
+                done += 1
+                if progress is not None:
+                    progress(done, n)
+            continue
+        pending = _Pending()
+        for i in idx:
+            t0 = time.perf_counter()
+            run = plan.integrate(checked[i])
+            pending.runs.append((i, run, time.perf_counter() - t0, ctrl, plant))
+            pending.samples += len(run.t)
+            if pending.samples >= BLOCK:
+                done += _flush(plan, pending, out, progress, done, n)
+        done += _flush(plan, pending, out, progress, done, n)
+    return out.result(len(groups), time.perf_counter() - wall0)
+
+
+@dataclass
+class _Plan:
+    """One structure's closed loop on the compiled engine, its arguments checked once."""
+
+    loop: Any
+    probe: Any
+    fast: Any
+    args: Any
+
+    def integrate(self, s0: NDArray[np.float64]) -> Integration:
+        args = self.args
+        supervision = Supervision(args.budget(), self.probe, None)
+        return args.adaptive().integrate(
+            self.loop.fast_rhs, self.loop.fast_monitor, s0, args.t_final, supervision, self.fast
+        )
+
+
+#: :func:`tetherbar.simulate`'s keyword arguments and their defaults (``progress`` excepted).
+_DEFAULTS: dict[str, Any] = {
+    name: p.default
+    for name, p in inspect.signature(simulate).parameters.items()
+    if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "progress"
+}
+
+
+def _zbar_start(ctrl: Any, options: dict[str, Any]) -> bool:
+    """Whether a run's initial state is a ``zbar`` that ``simulate`` checks on the manifold
+    (not a rigid vehicle's 48-state, nor a :class:`PlantSpec`'s own)."""
+    return not isinstance(ctrl, (TorqueController, RateLoopController)) and not isinstance(
+        options.get("plant"), PlantSpec
+    )
+
+
+def _plan(plant: SystemParams, ctrl: Any, t_final: float, options: dict[str, Any]) -> _Plan | None:
+    """The batched plan of a structure, or None when its runs go through ``simulate``."""
+    for k in options:
+        if k not in _DEFAULTS:
+            raise TypeError(
+                f"simulate_many got an unexpected keyword argument {k!r:.40}: expected one of "
+                f"{', '.join(_DEFAULTS)}, results or progress"
+            )
+    kw = _DEFAULTS | {k: v for k, v in options.items() if k != "engine"}
+    kw.pop("engine")
+    args = _arguments(plant, ctrl, t_final, progress=None, engine_arg=options.get("engine"), **kw)
+    if args.engine != "compiled" or args.plant_kind != "loop" or args.method != "DOP853":
+        return None
+    loop = closed_loop(ctrl, plant, "vehicle")
+    fast = fast_loop(ctrl, ("loop", plant, "vehicle"), loop.rhs, loop.monitor, args)
+    if fast is None:  # no compiler: simulate's fallback, and its one warning
+        return None
+    return _Plan(loop, loop_probe(ctrl, loop, "vehicle"), fast, args)
+
+
+def sample_blocks(total: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` of the mapped calls over ``total`` samples: blocks of :data:`BLOCK`,
+    then the rest in powers of two (no padding; at most a dozen sizes of mapped function, each
+    built once)."""
+    out = []
+    start = 0
+    while total - start >= BLOCK:
+        out.append((start, start + BLOCK))
+        start += BLOCK
+    size = BLOCK // 2
+    while start < total:
+        if total - start >= size:
+            out.append((start, start + size))
+            start += size
+        size //= 2
+    return out
+
+
+def _flush(
+    plan: _Plan,
+    pending: _Pending,
+    out: _Collector,
+    progress: Callable[[int, int], None] | None,
+    done: int,
+    n: int,
+) -> int:
+    """Evaluate the samples of the pending runs, blocks of :data:`BLOCK` at a time, and keep
+    each run's numbers; returns how many runs were kept."""
+    if not pending.runs:
+        return 0
+    t0 = time.perf_counter()
+    ts = np.concatenate([run.t for _, run, _, _, _ in pending.runs])
+    states = np.concatenate([run.states for _, run, _, _, _ in pending.runs])
+    total = len(ts)
+    parts = [
+        evaluate_samples(plan.loop.sample, ts[a:b], states[a:b]) for a, b in sample_blocks(total)
+    ]
+    found = [q for q in parts if q is not None]
+    if len(found) < len(parts):  # a sparse output: simulate's own sampling
+        outputs = sample_outputs(plan.loop, ts, states)
+    else:
+        outputs = {k: np.concatenate([q[k] for q in found]) for k in found[0]}
+    share = (time.perf_counter() - t0) / total
+    start = 0
+    kept = 0
+    for i, run, integration_s, ctrl, plant in pending.runs:
+        stop = start + len(run.t)
+        a0 = time.perf_counter()
+        res = assemble(
+            run, {k: v[start:stop] for k, v in outputs.items()}, vehicle=True, mode=ctrl.mode,
+            wall0=a0, reference=ctrl.reference, d_i=(plant.d1, plant.d2),
+        )  # fmt: skip
+        res.wall_time_s = integration_s + share * len(run.t) + (time.perf_counter() - a0)
+        out.add(i, res, res.wall_time_s)
+        start = stop
+        kept += 1
+        if progress is not None:
+            progress(done + kept, n)
+    pending.runs.clear()
+    pending.samples = 0
+    return kept
+
+
+class _Collector:
+    """The numbers kept of each run, by index."""
+
+    def __init__(self, n: int, keep: bool) -> None:
+        self.status: list[Status | None] = [None] * n
+        self.message = [""] * n
+        self.engine = [""] * n
+        self.mode = [""] * n
+        self.t_event = np.full(n, np.nan)
+        self.metrics = {
+            m.name: np.full((n, 2) if m.name in _PER_VEHICLE else n, np.nan) for m in METRICS
+        }
+        self.stats = {k: np.full(n, -1, dtype=np.int64) for k in _STATS}
+        self.settings: list[dict[str, Any]] = [{}] * n
+        self._shared: dict[Any, dict[str, Any]] = {}
+        self.results: list[SimulationResult | None] | None = [None] * n if keep else None
+
+    def add(self, i: int, res: SimulationResult, wall_time_s: float) -> None:
+        res.wall_time_s = wall_time_s
+        self.status[i], self.message[i], self.mode[i] = res.status, res.message, res.mode
+        self.engine[i] = str(res.stats.get("engine", ""))
+        if res.t_event is not None:
+            self.t_event[i] = res.t_event
+        for m in METRICS:
+            if m.applies(res):
+                value = m.value(res)
+                if value is not None:
+                    self.metrics[m.name][i] = value
+        other = {}
+        for k, v in res.stats.items():
+            if k in _STATS:
+                self.stats[k][i] = int(v)
+            elif k not in _TIMES:
+                other[k] = v
+        key = repr(sorted(other.items()))
+        self.settings[i] = self._shared.setdefault(key, other)
+        if self.results is not None:
+            self.results[i] = res
+
+    def result(self, structures: int, wall_time_s: float) -> BatchResult:
+        assert all(s is not None for s in self.status)
+        results = None
+        if self.results is not None:
+            results = [r for r in self.results if r is not None]
+        return BatchResult(
+            status=[s for s in self.status if s is not None],
+            message=self.message,
+            t_event=self.t_event,
+            metrics=self.metrics,
+            stats=self.stats,
+            engine=self.engine,
+            mode=self.mode,
+            settings=self.settings,
+            results=results,
+            structures=structures,
+            wall_time_s=wall_time_s,
+        )
