@@ -309,6 +309,7 @@ def test_command_with_sharper(tmp_path, capsys, monkeypatch, cert4, sharp) -> No
         (["--sharper", "--gamma", "0"], "--gamma"),
         (["--sharper", "--gamma", "1.5"], "--gamma"),
         (["--sharper", "--gamma", "x"], "--gamma"),
+        (["--max-iter", "0"], "--max-iter"),
     ],
 )
 def test_command_bad_input(tmp_path, capsys, argv, word) -> None:

@@ -50,6 +50,10 @@ def arguments(p: argparse.ArgumentParser) -> None:
                    help="IPOPT starts per boundary problem (default 8)")  # fmt: skip
     p.add_argument("--seed", type=number(0, 2**32 - 1, integer=True), default=0, metavar="N",
                    help="seed of the starts (default 0)")  # fmt: skip
+    p.add_argument("--max-iter", type=number(1, 100000, integer=True), default=3000,
+                   metavar="N", help="IPOPT's iteration limit per start (default 3000; a start "
+                   "that reaches it is dropped: 600 finds the same minima for the paper's "
+                   "system, in two thirds of the time)")  # fmt: skip
     p.add_argument("--sharper", action="store_true",
                    help="also compute the sharper certificate of the weighted function "
                    "(alpha-1) V1 + (1-gamma) V2 + gamma V4 (docs/certificate.md; about as long "
@@ -111,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
     horizon = float(scenario.duration)
     started = time.perf_counter()
     try:
-        cert = certify(ctrl, seed=args.seed, horizon=horizon, starts=args.starts)
+        cert = certify(ctrl, seed=args.seed, horizon=horizon, starts=args.starts,
+                       max_iter=args.max_iter)  # fmt: skip
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     took = time.perf_counter() - started
@@ -135,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
         started = time.perf_counter()
         try:
             sharp = certify_weighted(ctrl, gamma=args.gamma, seed=args.seed, horizon=horizon,
-                                     starts=args.starts)  # fmt: skip
+                                     starts=args.starts, max_iter=args.max_iter)  # fmt: skip
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         took_sharp = time.perf_counter() - started
