@@ -297,10 +297,56 @@ def test_engine_compiled_is_refused_where_it_does_not_apply(what, make, extra, w
     assert "Traceback" not in capsys.readouterr().err
 
 
-def test_engine_compiled_is_refused_for_the_rigid_vehicles():
+def test_engine_compiled_is_refused_for_interpreted_or_sampled_rigid_laws():
+    from tetherbar.control.rate_loop import RateLoopController
+
     tc = TorqueController(P, VehicleParams.for_system(P), G, REF)
-    with pytest.raises(ValueError, match="engine = 'compiled'.*rigid"):
-        tb.simulate(P, tc, np.zeros(48), 0.1, engine="compiled")
+    x0 = tc.equilibrium(0.0)
+    with pytest.raises(ValueError, match="engine = 'compiled'.*compiled=False"):
+        tb.simulate(P, tc, x0, 0.1, engine="compiled")
+    step4 = tb.Controller(P, G, REF, compiled=True)
+    sampled = RateLoopController(step4, VehicleParams.for_system(P), 50.0, rate_hz=500.0)
+    with pytest.raises(ValueError, match="engine = 'compiled'.*rate_hz = 500 Hz"):
+        tb.simulate(P, sampled, x0, 0.1, engine="compiled")
+
+
+# --- the rigid vehicles ------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def rigid():
+    scenario = tb.config.load_scenario("paper-circle-rigid", [])
+    law = scenario.controller(compiled=True)
+    return scenario, law, scenario.initial_state(law)
+
+
+def test_rigid_vehicles_are_the_scipy_run(rigid):
+    scenario, law, x0 = rigid
+    ref, fast = both(scenario.params, law, x0, 3.0)
+    assert ref.success
+    assert_same_run(ref, fast)
+    np.testing.assert_allclose(fast.rigid_state, ref.rigid_state, rtol=0, atol=SAMPLE_TOL)
+    # tau_i = J_i (...): its sensitivity to the state is about k_w J_i ~ 1 N m per unit
+    np.testing.assert_allclose(fast.torques, ref.torques, rtol=0, atol=SAMPLE_TOL)
+
+
+def test_rotor_plant_is_the_scipy_run_within_its_own_error(rigid):
+    """The allocation clips rotor speeds (a kink in the vector field): the two engines may
+    take a step more or fewer there, and agree within the reference's own error."""
+    scenario, law, x0 = rigid
+    plant = scenario.rotor_options()
+    ref, fast = both(scenario.params, law, x0, 3.0, plant=plant)
+    tight = tight_run(scenario.params, law, x0, 3.0, plant=plant)
+    assert ref.success and fast.success
+    assert abs(fast.stats["accepted"] - ref.stats["accepted"]) <= 2 + 0.03 * ref.stats["accepted"]
+    own = np.abs(tight.rigid_state - ref.rigid_state).max()
+    np.testing.assert_allclose(fast.rigid_state, ref.rigid_state, rtol=0, atol=2 * own + SAMPLE_TOL)
+
+
+def test_rotor_plant_honours_method(rigid):
+    scenario, law, x0 = rigid
+    res = tb.simulate(scenario.params, law, x0, 0.2, plant=scenario.rotor_options(), method="RK45")
+    assert res.stats["method"] == "RK45" and res.stats["engine"] == "scipy"
 
 
 @pytest.mark.parametrize("value", ["fast", 1, "SCIPY"])

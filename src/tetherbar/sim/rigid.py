@@ -51,6 +51,7 @@ from ..state import X_RIGID_SIZE, XR, ZBAR, ZBAR_SIZE, check_vector, pair
 from ..symbolic import dynamics as dyn
 from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.geometry import row_major
+from .compiled import fast_loop
 from .events import Probe, Stage, Supervision, all_finite, domain_message, violation
 from .margins import MARGIN_STATUS
 from .protocol import cached
@@ -92,6 +93,9 @@ class _RigidLoop:
     monitor: FastFunction
     torque: FastFunction
     sample: ca.Function
+    #: the symbolic ``rhs`` and ``monitor``, for the compiled engine (:mod:`tetherbar.sim.compiled`)
+    rhs_graph: ca.Function
+    monitor_graph: ca.Function
     initial: FastFunction | None = None
 
 
@@ -211,6 +215,8 @@ def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -
         monitor=FastFunction(fast(mon)),
         torque=FastFunction(torque),
         sample=fast(sample),
+        rhs_graph=rhs,
+        monitor_graph=mon,
         initial=initial,
     )
 
@@ -508,5 +514,9 @@ class RigidPlant:
         supervision = Supervision(args.budget(), probe, args.progress)
         adaptive = Adaptive(args.method or "DOP853", args.rtol, args.atol, args.sample_dt,
                             args.max_step)  # fmt: skip
-        run = adaptive.integrate(loop.rhs, loop.monitor, s0, args.t_final, supervision)
+        compiled = fast_loop(
+            controller, ("rigid", self.params, self.rotors), loop.rhs_graph, loop.monitor_graph,
+            args,
+        )  # fmt: skip
+        run = adaptive.integrate(loop.rhs, loop.monitor, s0, args.t_final, supervision, compiled)
         return run, _sample(loop, run)

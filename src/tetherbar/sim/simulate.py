@@ -114,18 +114,20 @@ def _refusal(why: str) -> str:
 
 def _no_fast_path(controller: Any, args: _Arguments) -> str | None:
     """Why the compiled engine cannot fly this run (checked arguments), or None if it can."""
-    if isinstance(controller, (TorqueController, RateLoopController)):
+    if isinstance(controller, RateLoopController) and controller.rate_hz is not None:
         return (
-            "the rigid vehicles (tetherbar.sim.rigid) are integrated by SciPy's DOP853 only, so far"
+            f"the rate loop sampled at rate_hz = {controller.rate_hz:g} Hz is flown by fixed-step "
+            "RK4 under a zero-order hold"
         )
-    if not isinstance(controller, Controller):
+    rigid = isinstance(controller, (TorqueController, RateLoopController))
+    if not rigid and not isinstance(controller, Controller):
         return (
             f"a controller of type {type(controller).__name__} is called from Python at every "
             "step; the compiled engine needs a tetherbar.Controller(..., compiled=True)"
         )
     if not controller.compiled:
         return (
-            "the controller has compiled=False; build it with tetherbar.Controller(..., "
+            f"the controller has compiled=False; build it with {type(controller).__name__}(..., "
             "compiled=True)"
         )
     if args.plant_kind == "hybrid":
@@ -177,14 +179,16 @@ def _arguments(
         or not callable(getattr(controller, "vehicle_command", None))
     ):
         raise TypeError(
-            "controller must be a tetherbar.Controller, a tetherbar.TorqueController or an "
-            "object with a method vehicle_command(t, zbar) -> (U, omega_r), got "
+            "controller must be a tetherbar.Controller, a tetherbar.TorqueController, a "
+            "tetherbar.control.RateLoopController or an object with a method "
+            "vehicle_command(t, zbar) -> (U, omega_r), got "
             f"{type(controller).__name__}"
         )
     if plant is not None and not isinstance(plant, (PlantOptions, PlantSpec)):
         raise TypeError(
-            "plant must be a tetherbar.PlantOptions, a tetherbar.crosscheck.MujocoOptions or "
-            f"None, got {type(plant).__name__}"
+            "plant must be a tetherbar.PlantOptions, a PlantSpec (tetherbar.sim.RotorOptions, "
+            "tetherbar.crosscheck.MujocoOptions, MujocoRigidOptions, RotorpyOptions) or None, "
+            f"got {type(plant).__name__}"
         )
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be a function of t or None, got {type(progress).__name__}")
@@ -208,19 +212,20 @@ def _arguments(
         )
     engine = args.plant_kind
     if rigid:
+        law = type(controller).__name__
         if plant is not None and not (
-            (isinstance(plant, PlantOptions) and plant.ideal) or isinstance(plant, RotorOptions)
+            (isinstance(plant, PlantOptions) and plant.ideal) or isinstance(plant, PlantSpec)
         ):
             raise ValueError(
-                f"plant = {plant!r:.80} cannot be used with a tetherbar.TorqueController: the "
-                "rigid vehicles are flown on the ideal plant or on rotors "
-                "(tetherbar.sim.rotors.RotorOptions); omit plant or pass RotorOptions"
+                f"plant = {plant!r:.80} cannot be used with a {law}: the rigid vehicles are "
+                "flown on the ideal plant, on rotors (tetherbar.sim.RotorOptions) or by another "
+                "engine (tetherbar.crosscheck.MujocoRigidOptions, RotorpyOptions); omit plant "
+                "or pass one of those"
             )
         if method == "euler":
             raise ValueError(
-                "method = 'euler' cannot be used with a tetherbar.TorqueController (the rigid "
-                "vehicles are flown by the adaptive integrators); pass method='DOP853', 'RK45' "
-                "or 'Radau'"
+                f"method = 'euler' cannot be used with a {law} (the rigid vehicles are flown by "
+                "the adaptive integrators); pass method='DOP853', 'RK45' or 'Radau'"
             )
     elif not is_symbolic(controller):
         if engine != "loop" or (isinstance(plant, PlantOptions) and not plant.ideal):
@@ -239,12 +244,14 @@ def _arguments(
         allowed = ", ".join(repr(e) for e in ENGINES)
         raise ValueError(f"engine must be one of {allowed} or None (the fastest available), got "
                          f"{engine_arg!r:.80}")  # fmt: skip
-    if isinstance(plant, PlantSpec):
+    if isinstance(plant, PlantSpec) and not isinstance(plant, RotorOptions):
         if engine_arg == "compiled":
             raise ValueError(_refusal(f"plant = {plant!r:.60} runs its own engine"))
         plant.check_run(controller, method, args)
-        return dataclasses.replace(args, engine_requested=engine_arg)
-    if engine != "loop" and method not in (None, "DOP853"):
+        return dataclasses.replace(args, method=method or "", engine_requested=engine_arg)
+    if isinstance(plant, RotorOptions):  # tetherbar's own rigid plant, on rotors
+        plant.check_run(controller, method, args)
+    elif not rigid and engine != "loop" and method not in (None, "DOP853"):
         raise ValueError(
             f"method = {method!r} cannot be used with these plant options: the realistic and "
             "hybrid plants are integrated by DOP853 (or by fixed-step RK4 with "
