@@ -177,10 +177,12 @@ COMPILERS = ("gcc", "cc")
 
 #: How much slower compiled mode is in CasADi's interpreter, the fallback without a compiler.
 #: Measured (2 shared cores, noisy) in one process as ``compiled=False`` (the same code path as
-#: the fallback) against ``compiled=True``: the paper's 30-s exact circle at rtol 1e-10 took
-#: 1.43 s against 0.22 s (x6.4, median of 3; 1078 steps, 16,208 evaluations each); one call of
-#: the closed loop's right-hand side 19 us against 1.4 us (x13).
-FALLBACK_SPEED = "about 6 times slower (the paper's 30-s circle: 1.4 s instead of 0.22 s)"
+#: the fallback, which also loses the compiled engine of :mod:`tetherbar.sim.compiled`) against
+#: ``compiled=True``: the paper's 30-s exact circle at rtol 1e-10 took 1.40 s against 26 ms of
+#: CPU (x53, median of 3; 1078 steps, 16,208 evaluations each); on SciPy's integrator alone
+#: (``engine="scipy"``) 1.43 s against 0.22 s (x6.4); one call of the closed loop's right-hand
+#: side 19 us against 1.4 us (x13).
+FALLBACK_SPEED = "about 50 times slower (the paper's 30-s circle: 1.4 s instead of 26 ms)"
 
 #: What to do when compiled mode has no working compiler.
 INSTALL_HINT = (
