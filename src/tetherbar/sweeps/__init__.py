@@ -11,9 +11,11 @@ run finishes, next to ``sweep.toml`` (the resolved sweep file); running a sweep 
 same output directory skips the runs already stored.
 
 The runs execute in a local process pool (:func:`run_sweep` with ``workers``) or on a Dask
-distributed cluster (``scheduler``): the same task function, :func:`run_task`, either way. A
-worker builds the controller's CasADi functions once per *structure* (parameters and gains)
-and keeps them for every run that differs only in its initial state.
+distributed cluster (``scheduler``): the same task function, :func:`run_chunk`, either way,
+on chunks of consecutive runs. A worker builds the controller's CasADi functions once per
+*structure* (parameters and gains) and keeps them for every run that differs only in its
+initial state; the runs of a chunk that share a structure are flown by one call of
+:func:`tetherbar.simulate_many`.
 
 Sweep file
 ----------
@@ -79,7 +81,7 @@ Modules
 :mod:`~tetherbar.sweeps.perturb`
     The base scenario, and a run's gains, parameters and initial state.
 :mod:`~tetherbar.sweeps.worker`
-    :func:`run_task`, the task of every worker: one run, one row.
+    :func:`run_chunk`, the task of every worker: a chunk of runs, one row each.
 :mod:`~tetherbar.sweeps.store`
     ``runs.sqlite``: schema, resume, foreign files refused, the directory lock; export.
 :mod:`~tetherbar.sweeps.executors`
@@ -105,7 +107,7 @@ from .store import (
     read_definition,
     read_rows,
 )
-from .worker import ERROR_STATUS, RESULT_COLUMNS, run_task
+from .worker import ERROR_STATUS, RESULT_COLUMNS, run_chunk, run_task
 
 __all__ = [
     "AXES",
@@ -125,6 +127,7 @@ __all__ = [
     "parse_sweep",
     "presets",
     "run_sweep",
+    "run_chunk",
     "run_task",
     "iter_rows",
     "read_rows",

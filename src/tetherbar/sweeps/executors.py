@@ -1,8 +1,10 @@
 """Where the runs of a sweep execute: a local process pool, a Dask cluster, or this process.
 
-Each executor takes the sweep's payload and the runs to do, submits :func:`run_task` for each
-(a bounded window of them at a time: memory flat in the number of runs) and yields the rows as
-they finish. The local pool's workers exit when the sweep's main process dies.
+Each executor takes the sweep's payload and the runs to do, cuts them into chunks of
+consecutive runs (:func:`chunk_size`: at most :data:`CHUNK_RUNS`, and small enough that every
+worker gets several), submits :func:`run_chunk` for each (a bounded window of chunks at a
+time: memory flat in the number of runs) and yields the rows as the chunks finish. The local
+pool's workers exit when the sweep's main process dies.
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import ctypes
+import itertools
+import math
 import multiprocessing
 import os
 import signal
@@ -20,12 +24,42 @@ from collections.abc import Iterable, Iterator
 from typing import Any
 
 from .errors import SweepError
-from .worker import run_task
+from .worker import run_chunk
 
-__all__ = ["WATCHDOG_PERIOD_S", "pool_rows", "dask_rows", "serial_rows", "default_workers"]
+__all__ = [
+    "CHUNK_RUNS",
+    "WATCHDOG_PERIOD_S",
+    "chunk_size",
+    "chunks",
+    "pool_rows",
+    "dask_rows",
+    "serial_rows",
+    "default_workers",
+]
 
 #: The runs to do: ``(run_id, inputs)``.
 Runs = Iterable[tuple[int, dict[str, float]]]
+Chunk = list[tuple[int, dict[str, float]]]
+
+#: Most runs per chunk: about 0.2 s of a worker's time for 15-s runs of the paper's system
+#: (the rows of a chunk are stored together when it ends; a chunk cut short by a kill is run
+#: again on resume).
+CHUNK_RUNS = 32
+
+
+def chunk_size(n_runs: int | None, slots: int) -> int:
+    """Runs per chunk for ``n_runs`` runs on ``slots`` workers: :data:`CHUNK_RUNS`, or fewer so
+    that each worker gets at least four chunks (a short sweep stays spread over the workers)."""
+    if n_runs is None:
+        return CHUNK_RUNS
+    return max(1, min(CHUNK_RUNS, math.ceil(n_runs / (4 * max(slots, 1)))))
+
+
+def chunks(todo: Runs, size: int) -> Iterator[Chunk]:
+    """``todo`` in lists of ``size`` consecutive runs (the last one shorter)."""
+    it = iter(todo)
+    while chunk := list(itertools.islice(it, size)):
+        yield chunk
 
 
 def _start_method() -> str:
@@ -93,12 +127,14 @@ def pool_rows(
     todo: Runs,
     workers: int,
     start_method: str | None,
+    n_runs: int | None = None,
 ) -> Iterator[dict[str, Any]]:
+    """The rows of ``todo`` (``n_runs`` of them, if known) from a local pool of ``workers``."""
     method = start_method or _start_method()
     ctx = multiprocessing.get_context(method)
     if method == "forkserver":
         # workers fork from a server that has imported tetherbar already (fast start)
-        ctx.set_forkserver_preload([run_task.__module__])
+        ctx.set_forkserver_preload([run_chunk.__module__])
     pool = cf.ProcessPoolExecutor(
         max_workers=workers,
         mp_context=ctx,
@@ -106,19 +142,19 @@ def pool_rows(
         initargs=(os.getpid(),),
     )
     window = 2 * workers + 2
-    it = iter(todo)
-    pending: set[cf.Future[dict[str, Any]]] = set()
+    it = chunks(todo, chunk_size(n_runs, workers))
+    pending: set[cf.Future[list[dict[str, Any]]]] = set()
     try:
-        for rid, inputs in it:
-            pending.add(pool.submit(run_task, payload, rid, inputs))
+        for chunk in it:
+            pending.add(pool.submit(run_chunk, payload, chunk))
             if len(pending) >= window:
                 break
         while pending:
             done, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
             for fut in done:
-                yield fut.result()
-            for rid, inputs in it:
-                pending.add(pool.submit(run_task, payload, rid, inputs))
+                yield from fut.result()
+            for chunk in it:
+                pending.add(pool.submit(run_chunk, payload, chunk))
                 if len(pending) >= window:
                     break
     finally:
@@ -130,7 +166,9 @@ def dask_rows(
     digest: str,
     todo: Runs,
     scheduler: Any,
+    n_runs: int | None = None,
 ) -> Iterator[dict[str, Any]]:
+    """The rows of ``todo`` from the Dask cluster of ``scheduler`` (an address or a client)."""
     try:
         from distributed import Client, as_completed
     except ImportError as exc:
@@ -148,32 +186,33 @@ def dask_rows(
     try:
         nthreads = sum(client.nthreads().values()) or 1
         window = 2 * nthreads + 2
-        it = iter(todo)
+        it = chunks(todo, chunk_size(n_runs, nthreads))
         queue = as_completed()
 
-        def submit(rid: int, inputs: dict[str, float]) -> None:
-            key = f"tetherbar-sweep-{digest[:12]}-{rid}"
-            queue.add(client.submit(run_task, payload, rid, inputs, key=key, pure=False))
+        def submit(chunk: Chunk) -> None:
+            key = f"tetherbar-sweep-{digest[:12]}-{chunk[0][0]}-{len(chunk)}"
+            queue.add(client.submit(run_chunk, payload, chunk, key=key, pure=False))
 
-        for n, (rid, inputs) in enumerate(it, 1):
-            submit(rid, inputs)
+        for n, chunk in enumerate(it, 1):
+            submit(chunk)
             if n >= window:
                 break
         for fut in queue:
-            row: dict[str, Any] = fut.result()
+            rows: list[dict[str, Any]] = fut.result()
             fut.release()
-            yield row
+            yield from rows
             nxt = next(it, None)
             if nxt is not None:
-                submit(*nxt)
+                submit(nxt)
     finally:
         if own:
             client.close()
 
 
-def serial_rows(payload: str, todo: Runs) -> Iterator[dict[str, Any]]:
-    for rid, inputs in todo:
-        yield run_task(payload, rid, inputs)
+def serial_rows(payload: str, todo: Runs, n_runs: int | None = None) -> Iterator[dict[str, Any]]:
+    """The rows of ``todo`` in this process, a chunk at a time."""
+    for chunk in chunks(todo, chunk_size(n_runs, 1)):
+        yield from run_chunk(payload, chunk)
 
 
 def default_workers() -> int:

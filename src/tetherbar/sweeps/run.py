@@ -117,17 +117,18 @@ def _run_locked(
         done = store.done()
         total = definition.n_runs
         todo = ((rid, inputs) for rid, inputs in definition.runs() if rid not in done)
+        n_todo = total - sum(1 for rid in done if 0 <= rid < total)
         payload = definition.payload()
         if scheduler is not None:
-            rows = dask_rows(payload, definition.digest, todo, scheduler)
+            rows = dask_rows(payload, definition.digest, todo, scheduler, n_todo)
             label = f"dask {scheduler if isinstance(scheduler, str) else 'client'}"
         elif workers == 0:
-            rows, label = serial_rows(payload, todo), "in process"
+            rows, label = serial_rows(payload, todo, n_todo), "in process"
         else:
             n = workers or default_workers()
             if n < 0:
                 raise SweepError(f"--workers must be >= 0, got {n}")
-            rows, label = pool_rows(payload, todo, n, start_method), f"{n} workers"
+            rows, label = pool_rows(payload, todo, n, start_method, n_todo), f"{n} workers"
         report = SweepReport(definition.name, out, total, len(done), 0, 0.0, label)
         wall0 = time.perf_counter()
         count = len(done)

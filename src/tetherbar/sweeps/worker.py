@@ -1,8 +1,11 @@
-"""The task of every worker: simulate one run of a sweep and reduce it to one row.
+"""The task of every worker: simulate a chunk of runs of a sweep and reduce each to one row.
 
-:func:`run_task` is the one function that the local process pool, the in-process loop and a
-Dask cluster all run. A worker builds the controller's CasADi functions once per *structure*
-(parameters and gains) and keeps them for every run that differs only in its initial state.
+:func:`run_chunk` is the one function that the local process pool, the in-process loop and a
+Dask cluster all run (:func:`run_task` runs one run alone). A worker builds the controller's
+CasADi functions once per *structure* (parameters and gains) and keeps them for every run that
+differs only in its initial state; the runs of a chunk that share a structure are flown by one
+call of :func:`tetherbar.simulate_many` (the same numbers as one :func:`tetherbar.simulate`
+per run, without its per-run overhead).
 """
 
 from __future__ import annotations
@@ -17,13 +20,15 @@ import threading
 import time
 import warnings
 from collections import OrderedDict
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..control.controller import Controller
 from ..params import Gains, SystemParams
+from ..sim.batch import simulate_many
 from ..sim.loops import closed_loop
 from ..sim.result import SimulationResult
 from ..sim.simulate import simulate
@@ -39,6 +44,7 @@ __all__ = [
     "ERROR_STATUS",
     "Worker",
     "build_lock",
+    "run_chunk",
     "run_task",
     "atexit_in_child",
 ]
@@ -95,10 +101,14 @@ def _finite(x: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def result_row(res: SimulationResult, wellposedness_slack: float) -> dict[str, Any]:
-    """The result columns of a run's row (all but ``wall_time_s``): plain numbers, ``None``
-    for a quantity that does not exist or is not finite."""
-    summary = res.summary() | {"wellposedness_slack": wellposedness_slack}
+def result_row(
+    res: SimulationResult | Mapping[str, Any], wellposedness_slack: float
+) -> dict[str, Any]:
+    """The result columns of a run's row (all but ``wall_time_s``) from its result or its
+    summary (:meth:`SimulationResult.summary`, :meth:`tetherbar.sim.batch.BatchResult.summary`):
+    plain numbers, ``None`` for a quantity that does not exist or is not finite."""
+    base = res.summary() if isinstance(res, SimulationResult) else res
+    summary = dict(base) | {"wellposedness_slack": wellposedness_slack}
     row: dict[str, Any] = {}
     for name, sql_type in RESULT_COLUMNS:
         if name == "wall_time_s":
@@ -211,74 +221,132 @@ class Worker:
             self.controllers.popitem(last=False)
         return ctrl
 
-    def run(self, run_id: int, inputs: Mapping[str, float]) -> dict[str, Any]:
+    def _start(self, run_id: int, inputs: Mapping[str, float]) -> _Start:
+        """A run's row (its id and inputs), structure, controller and initial state."""
         b = self.base
+        row: dict[str, Any] = {"run_id": int(run_id)}
+        row.update({a.column: float(inputs[a.name]) for a in self.axes})
+        params, gains, plant = structure(b, self.axes, inputs)
+        ctrl = self.controller(params, gains, plant)
+        if b.initial_kind == "equilibrium":
+            start, start_params = np.asarray(ctrl.equilibrium(0.0), dtype=float), params
+        else:
+            start, start_params = b.zbar0, b.params
+        zbar0 = initial_state(start_params, start, b.reference, plant, self.initial, inputs)
+        return _Start(row, params, gains, plant, ctrl, zbar0)
+
+    def _options(self) -> dict[str, Any]:
+        sim, b = self.simulation, self.base
+        return {
+            "rtol": sim["rtol"], "atol": sim["atol"], "sample_dt": sim["sample_dt"],
+            **{k: b.options[k] for k in ("method", "dt", "max_step")},
+        }  # fmt: skip
+
+    def _finish(self, st: _Start, summary: Any, res: SimulationResult | None) -> dict[str, Any]:
+        """The row of a run from its summary (and its result, for the certificate)."""
+        row = st.row
+        row.update(result_row(summary, st.ctrl.well_posedness.rigorous_slack))
+        if len(self.columns) > len(RESULT_COLUMNS):
+            assert res is not None
+            cert = self.certificate(st.params, st.gains, st.ctrl)
+            entry = cert.entry_time(res)
+            row.update(
+                certified=int(cert.certifies(0.0, st.zbar0)),
+                entry_time_s=entry,
+                certificate_level=_finite(cert.level),
+            )
+            # for the store's meta table (not a column)
+            row["certificate"] = {
+                k: v for k, v in cert.to_dict().items() if k not in ("minima", "argmins")
+            }
+        return row
+
+    def _error(self, row: dict[str, Any], exc: Exception) -> dict[str, Any]:
+        row.update({name: None for name, _ in self.columns})
+        row.pop("certificate", None)
+        row.update(status=ERROR_STATUS, message=f"{type(exc).__name__}: {exc}")
+        return row
+
+    def run(self, run_id: int, inputs: Mapping[str, float]) -> dict[str, Any]:
+        """One run's row, by :func:`tetherbar.simulate`."""
         wall0 = time.perf_counter()
         row: dict[str, Any] = {"run_id": int(run_id)}
         row.update({a.column: float(inputs[a.name]) for a in self.axes})
         try:
-            params, gains, plant = structure(b, self.axes, inputs)
-            ctrl = self.controller(params, gains, plant)
-            if b.initial_kind == "equilibrium":
-                start, start_params = np.asarray(ctrl.equilibrium(0.0), dtype=float), params
-            else:
-                start, start_params = b.zbar0, b.params
-            zbar0 = initial_state(start_params, start, b.reference, plant, self.initial, inputs)
-            sim = self.simulation
+            st = self._start(run_id, inputs)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                res = simulate(
-                    plant,
-                    ctrl,
-                    zbar0,
-                    self.t_final,
-                    rtol=sim["rtol"],
-                    atol=sim["atol"],
-                    sample_dt=sim["sample_dt"],
-                    **{k: b.options[k] for k in ("method", "dt", "max_step")},
-                )
-            row.update(result_row(res, ctrl.well_posedness.rigorous_slack))
-            if len(self.columns) > len(RESULT_COLUMNS):
-                cert = self.certificate(params, gains, ctrl)
-                entry = cert.entry_time(res)
-                row.update(
-                    certified=int(cert.certifies(0.0, zbar0)),
-                    entry_time_s=entry,
-                    certificate_level=_finite(cert.level),
-                )
-                # for the store's meta table (not a column)
-                row["certificate"] = {
-                    k: v for k, v in cert.to_dict().items() if k not in ("minima", "argmins")
-                }
+                res = simulate(st.plant, st.ctrl, st.zbar0, self.t_final, **self._options())
+            row = self._finish(st, res, res)
         except Exception as exc:  # noqa: BLE001 - a run's failure is data, kept in its row
-            row.update({name: None for name, _ in self.columns})
-            row.pop("certificate", None)
-            row.update(status=ERROR_STATUS, message=f"{type(exc).__name__}: {exc}")
+            row = self._error(row, exc)
         row["wall_time_s"] = time.perf_counter() - wall0
         return row
+
+    def run_chunk(self, runs: Sequence[tuple[int, Mapping[str, float]]]) -> list[dict[str, Any]]:
+        """The rows of a chunk of runs, in order: those of one structure flown by one call of
+        :func:`tetherbar.simulate_many`. A run whose structure or initial state cannot be
+        built is an ``ERROR`` row; if the batch raises, its runs are flown one by one
+        (:meth:`run`), so that each failure is kept in its own row."""
+        rows: list[dict[str, Any] | None] = [None] * len(runs)
+        groups: dict[tuple[Any, ...], list[tuple[int, _Start, float]]] = {}
+        for k, (run_id, inputs) in enumerate(runs):
+            wall0 = time.perf_counter()
+            try:
+                st = self._start(run_id, inputs)
+            except Exception as exc:  # noqa: BLE001 - a run's failure is data
+                row: dict[str, Any] = {"run_id": int(run_id)}
+                row.update({a.column: float(inputs[a.name]) for a in self.axes})
+                row = self._error(row, exc)
+                row["wall_time_s"] = time.perf_counter() - wall0
+                rows[k] = row
+                continue
+            key = (st.params, st.gains, st.plant)
+            groups.setdefault(key, []).append((k, st, time.perf_counter() - wall0))
+        keep = len(self.columns) > len(RESULT_COLUMNS)  # the certificate reads the samples
+        for members in groups.values():
+            first = members[0][1]
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    batch = simulate_many(
+                        first.plant, first.ctrl, np.stack([st.zbar0 for _, st, _ in members]),
+                        self.t_final, results=keep, **self._options(),
+                    )  # fmt: skip
+            except Exception:  # noqa: BLE001 - each run again, alone, keeps its own error
+                for k, st, _ in members:
+                    rows[k] = self.run(int(st.row["run_id"]), runs[k][1])
+                continue
+            for j, (k, st, prep_s) in enumerate(members):
+                wall0 = time.perf_counter()
+                res = batch.results[j] if batch.results is not None else None
+                try:
+                    row = self._finish(st, batch.summary(j), res)
+                except Exception as exc:  # noqa: BLE001 - a run's failure is data
+                    row = self._error(st.row, exc)
+                spent = float(batch.metrics["wall_time_s"][j])
+                row["wall_time_s"] = prep_s + spent + (time.perf_counter() - wall0)
+                rows[k] = row
+        return [r for r in rows if r is not None]
+
+
+@dataclass
+class _Start:
+    """What a run starts from: its row so far, its structure, controller and initial state."""
+
+    row: dict[str, Any]
+    params: SystemParams
+    gains: Gains
+    plant: SystemParams
+    ctrl: Controller
+    zbar0: Any
 
 
 _LOCAL = threading.local()
 
 
-def run_task(payload: str, run_id: int, inputs: Mapping[str, float]) -> dict[str, Any]:
-    """Simulate one run of a sweep and return its row: the task of every worker.
-
-    Parameters
-    ----------
-    payload : str
-        :meth:`SweepDefinition.payload` (JSON). Each worker (each thread, as CasADi's buffers
-        are not thread-safe) parses it once and keeps the controllers it builds.
-    run_id : int
-    inputs : mapping
-        The run's axis values, by axis name.
-
-    Returns
-    -------
-    dict
-        ``run_id``, the inputs by column and :func:`result_columns` (with the certificate's
-        columns, the key ``certificate``: its levels, for the store's meta table).
-    """
+def _worker(payload: str) -> Worker:
+    """This thread's worker of the sweep ``payload`` (built once, the last two kept)."""
     cache: OrderedDict[str, Worker] | None = getattr(_LOCAL, "workers", None)
     if cache is None:
         cache = _LOCAL.workers = OrderedDict()
@@ -287,4 +355,33 @@ def run_task(payload: str, run_id: int, inputs: Mapping[str, float]) -> dict[str
         worker = cache[payload] = Worker(json.loads(payload))
         while len(cache) > 2:
             cache.popitem(last=False)
-    return worker.run(run_id, inputs)
+    return worker
+
+
+def run_chunk(
+    payload: str, runs: Sequence[tuple[int, Mapping[str, float]]]
+) -> list[dict[str, Any]]:
+    """Simulate a chunk of runs of a sweep and return their rows, in order: the task of every
+    worker.
+
+    Parameters
+    ----------
+    payload : str
+        :meth:`SweepDefinition.payload` (JSON). Each worker (each thread, as CasADi's buffers
+        are not thread-safe) parses it once and keeps the controllers it builds.
+    runs : sequence of (int, mapping)
+        Each run's id and axis values (by axis name).
+
+    Returns
+    -------
+    list of dict
+        Per run: ``run_id``, the inputs by column and :func:`result_columns` (with the
+        certificate's columns, the key ``certificate``: its levels, for the store's meta
+        table); ``wall_time_s`` is the run's share of the chunk's time.
+    """
+    return _worker(payload).run_chunk(runs)
+
+
+def run_task(payload: str, run_id: int, inputs: Mapping[str, float]) -> dict[str, Any]:
+    """:func:`run_chunk` of one run: its row."""
+    return _worker(payload).run(run_id, inputs)
