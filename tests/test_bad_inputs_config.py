@@ -112,6 +112,16 @@ CASES: list[Case] = [
          key="params.l2", says="k_Vomega/(k_Vr m2 l2) = 4e+03"),
     Case("default-k-out-of-bounds", file=b"[params]\nm = 1000\nJ = 1e-7\nd1 = 100\ng = 100\n",
          key="gains.k", says="(the default, 0.25 m g d1 / J)"),
+    # --- step 5's gains moved from [vehicles] to [gains] (issue 11); k_w > k_r ---------------
+    Case("file-step5-gain-in-vehicles", file=b"[vehicles]\nk_w = 45.0\n", key="vehicles.k_w",
+         says="vehicles.k_w = 45.0: moved to gains.k_w"),
+    Case("set-step5-gain-in-vehicles", _sets("vehicles.k_Vpsi=1e5"), key="vehicles.k_Vpsi",
+         says="expected k_Vpsi = ... in the [gains] table, or --set gains.k_Vpsi=..."),
+    Case("step5-rate-loop-not-faster", _sets("gains.k_w=10"), key="gains.k_w",
+         preset="paper-circle-rigid", says="Gains.k_w = 10.0 1/s must exceed Gains.k_r"),
+    Case("step5-file-k_r-above-k_w", file=b"[gains]\nk_r = 100.0\n[vehicles]\n",
+         key="gains.k_r", says="gains.k_r = 100.0: Gains.k_w = 60.0 1/s must exceed"),
+    Case("step5-gain-1e300", _sets("gains.k_Vw=1e300"), key="gains.k_Vw", says="15 decades"),
     Case("plant-mismatch-beyond-the-mass-bound", _sets("params.m=500", "plant.mismatch_m=5"),
          key="plant.mismatch_m", says="in the plant, SystemParams.m must be in"),
     # the key comes from the exception's fields (ParamsError.fields): the last one it names

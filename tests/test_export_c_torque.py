@@ -173,7 +173,12 @@ def test_header_documents_the_48_state_and_constants(exported: Path) -> None:
     assert "#define TETHERBAR_CONTROLLER_X_SIZE 48" in header
     assert "#define TETHERBAR_CONTROLLER_IDX_OMEGA2 45" in header
     assert "J2 = [0.015, 0.0, 0.0; 0.0, 0.015, 0.0; 0.0, 0.0, 0.0275]" in header
-    assert "k_w       = 60.0" in header and "k_Vpsi    = 200000.0" in header
+    # step 5's gains listed once, with their meaning and unit from Gains' metadata, under
+    # their own heading (not among steps 1 to 4's)
+    step14, step5 = header.split("Gains of step 5 and the yaw law (tetherbar.Gains")
+    assert "k_w       = 60.0                    step 5: angular velocity error gain, 1/s" in step5
+    assert "k_Vpsi    = 200000.0" in step5 and "k_Vr      = 200000.0" in step14
+    assert header.count("k_w       =") == 1 and "RateGains" not in header
     assert "#define TETHERBAR_CONTROLLER_HEADING_1 256" in header
     assert "#define TETHERBAR_CONTROLLER_THROTTLE_1 1" in header
     c = (exported / "tetherbar_controller.c").read_text()
@@ -265,10 +270,11 @@ def test_compiler_check_reports_warnings(controller: tb.TorqueController, tmp_pa
 
 
 def test_cli_export_c_rigid_scenario_uses_its_vehicles(tmp_path: Path) -> None:
-    """A scenario's [vehicles] table (inertias, step 5's gains) is what is exported."""
+    """A scenario's [vehicles] table (inertias) and step 5's gains ([gains]) are what is
+    exported."""
     out = tmp_path / "c"
     argv = ["export-c", "paper-circle-rigid", "--set", "vehicles.inertia1=[0.02, 0.02, 0.03]"]
-    assert main([*argv, "--set", "vehicles.k_w=45", "--out", str(out)]) == 0
+    assert main([*argv, "--set", "gains.k_w=45", "--out", str(out)]) == 0
     header = (out / "tetherbar_controller.h").read_text()
     assert "J1 = [0.02, 0.0, 0.0;" in header  # not the default vehicles
     assert "k_w       = 45.0" in header
@@ -284,4 +290,6 @@ def test_cli_export_c_rate_loop_scenario_exports_step_4(
     header = (out / "tetherbar_controller.h").read_text()
     assert "torque_command" not in header
     assert "tetherbar_controller_vehicle_command" in header
+    # step 4's export lists steps 1 to 4's gains only: step 5's are not part of its code
+    assert "k_Vr      = 200000.0" in header and "k_w       =" not in header
     assert "exporting step 4" in capsys.readouterr().err

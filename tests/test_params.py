@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 import tetherbar as tb
-from tetherbar.params import ParamsError, bounds, describe
+from tetherbar.params import STEP5_GAINS, ParamsError, bounds, describe
 
 PAPER = {
     "m": 0.5,
@@ -43,7 +43,14 @@ PAPER_GAINS = {
     "k_Vomega": 8000.0,
     "k_r": 20.0,
     "k_Vr": 2e5,
+    # step 5's (the authors stop at step 4): the documented defaults
+    "k_w": 60.0,
+    "k_Vw": 2000.0,
+    "k_psi": 5.0,
+    "k_Vpsi": 2e5,
 }
+#: The fields whose default is the project's own, each with its reason in the metadata.
+OWN_DEFAULTS = ("k_Vr", "k_w", "k_Vw", "k_psi", "k_Vpsi")
 
 POSITIVE_PARAMS = ("m", "J", "m1", "m2", "l1", "l2", "g")
 
@@ -77,6 +84,10 @@ GAIN_RANGES = {
     "k_Vomega": "[1e-06, 1e+09]",
     "k_r": "[0.001, 1000] 1/s",
     "k_Vr": "[1e-06, 1e+09]",
+    "k_w": "[0.001, 1000] 1/s",
+    "k_Vw": "[1e-06, 1e+09]",
+    "k_psi": "[0.001, 1000] 1/s",
+    "k_Vpsi": "[1e-06, 1e+09]",
 }
 
 
@@ -292,7 +303,10 @@ def test_every_field_documents_its_unit_meaning_and_bounds(cls: type) -> None:
     paper = cls.paper()  # type: ignore[attr-defined]
     for f in dataclasses.fields(cls):
         md = f.metadata
-        assert set(md) == {"unit", "doc", "bounds", "why"}, f.name
+        own = cls is tb.Gains and f.name in OWN_DEFAULTS
+        assert set(md) == {"unit", "doc", "bounds", "why"} | ({"default_why"} if own else set())
+        if own:  # a default of the project's own says why
+            assert f.default == PAPER_GAINS[f.name] and len(md["default_why"]) > 20, f.name
         lo, hi = md["bounds"]
         assert lo < getattr(paper, f.name) < hi, f.name
         assert md["doc"] and len(md["why"]) > 20, f.name
@@ -321,6 +335,41 @@ def test_gains_non_number(name: str) -> None:
 def test_gains_default_k_Vr() -> None:
     kw = {k: v for k, v in PAPER_GAINS.items() if k != "k_Vr"}
     assert tb.Gains(**kw).k_Vr == 2e5
+
+
+def test_gains_step5_defaults() -> None:
+    """Step 5's gains default to the documented values when not given (steps 1 to 4 only)."""
+    kw = {k: v for k, v in PAPER_GAINS.items() if k not in STEP5_GAINS}
+    g = tb.Gains(**kw)
+    assert {n: getattr(g, n) for n in STEP5_GAINS} == {n: PAPER_GAINS[n] for n in STEP5_GAINS}
+    assert g == tb.Gains.paper().replace(k=PAPER_GAINS["k"])
+    assert STEP5_GAINS == tuple(f.name for f in dataclasses.fields(tb.Gains))[-4:]
+
+
+@pytest.mark.parametrize(
+    ("changes", "refused"),
+    [
+        ({"k_w": 20.0}, True),  # equal to k_r: not faster
+        ({"k_w": 10.0}, True),
+        ({"k_r": 61.0}, True),
+        ({"k_w": 20.000001}, False),
+        ({"k_r": 1e3, "k_w": 1e3}, True),
+        ({"k_r": 1e-3, "k_w": 2e-3}, False),
+    ],
+)
+def test_step5_rate_loop_must_be_faster_than_k_r(changes: dict[str, float], refused: bool) -> None:
+    """check_step5: k_w > k_r (theory §9.6), naming both fields; Gains itself admits any k_r in
+    its bounds (steps 1 to 4 never read k_w)."""
+    g = tb.Gains.paper().replace(**changes)
+    if not refused:
+        g.check_step5()
+        return
+    with pytest.raises(ParamsError) as info:
+        g.check_step5()
+    assert info.value.fields == ("k_w", "k_r")
+    message = str(info.value)
+    assert f"Gains.k_w = {g.k_w!r} 1/s must exceed Gains.k_r = {g.k_r!r} 1/s" in message
+    assert "raise k_w" in message and len(message) < 300
 
 
 def test_gains_frozen() -> None:

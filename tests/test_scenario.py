@@ -413,14 +413,16 @@ def test_vehicles_table_builds_the_torque_controller() -> None:
     from tetherbar import rigid
 
     s = parse_scenario(
-        {"vehicles": {"inertia1": [[0.02, 0.001, 0.0], [0.001, 0.02, 0.0], [0.0, 0.0, 0.03]],
-                      "k_w": 50.0, "k_Vpsi": 1e5, "psi1": 0.4, "psi2": -0.7}},
+        {"gains": {"k_w": 50.0, "k_Vpsi": 1e5},
+         "vehicles": {"inertia1": [[0.02, 0.001, 0.0], [0.001, 0.02, 0.0], [0.0, 0.0, 0.03]],
+                      "psi1": 0.4, "psi2": -0.7}},
     )  # fmt: skip
     assert s.rigid and s.rotors is None and s.rotor_options() is None
     ctrl = s.controller()
     assert isinstance(ctrl, tb.TorqueController)
     assert ctrl.vehicles.J(0)[0][1] == 0.001 and ctrl.vehicles.J(1)[2][2] == 0.0275  # m2 = 1.5
-    assert (ctrl.rate_gains.k_w, ctrl.rate_gains.k_Vpsi, ctrl.rate_gains.k_psi) == (50.0, 1e5, 5.0)
+    assert ctrl.gains is s.gains  # step 5's gains are [gains]' keys, read from Gains
+    assert (ctrl.gains.k_w, ctrl.gains.k_Vpsi, ctrl.gains.k_psi) == (50.0, 1e5, 5.0)
     x0 = s.initial_state(ctrl)
     assert x0.shape == (state.X_RIGID_SIZE,)
     np.testing.assert_array_equal(rigid.zbar_of(x0), s.zbar_state())
@@ -479,7 +481,14 @@ RIGID_BAD = [
     (["vehicles.inertia1=[[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]"], "vehicles.inertia1", "row"),
     (["vehicles.inertia1=[1.0, [1.0], 1.0]"], "vehicles.inertia1", "3 rows of 3"),
     (["vehicles.inertia1=[1e-9, 1e-9, 1e-9]"], "vehicles.inertia1", "principal moments in"),
-    (["vehicles.k_w=0.0"], "vehicles.k_w", "[0.001, 1000]"),
+    (["gains.k_w=0.0"], "gains.k_w", "[0.001, 1000]"),
+    # step 5's rate loop faster than step 4's attitude loop: the key given is named
+    (["gains.k_w=20.0"], "gains.k_w", "must exceed Gains.k_r = 20.0 1/s"),
+    (["gains.k_r=80.0"], "gains.k_r", "Gains.k_w = 60.0 1/s must exceed"),
+    (["gains.k_w=70.0", "gains.k_r=80.0"], "gains.k_r", "raise k_w"),
+    # the keys' old place
+    (["vehicles.k_w=45"], "vehicles.k_w", "moved to gains.k_w"),
+    (["vehicles.k_Vpsi=1e5"], "vehicles.k_Vpsi", "[gains] table"),
     (["vehicles.psi1=1000.0"], "vehicles.psi1", "typo"),
     (["vehicles.initial_rates=rest"], "vehicles.initial_rates", '"zero"'),
     (["rotors.idle_fraction=0.95"], "rotors.idle_fraction", "room"),

@@ -20,7 +20,8 @@ from scipy.integrate import solve_ivp
 
 import tetherbar as tb
 from tetherbar import rigid
-from tetherbar.control.torque import RateGains, TorqueController
+from tetherbar.control.torque import TorqueController
+from tetherbar.params import ParamsError
 from tetherbar.state import PAIR, XR, Z, pair, z_of
 
 TOL = 1e-9
@@ -132,20 +133,20 @@ def test_the_law_equals_the_generic_construction(tc):
     V, _ = tc.graphs.lyapunov(t, x)
     d = tc.graphs.diagnostics(t=t, x=x)
     Delta = d["Delta"]
-    V4_yaw = V[4] - 0.5 * tc.rate_gains.k_Vw * ca.dot(Delta, Delta)
+    V4_yaw = V[4] - 0.5 * tc.gains.k_Vw * ca.dot(Delta, Delta)
     x_dot = tc.graphs.closed_loop(t, x)
     x_dot_no_torque = ca.vertcat(x_dot[XR.pose], ca.DM.zeros(6))  # V4 + V_yaw do not see Omega'
     dV = ca.jtimes(V4_yaw, ca.vertcat(t, x), ca.vertcat(1, x_dot_no_torque))
     grads = [ca.gradient(dV, x[XR.Omega[i]]) for i in range(2)]
     f = ca.Function("generic", [t, x], [*grads, d["angular_acceleration"], d["omega_d_dot"],
                                         Delta, d["a"], d["h"]])  # fmt: skip
-    RG = tc.rate_gains
+    G5 = tc.gains
     for tt, xx in random_states(tc, 10, seed=5):
         g1, g2, acc, wdd, De, a, h = (np.asarray(v, dtype=float).ravel() for v in f(tt, xx))
         R = rigid.rotations(xx)
         for i, g in enumerate((g1, g2)):
             s = PAIR[i]
-            generic = wdd[s] - RG.k_w * De[s] - (R[i] @ g) / RG.k_Vw
+            generic = wdd[s] - G5.k_w * De[s] - (R[i] @ g) / G5.k_Vw
             np.testing.assert_allclose(acc[s], generic, rtol=0, atol=1e-9 * np.abs(acc[s]).max())
             r = R[i][:, 2]
             psi = heading(tt)[i]
@@ -222,10 +223,10 @@ BAD_ARGUMENTS = [
     ({"heading": 0.5}, TypeError, "heading must be a callable"),
     ({"vehicles": "x"}, TypeError, "vehicles must be a tetherbar.VehicleParams"),
     ({"gains": None}, TypeError, "gains must be a Gains"),
-    ({"k_w": -1.0}, ValueError, "RateGains.k_w"),
-    ({"k_Vw": 0.0}, ValueError, "RateGains.k_Vw"),
-    ({"k_psi": float("nan")}, ValueError, "RateGains.k_psi"),
-    ({"k_Vpsi": "1"}, TypeError, "RateGains.k_Vpsi"),
+    # step 5's gains are fields of Gains (checked there, naming the field), and the rate loop
+    # must be faster than step 4's attitude loop
+    ({"gains": G.replace(k_w=45.0, k_r=45.0)}, ParamsError, "Gains.k_w = 45.0 1/s must exceed"),
+    ({"gains": G.replace(k_r=60.0)}, ParamsError, "Gains.k_r = 60.0 1/s"),
 ]
 
 
@@ -238,12 +239,25 @@ def test_bad_arguments(kwargs, exc, text):
     assert len(str(info.value)) < 500
 
 
-def test_default_rate_gains_are_faster_than_step4():
-    rg = RateGains()
-    assert rg.k_w >= 3 * G.k_r
+def test_default_step5_gains_are_faster_than_step4():
+    assert G.k_w >= 3 * G.k_r
     # the cancelling terms leave the linearised (attitude error, rate error) pairs overdamped
-    assert G.k_Vr / rg.k_Vw <= (rg.k_w - G.k_r) ** 2 / 4
-    assert rg.k_Vpsi / rg.k_Vw <= (rg.k_w - rg.k_psi) ** 2 / 4
+    assert G.k_Vr / G.k_Vw <= (G.k_w - G.k_r) ** 2 / 4
+    assert G.k_Vpsi / G.k_Vw <= (G.k_w - G.k_psi) ** 2 / 4
+
+
+def test_the_law_reads_step5_gains_from_gains(tc):
+    """A different k_w in Gains changes W5 exactly as -k_Vw k_w |Delta|^2 says (the law reads
+    its gains from ``gains``; there is no other way to set them)."""
+    other = TorqueController(P, VEH, G.replace(k_w=90.0), REF, heading=heading)
+    assert other.gains.k_w == 90.0
+    t, x = random_states(other, 1, seed=9)[0]
+    d = other.diagnostics(t, x)
+    rate = float(np.sum(d["Delta"] ** 2))
+    W_60 = tc.diagnostics(t, x)["W"][4]
+    np.testing.assert_allclose(d["W"][4] - W_60, -G.k_Vw * 30.0 * rate, rtol=1e-9)
+    with pytest.raises(TypeError, match="k_w"):
+        TorqueController(P, VEH, G, REF, k_w=60.0)  # type: ignore[call-arg]
 
 
 # --- convergence on the paper's circle ---------------------------------------------------------

@@ -35,7 +35,7 @@ import casadi as ca
 from . import __version__
 from .control.controller import DOMAIN_TOLERANCE, Controller
 from .control.torque import TorqueController
-from .params import Gains, SystemParams, describe
+from .params import STEP5_GAINS, Gains, SystemParams, describe
 from .reference import PoseReference
 from .sim.margins import CONTROLLER_MARGINS, Margin
 from .state import Z_SIZE, ZBAR, ZBAR_SIZE, shorten
@@ -344,10 +344,14 @@ def _reference_lines(controller: Controller) -> list[str]:
     return lines
 
 
-def _field_lines(values: Any, cls: type) -> list[str]:
-    """One line per field: name, value, and its meaning and unit from the field's metadata."""
-    return [f"  {f.name:<9} = {_g(getattr(values, f.name)):<22}  {describe(cls, f.name)}"
-            for f in fields(values)]  # fmt: skip
+def _field_lines(
+    values: Any, cls: type, names: tuple[str, ...] | None = None, skip: tuple[str, ...] = ()
+) -> list[str]:
+    """One line per field (of ``names``, all by default, less ``skip``): name, value, and its
+    meaning and unit from the field's metadata."""
+    chosen = [f.name for f in fields(values)] if names is None else list(names)
+    return [f"  {n:<9} = {_g(getattr(values, n)):<22}  {describe(cls, n)}"
+            for n in chosen if n not in skip]  # fmt: skip
 
 
 def _constants_comment(info: _Info) -> str:
@@ -358,8 +362,8 @@ def _constants_comment(info: _Info) -> str:
         "System parameters (tetherbar.SystemParams, docs/theory.md section 2.1):",
     ]
     lines += _field_lines(c.params, SystemParams)
-    lines += ["", "Gains (tetherbar.Gains, docs/theory.md section 10.4):"]
-    lines += _field_lines(c.gains, Gains)
+    lines += ["", "Gains of steps 1 to 4 (tetherbar.Gains, docs/theory.md section 10.4):"]
+    lines += _field_lines(c.gains, Gains, skip=STEP5_GAINS)
     lines += [""]
     lines += _reference_lines(c)
     lines += [

@@ -1,10 +1,12 @@
 """System parameters and controller gains: frozen, validated dataclasses in SI units.
 
-Field names are the paper's symbols (theory §2.1 for the parameters, §10.4 for the gains), so
-that a reader can go from an equation to the code and back; ``docs/notation.md`` has the whole
-table. Each field's metadata (:func:`describe`, :func:`bounds`) is the one source of its
-meaning, unit, bounds and their reason: the scenario schema (:mod:`tetherbar.config.schema`),
-the resolved scenario file's comments and the scenario-file docs read them from here.
+Field names are the paper's symbols (theory §2.1 for the parameters, §10.4 for the gains, §9
+for step 5's), so that a reader can go from an equation to the code and back;
+``docs/notation.md`` has the whole table. Each field's metadata (:func:`describe`,
+:func:`bounds`) is the one source of its meaning, unit, bounds and their reason (and, for a
+default of the project's own, ``default_why``): the scenario schema
+(:mod:`tetherbar.config.schema`), the resolved scenario file's comments, the scenario-file docs
+and the C export's header read them from here.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ __all__ = [
     "count_digits",
     "paper_separation",
     "MIN_SEPARATION",
+    "STEP5_GAINS",
 ]
 
 # --- bounds -----------------------------------------------------------------------------------
@@ -72,9 +75,16 @@ MAX_DAMPING_RATE = RATE[1]
 
 
 def _spec(
-    unit: str, doc: str, lo_hi: tuple[float, float], why: str, default: float | None = None
+    unit: str,
+    doc: str,
+    lo_hi: tuple[float, float],
+    why: str,
+    default: float | None = None,
+    default_why: str | None = None,
 ) -> Any:
-    metadata = {"unit": unit, "doc": doc, "bounds": lo_hi, "why": why}
+    metadata: dict[str, Any] = {"unit": unit, "doc": doc, "bounds": lo_hi, "why": why}
+    if default_why is not None:  # a default of our own (not the paper's): its reason
+        metadata["default_why"] = default_why
     if default is None:
         return dataclasses.field(metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)
@@ -328,6 +338,35 @@ class Gains:
         ``|ucl_i| zeta_i / (k_Vr m_i l_i n_i.r_i)`` a small term (order 1e-2 rad/s on the paper's
         run), so the vehicle attitude loop stays as fast as ``k_r`` sets it while the
         closed loop keeps ``dV4/dt = W4 <= 0``.
+    k_w : float
+        Step 5's angular velocity gain, 1/s (theory §9.4): ``Delta_i = varpi_i - omega_di``
+        decays as ``exp(-k_w t)``. Default 60 1/s, three times ``k_r = 20 1/s``: the rate loop
+        must be faster than the attitude loop it serves (theory §9.6; :meth:`check_step5`).
+        The law treats the torque as an input; on a rotor plant with a first-order motor lag of
+        30-50 ms (a bandwidth of 20-33 1/s) this rate is beyond the motors', which that plant's
+        tuning has to account for.
+    k_Vw : float
+        Weight of ``(1/2)|Delta_i|^2`` in ``V5``, (s/rad)^2 times the unit of ``V4``. Default
+        2000, so that ``k_Vr/k_Vw = 100 1/s^2`` with ``k_Vr = 2e5``. This ratio is the gain of
+        the cross term ``(k_Vr/k_Vw)(r_i x rc_i)`` in the angular acceleration: at 100 1/s^2 it
+        adds at most 100 rad/s^2 (1.2 N m on the default vehicle 1) at a 90 deg attitude error,
+        and about 10 rad/s^2 at 6 deg. Linearised, the pair (attitude error, ``Delta_i``) has
+        the characteristic polynomial ``s^2 + (k_r + k_w) s + k_r k_w + k_Vr/k_Vw``,
+        overdamped while ``k_Vr/k_Vw <= (k_w - k_r)^2/4 = 400 1/s^2``: the cancelling term does
+        not make the loop ring.
+    k_psi : float
+        Yaw gain, 1/s (theory §9.3): on the desired rate, the yaw error obeys
+        ``phi' = -k_psi sin(phi)``. Default 5 1/s (0.2 s), slower than the attitude loop: a
+        quadrotor's yaw torque (rotor drag) is an order of magnitude weaker than its roll and
+        pitch torques.
+    k_Vpsi : float
+        Weight of ``(1 - cos phi_i)`` in ``V5``. Default 2e5 (as ``k_Vr``: a yaw error weighs as
+        much as a thrust-axis error), so that ``k_Vpsi/k_Vw = 100 1/s^2``, the yaw analogue of
+        ``k_Vr/k_Vw`` (overdamped while at most ``(k_w - k_psi)^2/4 = 756 1/s^2``).
+
+    Steps 1 to 4 (:class:`tetherbar.Controller`) never read ``k_w``, ``k_Vw``, ``k_psi`` and
+    ``k_Vpsi`` (:data:`STEP5_GAINS`); :class:`tetherbar.TorqueController` reads them, and checks
+    :meth:`check_step5` on construction.
 
     Raises
     ------
@@ -342,6 +381,14 @@ class Gains:
     --------
     >>> round(Gains.paper().k, 12)
     13.7953125
+    >>> g = Gains.paper()
+    >>> g.k_w, g.k_Vw, g.k_psi, g.k_Vpsi
+    (60.0, 2000.0, 5.0, 200000.0)
+    >>> try:
+    ...     g.replace(k_w=15.0).check_step5()
+    ... except ParamsError as exc:
+    ...     print(exc.fields)
+    ('k_w', 'k_r')
     """
 
     kp: float = _spec("1/s^2", "position law, proportional gain", RATE2, _RATE2_WHY)
@@ -368,6 +415,24 @@ class Gains:
     k_Vr: float = _spec(
         "", "weight of the vehicle attitude terms in V4 (step-4 backstepping)", WEIGHT,
         _WEIGHT_WHY, default=2e5,
+        default_why="the step-4 correction a small term (the attitude loop as fast as k_r sets it)",
+    )  # fmt: skip
+    # step 5 and the yaw law (theory §9): TorqueController only
+    k_w: float = _spec(
+        "1/s", "step 5: angular velocity error gain", RATE, _RATE_WHY, default=60.0,
+        default_why="three times k_r = 20 1/s (the rate loop faster than the attitude loop)",
+    )  # fmt: skip
+    k_Vw: float = _spec(
+        "", "step 5: weight of the angular velocity error in V5", WEIGHT, _WEIGHT_WHY,
+        default=2000.0, default_why="k_Vr/k_Vw = 100 1/s^2 (the cancelling term does not ring)",
+    )  # fmt: skip
+    k_psi: float = _spec(
+        "1/s", "step 5: yaw gain", RATE, _RATE_WHY, default=5.0,
+        default_why="0.2 s (a quadrotor's yaw torque is ten times weaker than roll and pitch)",
+    )  # fmt: skip
+    k_Vpsi: float = _spec(
+        "", "step 5: weight of the yaw error in V5", WEIGHT, _WEIGHT_WHY, default=2e5,
+        default_why="as k_Vr (a yaw error weighs as much as a thrust-axis error)",
     )  # fmt: skip
 
     def __post_init__(self) -> None:
@@ -381,9 +446,25 @@ class Gains:
                 ("kd_n", "sd"),
             )
 
+    def check_step5(self) -> None:
+        """Refuse gains that step 5 cannot use: the rate loop not faster than the attitude loop
+        (``k_w <= k_r``, theory §9.6). Raises :class:`ParamsError` naming ``k_w`` and ``k_r``.
+
+        Steps 1 to 4 do not read ``k_w``, so :class:`Gains` itself admits any ``k_r`` in its
+        bounds; :class:`tetherbar.TorqueController` and a scenario with ``vehicles.law =
+        "torque"`` call this."""
+        if not self.k_w > self.k_r:
+            raise ParamsError(
+                f"Gains.k_w = {self.k_w!r} 1/s must exceed Gains.k_r = {self.k_r!r} 1/s: step "
+                "5's rate loop must be faster than step 4's attitude loop (theory §9.6); raise "
+                "k_w or lower k_r",
+                ("k_w", "k_r"),
+            )
+
     @classmethod
     def paper(cls, params: SystemParams | None = None) -> Gains:
-        """The authors' gains (theory §10.4); ``k = 0.25 m g d1 / J`` of ``params``."""
+        """The authors' gains (theory §10.4); ``k = 0.25 m g d1 / J`` of ``params``. Step 5's
+        (:data:`STEP5_GAINS`; the authors stop at step 4) are the defaults."""
         p = SystemParams.paper() if params is None else params
         half_sqrt2 = math.sqrt(2.0) / 2.0
         return cls(
@@ -409,6 +490,11 @@ class Gains:
     def replace(self, **changes: float) -> Gains:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+
+#: The gains of step 5 and the yaw law (theory §9), read by :class:`tetherbar.TorqueController`
+#: only; the other fields of :class:`Gains` are steps 1 to 4's.
+STEP5_GAINS = ("k_w", "k_Vw", "k_psi", "k_Vpsi")
 
 
 def paper_separation(params: SystemParams) -> float:

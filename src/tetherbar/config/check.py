@@ -20,6 +20,7 @@ from ..params import in_bounds
 from .schema import (
     MAX_OVERRIDE_CHARS,
     MIN_DIRECTION,
+    MOVED,
     SCHEMA,
     SHOW_CHARS,
     TABLES,
@@ -263,6 +264,8 @@ def flatten(raw: Mapping[str, Any]) -> dict[str, Any]:
                 if isinstance(v, dict):
                     shown = show_name(key)
                     raise ScenarioError(f"{shown}: unknown table (expected a value)", shown)
+                if key in MOVED:
+                    raise ScenarioError(_moved(key, v), key)
                 if key not in SCHEMA:
                     raise ScenarioError(_unknown(key), show_name(key))
                 flat[key] = v
@@ -273,6 +276,15 @@ def flatten(raw: Mapping[str, Any]) -> dict[str, Any]:
         else:
             flat[top] = value
     return flat
+
+
+def _moved(key: str, value: Any) -> str:
+    new = MOVED[key]
+    table, _, name = new.rpartition(".")
+    return (
+        f"{key} = {show(value)}: moved to {new} (step 5's gains are gains like the others); "
+        f"expected {name} = ... in the [{table}] table, or --set {new}=..."
+    )
 
 
 def _unknown(key: str, table: bool = False) -> str:

@@ -4,7 +4,8 @@ A single key's type and bounds are checked against the schema (:mod:`.check`); t
 need the resolved values together: the step-4 correction's gain (:func:`check_step4`), the
 run's size and the ``[plant]`` table as a whole (:func:`check_run_size`), an initial pose the
 throttle law can start from (:func:`check_pose`), and the well-posedness condition
-(:func:`check_well_posed`, theory §7), and the rigid vehicles' tables (:func:`check_rigid`).
+(:func:`check_well_posed`, theory §7), and the rigid vehicles' tables (:func:`check_rigid`,
+with step 5's gains: :func:`check_step5`).
 The key a message names is :func:`given_key`: the one the user gave last of those involved.
 """
 
@@ -31,6 +32,7 @@ __all__ = [
     "check_pose",
     "check_well_posed",
     "check_rigid",
+    "check_step5",
     "check_rate_loop",
 ]
 
@@ -227,11 +229,30 @@ def check_rigid(
             raise ScenarioError(f"{key} = {show(resolved[key])}{how}: {message}", key) from None
     if resolved["vehicles.law"] == "rate-loop":
         check_rate_loop(resolved, given, note)
+    else:
+        check_step5(scenario.gains, resolved, given, note)
     if scenario.rotors is not None:
         try:
             scenario.rotor_options()
         except (TypeError, ValueError) as exc:
             raise ScenarioError(f"rotors: {exc}", "rotors.enabled") from None
+
+
+def check_step5(
+    gains: Gains,
+    resolved: Mapping[str, Any],
+    given: Mapping[str, int],
+    note: Callable[[str], str],
+) -> None:
+    """Step 5's gains together (:meth:`Gains.check_step5`: its rate loop faster than step 4's
+    attitude loop, ``gains.k_w > gains.k_r``), naming the one of the two keys given last."""
+    try:
+        gains.check_step5()
+    except ParamsError as exc:
+        named = [f"gains.{n}" for n in exc.fields]
+        key = given_key(named, given, named[0])
+        how = note(key) if key in given else " (the default)"
+        raise ScenarioError(f"{key} = {show(resolved[key])}{how}: {exc}", key) from None
 
 
 def check_rate_loop(

@@ -151,7 +151,7 @@ class Scenario:
         The ``[plant]`` table: thrust limit, lags, sampled-data control, noise, wind,
         parameter mismatch, slack-cable handling (all off by default).
     vehicles : dict or None
-        The ``[vehicles]`` table (inertias, the law and its gains, the headings): the vehicles
+        The ``[vehicles]`` table (inertias, the law, the headings): the vehicles
         are rigid bodies on a 48-entry state, flown by :class:`tetherbar.TorqueController` or,
         with ``law = "rate-loop"``, by :class:`tetherbar.control.RateLoopController`. ``None``
         (no such table): the point-mass vehicles of step 4, as before.
@@ -257,10 +257,10 @@ class Scenario:
 
     def controller(self, *, compiled: bool | None = None) -> Controller | RigidLaw:
         """The controller: ``params``, ``gains``, the reference, ``mode`` and ``throttle``; with a
-        ``[vehicles]`` table, :class:`tetherbar.TorqueController` (step 5 and the yaw law) with
-        that table's inertias, gains and headings, or with ``vehicles.law = "rate-loop"``
-        :class:`tetherbar.control.RateLoopController` (step 4 behind the table's body-rate
-        loop)."""
+        ``[vehicles]`` table, :class:`tetherbar.TorqueController` (step 5 and the yaw law, its
+        gains from ``[gains]``) with that table's inertias and headings, or with
+        ``vehicles.law = "rate-loop"`` :class:`tetherbar.control.RateLoopController` (step 4
+        behind the table's body-rate loop)."""
         use_c = self.compiled if compiled is None else compiled
         if self.vehicles is not None and self.vehicles.get("law") == "rate-loop":
             v = self.vehicles
@@ -275,7 +275,6 @@ class Scenario:
                 rate_hz=v["rate_hz"] or None,
             )
         if self.vehicles is not None:
-            v = self.vehicles
             psi = self.headings()
             return TorqueController(
                 self.params,
@@ -284,10 +283,6 @@ class Scenario:
                 self.build_reference(),
                 heading=None if psi == (0.0, 0.0) else (lambda t: psi),
                 compiled=use_c,
-                k_w=v["k_w"],
-                k_Vw=v["k_Vw"],
-                k_psi=v["k_psi"],
-                k_Vpsi=v["k_Vpsi"],
             )
         return Controller(
             self.params,

@@ -18,8 +18,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from ..control.torque import RateGains
-from ..params import Gains, SystemParams, paper_separation
+from ..params import STEP5_GAINS, Gains, SystemParams, paper_separation
 from ..rigid import INERTIA_RANGE, VehicleParams
 from ..sim.rotors import DEFAULT_DRAG_RATIO, DEFAULT_SPEED_MAX, RotorOptions, Rotors
 
@@ -42,6 +41,7 @@ __all__ = [
     "PARAM_NAMES",
     "GAIN_NAMES",
     "REQUIRED",
+    "MOVED",
     "Key",
     "Resolved",
     "ScenarioError",
@@ -222,8 +222,12 @@ GAIN_NAMES = tuple(f.name for f in dataclasses.fields(Gains))
 
 def _field_key(cls: type, name: str, default: Any, default_doc: str | None = None) -> Key:
     """The key of a field of :class:`SystemParams` or :class:`Gains`: its meaning, unit, bounds
-    and their reason are the field's metadata (``> 0`` where the lower bound is positive)."""
-    md = {f.name: f for f in dataclasses.fields(cls)}[name].metadata
+    and their reason are the field's metadata (``> 0`` where the lower bound is positive); a
+    default of the project's own (not the paper's) is written with its reason."""
+    field = {f.name: f for f in dataclasses.fields(cls)}[name]
+    md = field.metadata
+    if "default_why" in md:
+        default_doc = f"{field.default!r}, {md['default_why']}"
     lo = md["bounds"][0]
     return Key(
         "float",
@@ -269,12 +273,9 @@ _SEED_WHY = "a seed of at most 64 bits"
 _MISMATCH = (-1.0, 10.0)
 _MISMATCH_WHY = "a plant over 11 times the controller's is not a mismatch"
 
-_RATE_GAINS = RateGains()
 _ROTORS = Rotors()
 _RATE = (1e-3, 1e3)
 _RATE_WHY = "as the other rates: under 1e-3 1/s nothing converges, over 1e3 1/s the run is stiff"
-_WEIGHT = (1e-6, 1e9)
-_WEIGHT_WHY = "as the other Lyapunov weights"
 _HEADING = (-100.0, 100.0)
 _HEADING_WHY = "an angle beyond 16 turns is a typo (degrees for radians)"
 _INERTIA_WHY = (
@@ -285,7 +286,6 @@ _INERTIA_WHY = (
 
 #: The vehicles' laws (``vehicles.law``).
 LAWS = ("torque", "rate-loop")
-_TORQUE = ("vehicles.law", ("torque",))
 _RATE_LOOP = ("vehicles.law", ("rate-loop",))
 #: The rate loop's defaults: 500 Hz, k_rate = 50 1/s (2.5 times step 4's k_r), k_D = 0.5 (a
 #: proportional loop oscillates behind the rotors' 40-ms lag; half the limit of a rigid body).
@@ -499,15 +499,6 @@ SCHEMA: dict[str, Key] = {
     "vehicles.law": Key("str", "the law: torque (step 5 and the yaw law) or rate-loop (step 4 "
                         "behind a body-rate PID)",
                         default="torque", choices=LAWS),
-    "vehicles.k_w": Key("float", "step 5: rate-loop gain", default=_RATE_GAINS.k_w, unit="1/s",
-                        gt=0.0, only_for=_TORQUE, bounds=_RATE, why=_RATE_WHY),
-    "vehicles.k_Vw": Key("float", "step 5: weight of the rate error in V5",
-                         default=_RATE_GAINS.k_Vw, gt=0.0, only_for=_TORQUE, bounds=_WEIGHT,
-                         why=_WEIGHT_WHY),
-    "vehicles.k_psi": Key("float", "yaw gain", default=_RATE_GAINS.k_psi, unit="1/s", gt=0.0,
-                          only_for=_TORQUE, bounds=_RATE, why=_RATE_WHY),
-    "vehicles.k_Vpsi": Key("float", "weight of the yaw error in V5", default=_RATE_GAINS.k_Vpsi,
-                           gt=0.0, only_for=_TORQUE, bounds=_WEIGHT, why=_WEIGHT_WHY),
     "vehicles.rate_hz": Key("float", "rate loop: its rate, the command held between samples "
                             "(0: continuous)", default=DEFAULT_RATE_HZ, unit="Hz", ge=0.0,
                             only_for=_RATE_LOOP, bounds=(10.0, 1e4), off=True,
@@ -569,6 +560,12 @@ SCHEMA: dict[str, Key] = {
         for i in (0, 1)
     },
 }  # fmt: skip
+
+
+#: Keys that moved to another table, by their old dotted path: a file that still has one is
+#: refused with a message naming where it went. Step 5's gains were keys of ``[vehicles]``
+#: until they became fields of :class:`Gains` (``[gains]``, like the other gains).
+MOVED: dict[str, str] = {f"vehicles.{n}": f"gains.{n}" for n in STEP5_GAINS}
 
 
 def markdown_table(table: str) -> str:

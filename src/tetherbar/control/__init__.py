@@ -4,7 +4,7 @@ from .controller import Controller, WellPosednessWarning
 from .errors import ControlDomainError, IllPosedError, NonFiniteError, ThrottleUndefinedError
 from .graphs import ControllerGraphs
 from .rate_loop import RateLoopController
-from .torque import RateGains, TorqueController, TorqueGraphs
+from .torque import TorqueController, TorqueGraphs
 from .wellposedness import WellPosedness, well_posedness
 
 __all__ = [
@@ -13,7 +13,6 @@ __all__ = [
     "ControlDomainError",
     "IllPosedError",
     "NonFiniteError",
-    "RateGains",
     "RateLoopController",
     "ThrottleUndefinedError",
     "TorqueController",

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
 from ..rigid import VehicleParams
-from ..state import X_RIGID_SIZE, XR, ZBAR, check_number, check_vector, pair, shorten
+from ..state import X_RIGID_SIZE, XR, ZBAR, check_vector, pair, shorten
 from ..symbolic import dynamics as dyn
 from ..symbolic.geometry import cross, dot, norm, nrm, proj, row_major, skew, sqnorm
 from .controller import (
@@ -34,70 +34,11 @@ from .controller import (
 from .errors import IllPosedError, NonFiniteError
 from .graphs import GraphRecord
 
-__all__ = ["RateGains", "TorqueController", "TorqueGraphs", "HEADING_CHECK_ORDER"]
+__all__ = ["TorqueController", "TorqueGraphs", "HEADING_CHECK_ORDER"]
 
 Sym = Any
 #: Derivative order of ``psi*_i`` checked finite on construction: the law uses ``psi*''``.
 HEADING_CHECK_ORDER = 2
-
-_RATE_BOUNDS = (1e-3, 1e3)  # 1/s, as the other rates (params.RATE)
-_WEIGHT_BOUNDS = (1e-6, 1e9)  # as the other Lyapunov weights (params.WEIGHT)
-
-
-@dataclass(frozen=True)
-class RateGains:
-    """Gains of step 5 and of the yaw law (theory §9.4 to §9.6).
-
-    Parameters
-    ----------
-    k_w : float
-        Rate-loop gain, 1/s: ``Delta_i = varpi_i - omega_di`` decays as ``exp(-k_w t)``.
-        Default 60 1/s, three times step 4's ``k_r = 20 1/s``: the rate loop must be faster
-        than the attitude loop it serves (theory §9.6). The law treats the torque as an input;
-        on a rotor plant with a first-order motor lag of 30-50 ms (a bandwidth of 20-33 1/s)
-        this rate is beyond the motors', which that plant's tuning has to account for.
-    k_Vw : float
-        Weight of ``(1/2)|Delta_i|^2`` in ``V5``, (s/rad)^2 times the unit of ``V4``. Default
-        2000, so that ``k_Vr/k_Vw = 100 1/s^2`` with the paper's ``k_Vr = 2e5``. This ratio is
-        the gain of the cross term ``(k_Vr/k_Vw)(r_i x rc_i)`` in the angular acceleration: at
-        100 1/s^2 it adds at most 100 rad/s^2 (1.2 N m on the default vehicle 1) at a 90 deg
-        attitude error, and about 10 rad/s^2 at 6 deg. Linearised, the pair (attitude error,
-        ``Delta_i``) has the characteristic polynomial
-        ``s^2 + (k_r + k_w) s + k_r k_w + k_Vr/k_Vw``, overdamped while
-        ``k_Vr/k_Vw <= (k_w - k_r)^2/4 = 400 1/s^2``: the cancelling term does not make the
-        loop ring.
-    k_psi : float
-        Yaw gain, 1/s: on the desired rate, the yaw error obeys ``phi' = -k_psi sin(phi)``.
-        Default 5 1/s (0.2 s), slower than the attitude loop: a quadrotor's yaw torque (rotor
-        drag) is an order of magnitude weaker than its roll and pitch torques.
-    k_Vpsi : float
-        Weight of ``(1 - cos phi_i)`` in ``V5``. Default 2e5 (as ``k_Vr``: a yaw error weighs as
-        much as a thrust-axis error), so that ``k_Vpsi/k_Vw = 100 1/s^2``, the yaw analogue of
-        ``k_Vr/k_Vw`` (overdamped while at most ``(k_w - k_psi)^2/4 = 756 1/s^2``).
-
-    Raises
-    ------
-    TypeError, ValueError
-        A gain that is not a finite positive number in its range; the message names the field.
-    """
-
-    k_w: float = 60.0
-    k_Vw: float = 2000.0
-    k_psi: float = 5.0
-    k_Vpsi: float = 2e5
-
-    def __post_init__(self) -> None:
-        for name in ("k_w", "k_psi"):
-            lo, hi = _RATE_BOUNDS
-            check_number(f"RateGains.{name}", getattr(self, name), minimum=lo, inclusive=True,
-                         maximum=hi)  # fmt: skip
-        for name in ("k_Vw", "k_Vpsi"):
-            lo, hi = _WEIGHT_BOUNDS
-            check_number(f"RateGains.{name}", getattr(self, name), minimum=lo, inclusive=True,
-                         maximum=hi)  # fmt: skip
-
-
-_DEFAULT = RateGains()
 
 HeadingFunction = Callable[[Any], Sequence[Any] | Any]
 
@@ -173,7 +114,9 @@ class TorqueController:
     vehicles : VehicleParams
         The vehicles' inertias.
     gains : Gains
-        Steps 1 to 4 (step 4's ``k_r`` and ``k_Vr`` included).
+        Steps 1 to 4 (step 4's ``k_r`` and ``k_Vr`` included) and step 5's ``k_w``, ``k_Vw``,
+        ``k_psi``, ``k_Vpsi`` (see :class:`~tetherbar.Gains` for their meaning and the
+        defaults' reasons); :meth:`Gains.check_step5` must hold (``k_w > k_r``).
     reference : PoseReference
         The desired bar pose.
     heading : callable, optional
@@ -181,8 +124,11 @@ class TorqueController:
         evaluated on a CasADi symbol and differentiated exactly). Default: both zero.
     compiled : bool
         Evaluate the law and the closed loop as compiled C (as :class:`Controller`).
-    k_w, k_Vw, k_psi, k_Vpsi : float
-        Step 5's gains; see :class:`RateGains` for their meaning and the defaults' reasons.
+
+    Raises
+    ------
+    ParamsError (a ValueError)
+        ``gains.k_w <= gains.k_r`` (:meth:`Gains.check_step5`).
 
     Notes
     -----
@@ -224,10 +170,6 @@ class TorqueController:
         heading: HeadingFunction | None = None,
         compiled: bool = False,
         *,
-        k_w: float = _DEFAULT.k_w,
-        k_Vw: float = _DEFAULT.k_Vw,
-        k_psi: float = _DEFAULT.k_psi,
-        k_Vpsi: float = _DEFAULT.k_Vpsi,
         _cancel_step4: bool = True,
         _cancel_yaw: bool = True,
         _feedforward: bool = True,
@@ -241,7 +183,8 @@ class TorqueController:
             raise TypeError(
                 f"heading must be a callable t -> (psi1, psi2) or None, got {shorten(heading)}"
             )
-        self.rate_gains = RateGains(k_w=k_w, k_Vw=k_Vw, k_psi=k_psi, k_Vpsi=k_Vpsi)
+        if isinstance(gains, Gains):  # else step 4 refuses it, naming the argument
+            gains.check_step5()
         # step 4 in exact mode checks params, gains and reference (and warns on well-posedness)
         self.step4 = Controller(params, gains, reference, mode="exact")
         self.params, self.vehicles, self.gains = params, vehicles, gains
@@ -286,7 +229,7 @@ class TorqueController:
         return out
 
     def _build(self) -> TorqueGraphs:
-        P, V, G, RG, sw = self.params, self.vehicles, self.gains, self.rate_gains, self._switches
+        P, V, G, sw = self.params, self.vehicles, self.gains, self._switches
         F4 = self.step4.graphs
         fns: dict[str, ca.Function] = {}
         t = ca.SX.sym("t")
@@ -314,7 +257,7 @@ class TorqueController:
             h, h0_dot = hf["h"], hf["h0_dot"]
             sp = dot(rs[i], cross(bs[i], h))
             cp = dot(bs[i], h)
-            s_i = RG.k_psi * sp
+            s_i = G.k_psi * sp
             if sw["yaw_feedforward"]:
                 s_i = dot(rs[i], cross(h, h0_dot)) + s_i
             omega_d.append(w_ricl + s_i * rs[i])
@@ -342,11 +285,11 @@ class TorqueController:
         taus, acc = [], []
         for i in range(2):
             rc = pair(rc_all)[i]
-            a_i = pair(omega_d_dot)[i] - RG.k_w * Deltas[i]
+            a_i = pair(omega_d_dot)[i] - G.k_w * Deltas[i]
             if sw["cancel_step4"]:
-                a_i = a_i + (G.k_Vr / RG.k_Vw) * cross(rs[i], rc)
+                a_i = a_i + (G.k_Vr / G.k_Vw) * cross(rs[i], rc)
             if sw["cancel_yaw"]:
-                a_i = a_i + (RG.k_Vpsi / RG.k_Vw) * sin_phi[i] * (rs[i] - a_s[i])
+                a_i = a_i + (G.k_Vpsi / G.k_Vw) * sin_phi[i] * (rs[i] - a_s[i])
             J = ca.DM(V.J_array(i))
             tau = ca.mtimes(J, ca.mtimes(Rs[i].T, a_i)) + cross(Oms[i], ca.mtimes(J, Oms[i]))
             taus.append(tau)
@@ -358,10 +301,10 @@ class TorqueController:
         V4, W4 = lyap["V"][3], lyap["W"][3]
         # 1 - cos phi_i = |b_i - h_i|^2/2 for unit b_i, h_i: the same on SO(3), and never
         # negative by rounding (b_i . h_i can exceed 1 by an ulp, which k_Vpsi would magnify)
-        V_yaw = 0.5 * RG.k_Vpsi * (sqnorm(bs[0] - hs[0]) + sqnorm(bs[1] - hs[1]))
-        W_yaw = -RG.k_Vpsi * RG.k_psi * (sin_phi[0] ** 2 + sin_phi[1] ** 2)
-        V_rate = 0.5 * RG.k_Vw * (sqnorm(Deltas[0]) + sqnorm(Deltas[1]))
-        W_rate = -RG.k_Vw * RG.k_w * (sqnorm(Deltas[0]) + sqnorm(Deltas[1]))
+        V_yaw = 0.5 * G.k_Vpsi * (sqnorm(bs[0] - hs[0]) + sqnorm(bs[1] - hs[1]))
+        W_yaw = -G.k_Vpsi * G.k_psi * (sin_phi[0] ** 2 + sin_phi[1] ** 2)
+        V_rate = 0.5 * G.k_Vw * (sqnorm(Deltas[0]) + sqnorm(Deltas[1]))
+        W_rate = -G.k_Vw * G.k_w * (sqnorm(Deltas[0]) + sqnorm(Deltas[1]))
         V5 = ca.vertcat(lyap["V"], V4 + V_yaw + V_rate)
         W5 = ca.vertcat(lyap["W"], W4 + W_yaw + W_rate)
 
@@ -567,6 +510,7 @@ class TorqueController:
 
     def __repr__(self) -> str:
         return (
-            f"TorqueController(rate_gains={self.rate_gains!r}, compiled={self.compiled}, "
-            f"reference={self.reference!r})"
+            f"TorqueController(k_w={self.gains.k_w!r}, k_Vw={self.gains.k_Vw!r}, "
+            f"k_psi={self.gains.k_psi!r}, k_Vpsi={self.gains.k_Vpsi!r}, "
+            f"compiled={self.compiled}, reference={self.reference!r})"
         )

@@ -11,8 +11,8 @@ the same parameters, gains and reference, and the command says so.
 ``--torque`` exports step 5's torque-level law instead (theory §9,
 ``NAME_torque_command(t, x[48], U, tau, margins)``): a :class:`~tetherbar.TorqueController` on
 the scenario's parameters, gains and reference, with the default vehicles scaled to its
-masses (:meth:`VehicleParams.for_system`), the default :class:`~tetherbar.control.torque.RateGains`
-and zero desired headings. A scenario that carries vehicles (a ``vehicles`` attribute of the
+masses (:meth:`VehicleParams.for_system`), the scenario's step-5 gains (``gains.k_w`` and the
+others) and zero desired headings. A scenario that carries vehicles (a ``vehicles`` attribute of the
 loaded scenario) is exported at that level without the flag, with its vehicles.
 
 Writing into an existing ``DIR`` replaces these files (the same names for the same ``--name``);
