@@ -248,15 +248,19 @@ def test_cache_lock_excludes_another_process(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("TETHERBAR_CACHE", str(tmp_path))
+    # the other process says when it has imported tetherbar and is about to take the lock
+    # (importing can take seconds on a loaded machine: the wait is timed from there on)
     probe = (
         "import sys, time; from tetherbar.symbolic import backend\n"
-        "t0 = time.monotonic()\n"
+        "print('ready', flush=True); t0 = time.monotonic()\n"
         "with backend.cache_lock('shared'): print(time.monotonic() - t0)\n"
     )
     with backend.cache_lock("shared"):
         other = subprocess.Popen([sys.executable, "-c", probe], stdout=subprocess.PIPE,
                                  text=True, env={**os.environ})  # fmt: skip
-        time.sleep(2.0)
+        assert other.stdout is not None
+        assert other.stdout.readline().strip() == "ready"
+        time.sleep(1.0)
         assert other.poll() is None  # waiting for the lock
     waited = float(other.communicate(timeout=30)[0])
     assert waited > 0.5
