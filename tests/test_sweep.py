@@ -10,6 +10,7 @@ the pool, the cluster and the resumed sweep must give the same rows, wall time e
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import shutil
@@ -31,6 +32,7 @@ from tetherbar import sweeps as sw
 from tetherbar.analysis import maps
 from tetherbar.sim.events import NEAR_EDGE
 from tetherbar.state import ZBAR, bar_direction, bar_position, thrust_directions
+from tetherbar.sweeps import executors, worker
 from tetherbar.viz import maps as map_plots
 
 SMALL = """
@@ -522,3 +524,51 @@ def test_store_with_both_old_and_new_names_is_not_renamed(
         columns = [r[1] for r in conn.execute("PRAGMA table_info(runs)")]
     conn.close()
     assert "tension_min_N" in columns and "t_end_s" in columns  # left as it was
+
+
+# --- chunks of runs: the worker's batches -----------------------------------------------------
+
+COMPILED = SMALL.replace("[axes]", "[simulation]\ncompiled = true\n\n[axes]")
+
+
+@pytest.mark.parametrize(
+    ("n_runs", "slots", "size"),
+    [(12, 2, 2), (1, 2, 1), (0, 2, 1), (10_000, 2, 32), (100, 1, 25), (None, 4, 32)],
+)
+def test_chunk_size_keeps_every_worker_busy(n_runs: int | None, slots: int, size: int) -> None:
+    assert executors.chunk_size(n_runs, slots) == size
+
+
+def test_chunks_keep_the_runs_in_order() -> None:
+    todo = [(rid, {"x": float(rid)}) for rid in range(7)]
+    cut = list(executors.chunks(iter(todo), 3))
+    assert [len(c) for c in cut] == [3, 3, 1]
+    assert [r for c in cut for r in c] == todo
+
+
+def _same_rows(got: list[dict[str, Any]], expected: list[dict[str, Any]]) -> None:
+    """Rows of a chunk against those of single runs: equal but the wall time; the peaks and
+    minima over the samples to rounding (the batch reads them from a smaller compiled function
+    of the same formulas), everything else exactly."""
+    assert len(got) == len(expected)
+    for g, e in zip(got, expected, strict=True):
+        assert set(g) == set(e)
+        for key, value in e.items():
+            if key == "wall_time_s":
+                assert g[key] > 0
+            elif isinstance(value, float):
+                assert g[key] == pytest.approx(value, rel=1e-12, abs=1e-13), (g["run_id"], key)
+            else:
+                assert g[key] == value, (g["run_id"], key)
+
+
+def test_chunk_rows_equal_those_of_single_runs(tmp_path: Path) -> None:
+    """A worker's chunk (the runs of one structure by one ``simulate_many``) gives the rows of
+    one ``simulate`` per run, on the compiled engine, including runs that leave the domain."""
+    d = sw.load_sweep(_write(tmp_path, COMPILED))
+    w = worker.Worker(json.loads(d.payload()))
+    runs = list(d.runs())
+    single = [w.run(rid, inputs) for rid, inputs in runs]
+    assert {r["status"] for r in single} == {"SUCCESS", "THROTTLE_UNDEFINED"}
+    _same_rows(w.run_chunk(runs), single)
+    _same_rows(sw.run_chunk(d.payload(), runs[3:8]), single[3:8])

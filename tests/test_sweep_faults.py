@@ -368,3 +368,69 @@ def test_compiled_sweep_leaves_no_temporary_directory(tmp_path: Path, short_tmp:
     assert "cannot be used" in out.stderr  # the workers did compile into private directories
     assert _stored(tmp_path / "out" / sw.DB_NAME) == 4
     assert list(tmp.iterdir()) == []
+
+
+# --- a fault inside a chunk of runs --------------------------------------------------------------
+
+CHUNK = """
+[sweep]
+scenario = "paper-circle"
+t_final = 1.0
+
+[simulation]
+compiled = true
+
+[axes]
+attitude_error_deg = { values = [0.0, 45.0, 90.0, 135.0] }
+"""
+
+
+def _chunk_worker(tmp_path: Path) -> tuple[worker.Worker, list[tuple[int, dict[str, float]]]]:
+    path = tmp_path / "chunk.toml"
+    path.write_text(CHUNK)
+    d = sw.load_sweep(path)
+    return worker.Worker(json.loads(d.payload())), list(d.runs())
+
+
+def _no_wall(rows: list[dict[str, object]]) -> list[dict[str, object]]:
+    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+
+
+def test_a_run_that_cannot_start_is_an_error_row_of_its_chunk(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    w, runs = _chunk_worker(tmp_path)
+    good = w.run_chunk(runs)
+    real = worker.initial_state
+
+    def broken(*args: object, **kw: object) -> object:
+        inputs = args[-1]
+        assert isinstance(inputs, dict)
+        if inputs["attitude_error_deg"] == 90.0:
+            raise ValueError("planted: no initial state for 90 deg")
+        return real(*args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(worker, "initial_state", broken)
+    rows = w.run_chunk(runs)
+    assert [r["run_id"] for r in rows] == [0, 1, 2, 3]
+    assert rows[2]["status"] == sw.ERROR_STATUS
+    assert rows[2]["message"] == "ValueError: planted: no initial state for 90 deg"
+    assert rows[2]["tension_min_N"] is None and rows[2]["wall_time_s"] >= 0
+    assert _no_wall(rows[:2] + rows[3:]) == _no_wall(good[:2] + good[3:])
+
+
+def test_a_batch_that_raises_is_flown_run_by_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """If ``simulate_many`` raises, each run of the group is flown alone by ``simulate``: the
+    rows are those of single runs, none an error."""
+    w, runs = _chunk_worker(tmp_path)
+    single = [w.run(rid, inputs) for rid, inputs in runs]
+
+    def broken(*args: object, **kw: object) -> object:
+        raise RuntimeError("planted: the batch failed")
+
+    monkeypatch.setattr(worker, "simulate_many", broken)
+    rows = w.run_chunk(runs)
+    assert all(r["status"] == "SUCCESS" for r in rows)
+    assert _no_wall(rows) == _no_wall(single)

@@ -43,6 +43,7 @@ __all__ = [
     "result_columns",
     "ERROR_STATUS",
     "Worker",
+    "RunStart",
     "build_lock",
     "run_chunk",
     "run_task",
@@ -221,7 +222,7 @@ class Worker:
             self.controllers.popitem(last=False)
         return ctrl
 
-    def _start(self, run_id: int, inputs: Mapping[str, float]) -> _Start:
+    def start(self, run_id: int, inputs: Mapping[str, float]) -> RunStart:
         """A run's row (its id and inputs), structure, controller and initial state."""
         b = self.base
         row: dict[str, Any] = {"run_id": int(run_id)}
@@ -233,16 +234,17 @@ class Worker:
         else:
             start, start_params = b.zbar0, b.params
         zbar0 = initial_state(start_params, start, b.reference, plant, self.initial, inputs)
-        return _Start(row, params, gains, plant, ctrl, zbar0)
+        return RunStart(row, params, gains, plant, ctrl, zbar0)
 
-    def _options(self) -> dict[str, Any]:
+    def simulate_options(self) -> dict[str, Any]:
+        """The keywords of this sweep's runs for :func:`tetherbar.simulate`."""
         sim, b = self.simulation, self.base
         return {
             "rtol": sim["rtol"], "atol": sim["atol"], "sample_dt": sim["sample_dt"],
             **{k: b.options[k] for k in ("method", "dt", "max_step")},
         }  # fmt: skip
 
-    def _finish(self, st: _Start, summary: Any, res: SimulationResult | None) -> dict[str, Any]:
+    def _finish(self, st: RunStart, summary: Any, res: SimulationResult | None) -> dict[str, Any]:
         """The row of a run from its summary (and its result, for the certificate)."""
         row = st.row
         row.update(result_row(summary, st.ctrl.well_posedness.rigorous_slack))
@@ -273,10 +275,10 @@ class Worker:
         row: dict[str, Any] = {"run_id": int(run_id)}
         row.update({a.column: float(inputs[a.name]) for a in self.axes})
         try:
-            st = self._start(run_id, inputs)
+            st = self.start(run_id, inputs)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                res = simulate(st.plant, st.ctrl, st.zbar0, self.t_final, **self._options())
+                res = simulate(st.plant, st.ctrl, st.zbar0, self.t_final, **self.simulate_options())
             row = self._finish(st, res, res)
         except Exception as exc:  # noqa: BLE001 - a run's failure is data, kept in its row
             row = self._error(row, exc)
@@ -289,11 +291,11 @@ class Worker:
         built is an ``ERROR`` row; if the batch raises, its runs are flown one by one
         (:meth:`run`), so that each failure is kept in its own row."""
         rows: list[dict[str, Any] | None] = [None] * len(runs)
-        groups: dict[tuple[Any, ...], list[tuple[int, _Start, float]]] = {}
+        groups: dict[tuple[Any, ...], list[tuple[int, RunStart, float]]] = {}
         for k, (run_id, inputs) in enumerate(runs):
             wall0 = time.perf_counter()
             try:
-                st = self._start(run_id, inputs)
+                st = self.start(run_id, inputs)
             except Exception as exc:  # noqa: BLE001 - a run's failure is data
                 row: dict[str, Any] = {"run_id": int(run_id)}
                 row.update({a.column: float(inputs[a.name]) for a in self.axes})
@@ -311,7 +313,7 @@ class Worker:
                     warnings.simplefilter("ignore")
                     batch = simulate_many(
                         first.plant, first.ctrl, np.stack([st.zbar0 for _, st, _ in members]),
-                        self.t_final, results=keep, **self._options(),
+                        self.t_final, results=keep, **self.simulate_options(),
                     )  # fmt: skip
             except Exception:  # noqa: BLE001 - each run again, alone, keeps its own error
                 for k, st, _ in members:
@@ -331,7 +333,7 @@ class Worker:
 
 
 @dataclass
-class _Start:
+class RunStart:
     """What a run starts from: its row so far, its structure, controller and initial state."""
 
     row: dict[str, Any]
