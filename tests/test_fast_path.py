@@ -360,6 +360,8 @@ def test_without_a_compiler_the_default_falls_back_and_compiled_raises(monkeypat
         raise CompileError("the compiled engine is not available here: no C compiler")
 
     monkeypatch.setattr(sys.modules["tetherbar.sim.compiled"], "CompiledLoop", no_compiler)
+    # the loops compiled by earlier tests, kept per structure, are not this process's any more
+    monkeypatch.setattr(sys.modules["tetherbar.sim.compiled"], "_BY_STRUCTURE", {})
     ctrl = tb.Controller(P, G, HOVER, compiled=True)
     res = tb.simulate(P, ctrl, tb.paper.initial_state(P), 0.2)
     assert res.success and res.stats["engine"] == "scipy"

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import numbers
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from typing import Any
 
 import casadi as ca
@@ -235,6 +235,31 @@ class PoseReference:
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.describe()})"
 
+    # -- coefficients: one compiled graph per structure ------------------------------------
+
+    def coefficients(self) -> dict[str, tuple[float, ...]] | None:
+        """The numbers of the reference that the compiled engine passes as inputs of its
+        generated functions (name -> values), or None when the reference has none (a custom
+        one: its functions are its structure, compiled with their numbers folded in)."""
+        return None
+
+    def structure(self) -> Hashable:
+        """What fixes the reference's graph besides :meth:`coefficients`: the class and its
+        discrete choices (a sign, an order). Two references of one structure differ only in
+        their coefficients' values. A custom reference is its own structure."""
+        return self
+
+    def with_coefficients(self, values: Mapping[str, Any]) -> PoseReference:
+        """The same reference with ``values`` (CasADi symbols, by the names of
+        :meth:`coefficients`) in place of its coefficients, unchecked (the numbers were checked
+        on construction). Only for references with coefficients."""
+        raise TypeError(f"{type(self).__name__} has no coefficients")
+
+    def _unchecked(self, position: TimeFunction, direction: TimeFunction) -> PoseReference:
+        ref = object.__new__(PoseReference)
+        ref.name, ref._position, ref._direction = self.name, position, direction
+        return ref
+
 
 class Circle(PoseReference):
     """The paper's circle: ``p*(t) = radius (cos wt, sin wt, 0) + (0, 0, height)``.
@@ -254,12 +279,25 @@ class Circle(PoseReference):
     def __init__(self, radius: float = 2.0, rate: float = 2 * math.pi / 15, height: float = 0.5):
         radius, rate, height = _path_arguments("Circle", "radius", radius, rate, height)
         self.radius, self.rate, self.height = radius, rate, height
-        s = -1.0 if rate > 0 else 1.0
-        super().__init__(
-            position=lambda t: [radius * np.cos(rate * t), radius * np.sin(rate * t), height],
-            direction=lambda t: [s * np.cos(rate * t), s * np.sin(rate * t), 0.0 * t],
-            name="circle",
+        position, direction = self._functions(self.coefficients())
+        super().__init__(position=position, direction=direction, name="circle")
+
+    def _functions(self, c: Mapping[str, Any]) -> tuple[TimeFunction, TimeFunction]:
+        radius, rate, height = c["radius"][0], c["rate"][0], c["height"][0]
+        s = -1.0 if self.rate > 0 else 1.0
+        return (
+            lambda t: [radius * np.cos(rate * t), radius * np.sin(rate * t), height],
+            lambda t: [s * np.cos(rate * t), s * np.sin(rate * t), 0.0 * t],
         )
+
+    def coefficients(self) -> dict[str, tuple[float, ...]]:
+        return {"radius": (self.radius,), "rate": (self.rate,), "height": (self.height,)}
+
+    def structure(self) -> Hashable:
+        return ("circle", self.rate > 0)
+
+    def with_coefficients(self, values: Mapping[str, Any]) -> PoseReference:
+        return self._unchecked(*self._functions(values))
 
     @property
     def period(self) -> float:
@@ -289,7 +327,12 @@ class FigureEight(PoseReference):
     def __init__(self, size: float = 1.5, rate: float = 2 * math.pi / 20, height: float = 0.5):
         size, rate, height = _path_arguments("FigureEight", "size", size, rate, height)
         self.size, self.rate, self.height = size, rate, height
-        s = 1.0 if rate > 0 else -1.0
+        position, direction = self._functions(self.coefficients())
+        super().__init__(position=position, direction=direction, name="figure-eight")
+
+    def _functions(self, c: Mapping[str, Any]) -> tuple[TimeFunction, TimeFunction]:
+        size, rate, height = c["size"][0], c["rate"][0], c["height"][0]
+        s = 1.0 if self.rate > 0 else -1.0
 
         def direction(t: Any) -> list[Any]:
             # e3 x (cos wt, cos 2wt, 0) = (-cos 2wt, cos wt, 0); its norm is >= 1/sqrt(2)
@@ -297,15 +340,23 @@ class FigureEight(PoseReference):
             length = np.sqrt(a * a + b * b)
             return [s * a / length, s * b / length, 0.0 * t]
 
-        super().__init__(
-            position=lambda t: [
+        def position(t: Any) -> list[Any]:
+            return [
                 size * np.sin(rate * t),
                 size * np.sin(rate * t) * np.cos(rate * t),
                 height + 0.0 * t,
-            ],
-            direction=direction,
-            name="figure-eight",
-        )
+            ]
+
+        return position, direction
+
+    def coefficients(self) -> dict[str, tuple[float, ...]]:
+        return {"size": (self.size,), "rate": (self.rate,), "height": (self.height,)}
+
+    def structure(self) -> Hashable:
+        return ("figure-eight", self.rate > 0)
+
+    def with_coefficients(self, values: Mapping[str, Any]) -> PoseReference:
+        return self._unchecked(*self._functions(values))
 
     @property
     def period(self) -> float:
@@ -371,19 +422,28 @@ class Hover(PoseReference):
         p = _vec3("Hover position", position)
         n = _unit3("Hover direction", direction)
         self.position_value, self.direction_value = p, n
-        super().__init__(
-            position=lambda t: [
-                float(p[0]) + 0.0 * t,
-                float(p[1]) + 0.0 * t,
-                float(p[2]) + 0.0 * t,
-            ],
-            direction=lambda t: [
-                float(n[0]) + 0.0 * t,
-                float(n[1]) + 0.0 * t,
-                float(n[2]) + 0.0 * t,
-            ],
-            name="hover",
+        pos_fn, dir_fn = self._functions(self.coefficients())
+        super().__init__(position=pos_fn, direction=dir_fn, name="hover")
+
+    @staticmethod
+    def _functions(c: Mapping[str, Any]) -> tuple[TimeFunction, TimeFunction]:
+        p, n = c["position"], c["direction"]
+        return (
+            lambda t: [p[0] + 0.0 * t, p[1] + 0.0 * t, p[2] + 0.0 * t],
+            lambda t: [n[0] + 0.0 * t, n[1] + 0.0 * t, n[2] + 0.0 * t],
         )
+
+    def coefficients(self) -> dict[str, tuple[float, ...]]:
+        return {
+            "position": tuple(float(x) for x in self.position_value),
+            "direction": tuple(float(x) for x in self.direction_value),
+        }
+
+    def structure(self) -> Hashable:
+        return ("hover",)
+
+    def with_coefficients(self, values: Mapping[str, Any]) -> PoseReference:
+        return self._unchecked(*self._functions(values))
 
     def describe(self) -> dict[str, Any]:
         return {
@@ -475,24 +535,51 @@ class PointToPoint(PoseReference):
             "order": int(order),
         }
 
-        def s_of(t: Any) -> Any:
-            return smoothstep((t - t_start) / duration, order)
-
-        def position(t: Any) -> list[Any]:
-            s = s_of(t)
-            return [float(p0[j]) + s * float(p1[j] - p0[j]) for j in range(3)]
-
-        def direction(t: Any) -> list[Any]:
-            phi = angle * s_of(t)
-            c, sn = np.cos(phi), np.sin(phi)
-            return [c * float(n0[j]) + sn * float(w[j]) for j in range(3)]
-
+        self._order = order
+        self._coefficients: dict[str, tuple[float, ...]] = {
+            "start": tuple(float(x) for x in p0),
+            "move": tuple(float(x) for x in p1 - p0),
+            "t_start": (float(t_start),),
+            "duration": (float(duration),),
+            "angle": (float(angle),),
+            "direction_start": tuple(float(x) for x in n0),
+            "turn_axis": tuple(float(x) for x in w),  # n1 - (n0 . n1) n0, normalised
+        }
+        position, direction = self._functions(self._coefficients)
         super().__init__(
             position=position,
             direction=direction,
             name="point-to-point",
             check_times=np.linspace(0.0, t_start + duration + 1.0, 41),
         )
+
+    def _functions(self, c: Mapping[str, Any]) -> tuple[TimeFunction, TimeFunction]:
+        p0, dp, n0, w = c["start"], c["move"], c["direction_start"], c["turn_axis"]
+        t_start, duration, angle = c["t_start"][0], c["duration"][0], c["angle"][0]
+        order = self._order
+
+        def s_of(t: Any) -> Any:
+            return smoothstep((t - t_start) / duration, order)
+
+        def position(t: Any) -> list[Any]:
+            s = s_of(t)
+            return [p0[j] + s * dp[j] for j in range(3)]
+
+        def direction(t: Any) -> list[Any]:
+            phi = angle * s_of(t)
+            c, sn = np.cos(phi), np.sin(phi)
+            return [c * n0[j] + sn * w[j] for j in range(3)]
+
+        return position, direction
+
+    def coefficients(self) -> dict[str, tuple[float, ...]]:
+        return dict(self._coefficients)
+
+    def structure(self) -> Hashable:
+        return ("point-to-point", self._order)
+
+    def with_coefficients(self, values: Mapping[str, Any]) -> PoseReference:
+        return self._unchecked(*self._functions(values))
 
     def describe(self) -> dict[str, Any]:
         return dict(self._describe)

@@ -9,8 +9,10 @@ the same way (theory §8.1-§8.2), and everything else is shared.
 
 from __future__ import annotations
 
+import threading
 import warnings
-from collections.abc import Mapping
+from collections.abc import Hashable, Mapping
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -20,10 +22,12 @@ from ..params import Gains, SystemParams
 from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR_SIZE, check_number, check_vector, pair
 from .errors import IllPosedError, NonFiniteError, ThrottleUndefinedError
-from .graphs import ControllerGraphs, build_graphs
+from .graphs import ControllerGraphs, Numbers, build_graphs, number_values, symbolic_numbers
 from .wellposedness import WellPosedness, well_posedness
 
-__all__ = ["Controller", "PAPER_FD_STEP", "DOMAIN_TOLERANCE", "WellPosednessWarning"]
+__all__ = [
+    "Controller", "PAPER_FD_STEP", "DOMAIN_TOLERANCE", "WellPosednessWarning", "Parametric",
+]  # fmt: skip
 
 #: Step ``h`` of the authors' finite differences (theory §8.2), s.
 PAPER_FD_STEP = 1e-3
@@ -44,6 +48,27 @@ MARGIN_N_DOT_R = slice(0, 2)
 MARGIN_T_CL = slice(2, 4)
 MARGIN_UCL = slice(4, 6)
 MARGIN_FORCES = slice(2, 6)
+
+
+@dataclass(frozen=True)
+class Parametric:
+    """A controller's graphs with its numbers as inputs (one compile per structure).
+
+    ``graphs`` are built on ``numbers`` (the fields of the parameters and gains, the
+    reference's coefficients, as CasADi symbols: :func:`~tetherbar.control.graphs.
+    symbolic_numbers`); every controller of one ``structure`` shares them, and ``values`` are
+    this controller's numbers in the order of ``numbers.symbols``.
+    """
+
+    graphs: ControllerGraphs
+    numbers: Numbers
+    values: NDArray[np.float64]
+    structure: Hashable
+
+
+#: The parametric graphs of each structure built in this process (a few per program).
+_STRUCTURES: dict[Hashable, tuple[ControllerGraphs, Numbers]] = {}
+_STRUCTURES_LOCK = threading.Lock()
 
 
 class Controller:
@@ -143,6 +168,32 @@ class Controller:
         )
         self.compiled = bool(compiled)
         self._fast = self.graphs.fast_functions(("vehicle", "ucl_checked") if self.compiled else ())
+
+    def parametric(self) -> Parametric | None:
+        """The law's graphs with the numbers of the parameters, the gains and the reference as
+        inputs, shared by every controller of the same structure (mode, throttle, paper
+        mode's ``fd_step``, the backstepping switches, the reference's class and discrete
+        choices); None for a reference without coefficients (a custom one)."""
+        found = number_values(self.params, self.gains, self.reference)
+        if found is None:
+            return None
+        values, layout = found
+        structure = (
+            self.mode, self.throttle, self.fd_step if self.mode == "paper" else None,
+            self.backstepping_q, self.backstepping_zeta, layout,
+        )  # fmt: skip
+        with _STRUCTURES_LOCK:
+            built = _STRUCTURES.get(structure)
+            if built is None:
+                numbers = symbolic_numbers(self.params, self.gains, self.reference)
+                assert numbers is not None and numbers.structure == layout
+                graphs = build_graphs(
+                    numbers.params, numbers.gains, numbers.reference, exact=self.mode == "exact",
+                    fd_step=self.fd_step, throttle=self.throttle,
+                    backstepping_q=self.backstepping_q, backstepping_zeta=self.backstepping_zeta,
+                )  # fmt: skip
+                built = _STRUCTURES[structure] = (graphs, numbers)
+        return Parametric(built[0], built[1], values, structure)
 
     # ------------------------------------------------------------------------------------
     # evaluation

@@ -17,11 +17,13 @@ differences are taken the same way (theory §8.1-§8.2), and everything else is 
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Hashable, Iterable, Iterator
 from dataclasses import dataclass, fields
 from typing import Any
 
 import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
 
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
@@ -44,6 +46,10 @@ __all__ = [
     "build_step4",
     "build_equilibrium",
     "build_diagnostics",
+    "Numbers",
+    "symbolic_numbers",
+    "number_values",
+    "symbolic_copy",
 ]
 
 Sym = Any
@@ -53,6 +59,92 @@ DIAGNOSTIC_NAMES = (
     "V", "W", "T_cl", "T_cl_norm", "nc", "rc", "T_cmd", "tensions", "n_dot_r", "e_p",
     "cos_theta", "cos_gamma", "U", "omega_r", "ucl", "omega_cl", "a_cl", "tau_cl", "ucl_dot",
 )  # fmt: skip
+
+
+def _function(
+    name: str, ins: list[Sym], outs: list[Sym], names_in: list[str], names_out: list[str]
+) -> ca.Function:
+    """A graph of the law. Its numbers may be CasADi symbols (:func:`symbolic_numbers`): the
+    graph is then only composed into a closed loop whose inputs they are, never evaluated
+    (CasADi refuses to evaluate a function with free symbols, so a slip cannot go unnoticed;
+    :func:`build_graphs` checks that graphs of numbers have none)."""
+    return ca.Function(name, ins, outs, names_in, names_out, {"allow_free": True})
+
+
+def symbolic_copy(obj: Any, prefix: str) -> tuple[Any, list[Sym], list[float], list[str]]:
+    """A copy of the frozen dataclass ``obj`` (:class:`SystemParams`, :class:`Gains`) with a
+    CasADi symbol in every field, built without its checks (the numbers were checked in
+    ``obj``); with the symbols, the values and the names ``prefix.field``, in field order."""
+    copy = object.__new__(type(obj))
+    syms, values, names = [], [], []
+    for f in fields(obj):
+        name = f"{prefix}.{f.name}"
+        sym = ca.SX.sym(name)
+        object.__setattr__(copy, f.name, sym)
+        syms.append(sym)
+        values.append(float(getattr(obj, f.name)))
+        names.append(name)
+    return copy, syms, values, names
+
+
+@dataclass(frozen=True)
+class Numbers:
+    """The numbers of a controller's graphs as CasADi symbols: the graphs built on
+    ``params``, ``gains`` and ``reference`` take them as the input ``symbols`` (one compile per
+    structure), whose value for the numeric objects is ``values``."""
+
+    params: SystemParams
+    gains: Gains
+    reference: PoseReference
+    symbols: Sym
+    values: NDArray[np.float64]
+    names: tuple[str, ...]
+    #: the reference's structure (:meth:`~tetherbar.reference.PoseReference.structure`) and
+    #: the layout of ``symbols``
+    structure: Hashable
+
+
+def number_values(
+    params: SystemParams, gains: Gains, reference: PoseReference
+) -> tuple[NDArray[np.float64], Hashable] | None:
+    """The values of :func:`symbolic_numbers`'s symbols and the structure, without building
+    them (None for a reference without coefficients)."""
+    coefficients = reference.coefficients()
+    if coefficients is None:
+        return None
+    values = [float(getattr(params, f.name)) for f in fields(params)]
+    values += [float(getattr(gains, f.name)) for f in fields(gains)]
+    layout = [f"params.{f.name}" for f in fields(params)]
+    layout += [f"gains.{f.name}" for f in fields(gains)]
+    for key, numbers in coefficients.items():
+        values += [float(x) for x in numbers]
+        layout += [f"reference.{key}[{i}]" for i in range(len(numbers))]
+    return np.array(values), (tuple(layout), reference.structure())
+
+
+def symbolic_numbers(
+    params: SystemParams, gains: Gains, reference: PoseReference, prefix: str = ""
+) -> Numbers | None:
+    """The fields of ``params`` and ``gains`` and the reference's coefficients as symbols, or
+    None when the reference has no coefficients (a custom reference)."""
+    coefficients = reference.coefficients()
+    if coefficients is None:
+        return None
+    sym_params, p_syms, values, names = symbolic_copy(params, prefix + "params")
+    sym_gains, g_syms, g_values, g_names = symbolic_copy(gains, prefix + "gains")
+    values, names = values + g_values, names + g_names
+    ref_syms = {}
+    for key, numbers in coefficients.items():
+        name = f"{prefix}reference.{key}"
+        ref_syms[key] = ca.SX.sym(name, len(numbers))
+        values += [float(x) for x in numbers]
+        names += [f"{name}[{i}]" for i in range(len(numbers))]
+    symbols = ca.vertcat(*p_syms, *g_syms, *ref_syms.values())
+    return Numbers(
+        params=sym_params, gains=sym_gains, reference=reference.with_coefficients(ref_syms),
+        symbols=symbols, values=np.array(values), names=tuple(names),
+        structure=(tuple(n.removeprefix(prefix) for n in names), reference.structure()),
+    )  # fmt: skip
 
 
 class GraphRecord:
@@ -148,7 +240,7 @@ def build_step1(params: SystemParams, gains: Gains, reference: PoseReference) ->
     tau_cl = bounded.attitude_law(G, n, omega, ref["n"], omega_d, tau_d)
     V_th, dVth_dw, W_th = bounded.attitude_lyapunov(G, n, omega, ref["n"], omega_d)
     u1, u2 = bounded.desired_cable_forces(P, G, n, a_cl, tau_cl)
-    return ca.Function(
+    return _function(
         "step1",
         [t, x1],
         [u1, u2, G.k_xi * V_xi + G.k_theta * V_th, G.k_xi * W_xi + G.k_theta * W_th,
@@ -219,7 +311,7 @@ def build_cascade(
     W2 = s1["W1"] + W2_terms[0] + W2_terms[1]
     V3 = V2 + V3_terms[0] + V3_terms[1]
     W3 = W2 + W3_terms[0] + W3_terms[1]
-    return ca.Function(
+    return _function(
         "cascade",
         [t, x],
         [ca.vertcat(*T_cmd), ca.vertcat(*tau_cl_cables), ca.vertcat(*omega_cl),
@@ -241,13 +333,13 @@ def build_fully_actuated(
     z = ca.SX.sym("z", Z_SIZE)
     cz = cascade(t=t, x=cascade_sym.to_cascade(P, z))
     ucl = cascade_sym.input_map(P, z, cz["T"], cz["tau"])
-    ucl_fn = ca.Function("ucl", [t, z], [ucl], ["t", "z"], ["ucl"])
+    ucl_fn = _function("ucl", [t, z], [ucl], ["t", "z"], ["ucl"])
     s1_of_z = step1(t=t, x1=cascade_sym.to_cascade(P, z)[X.x1])
-    ucl_checked = ca.Function(
+    ucl_checked = _function(
         "ucl_checked", [t, z], [ucl, ca.vertcat(norm(s1_of_z["u1"]), norm(s1_of_z["u2"]))],
         ["t", "z"], ["ucl", "T_cl_norm"],
     )  # fmt: skip
-    loop = ca.Function(
+    loop = _function(
         "fully_actuated_loop", [t, z], [dyn.vector_field(P, z, ucl)], ["t", "z"], ["z_dot"]
     )
     return ucl_fn, ucl_checked, loop
@@ -313,11 +405,11 @@ def build_step4(
     T_cl_norm = ca.vertcat(norm(s1z["u1"]), norm(s1z["u2"]))
     ucl_norm = ca.vertcat(norm(ucls[0]), norm(ucls[1]))
     margins = ca.vertcat(*n_dot_r, T_cl_norm, ucl_norm)
-    vehicle_fn = ca.Function(
+    vehicle_fn = _function(
         "vehicle", [t, zb], [U_vec, omega_r_vec, margins],
         ["t", "zbar"], ["U", "omega_r", "margins"],
     )  # fmt: skip
-    lyapunov = ca.Function("lyapunov", [t, zb], [V, W], ["t", "zbar"], ["V", "W"])
+    lyapunov = _function("lyapunov", [t, zb], [V, W], ["t", "zbar"], ["V", "W"])
     expressions = Step4Expressions(
         t=t, zbar=zb, V=V, W=W, s1z=s1z, cz=cz, rcs=rcs, n_dot_r=n_dot_r, U=U_vec,
         omega_r=omega_r_vec, ucl=ucl, ucl_dot=ucl_dot, T_cl=T_cl, T_cl_norm=T_cl_norm,
@@ -341,7 +433,7 @@ def build_equilibrium(
     ucl_star = ucl_fn(t, z_star)
     u1_star, u2_star = pair(ucl_star)
     r_star = ca.vertcat(nrm(u1_star), nrm(u2_star))
-    return ca.Function(
+    return _function(
         "equilibrium", [t], [ca.vertcat(z_star, r_star), ucl_star], ["t"],
         ["zbar_star", "ucl_star"],
     )  # fmt: skip
@@ -376,9 +468,7 @@ def build_diagnostics(step4: Step4Expressions, equilibrium: ca.Function) -> ca.F
         "ucl_dot": step4.ucl_dot,
     }
     assert tuple(diag_out) == DIAGNOSTIC_NAMES
-    return ca.Function(
-        "diagnostics", [t, zb], list(diag_out.values()), ["t", "zbar"], list(diag_out)
-    )
+    return _function("diagnostics", [t, zb], list(diag_out.values()), ["t", "zbar"], list(diag_out))
 
 
 def build_graphs(
@@ -403,7 +493,7 @@ def build_graphs(
         backstepping_zeta=backstepping_zeta,
     )  # fmt: skip
     equilibrium = build_equilibrium(params, reference, step1, ucl)
-    return ControllerGraphs(
+    graphs = ControllerGraphs(
         step1=step1,
         cascade=cascade,
         ucl=ucl,
@@ -414,3 +504,8 @@ def build_graphs(
         equilibrium=equilibrium,
         diagnostics=build_diagnostics(step4, equilibrium),
     )
+    if not isinstance(params.m, ca.SX):  # graphs of numbers: nothing may be left free
+        free = [name for name, f in graphs.items() if f.has_free()]
+        if free:
+            raise AssertionError(f"graphs of numbers with free symbols: {free}")
+    return graphs

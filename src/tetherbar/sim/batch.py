@@ -36,7 +36,7 @@ from ..symbolic.backend import compile_function
 from ..symbolic.dynamics import constraint_residual
 from .compiled import evaluate_samples, fast_loop
 from .events import Supervision
-from .loops import Loop, closed_loop, sample_outputs
+from .loops import Loop, closed_loop, parametric_loop, sample_outputs
 from .margins import MARGIN_NAMES
 from .metrics import METRICS
 from .protocol import PlantSpec, VehicleController, cached
@@ -340,7 +340,8 @@ def _plan(plant: SystemParams, ctrl: Any, t_final: float, options: dict[str, Any
     if args.engine != "compiled" or args.plant_kind != "loop" or args.method != "DOP853":
         return None
     loop = closed_loop(ctrl, plant, "vehicle")
-    fast = fast_loop(ctrl, ("loop", plant, "vehicle"), loop.rhs, loop.monitor, args)
+    fast = fast_loop(ctrl, ("loop", plant, "vehicle"), loop.rhs, loop.monitor, args,
+                     parametric=lambda: parametric_loop(ctrl, plant, "vehicle"))  # fmt: skip
     if fast is None:  # no compiler: simulate's fallback, and its one warning
         return None
     metrics = cached(ctrl, "batch-metrics", plant, lambda: metrics_function(ctrl, plant, loop))

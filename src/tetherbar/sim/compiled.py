@@ -32,6 +32,8 @@ import ctypes
 import functools
 import math
 import platform
+import threading
+from collections.abc import Callable, Hashable
 from importlib import resources
 from typing import Any
 
@@ -44,7 +46,7 @@ from .margins import THRESHOLDS
 from .protocol import cached
 
 __all__ = [
-    "CompileError", "CompiledLoop", "CompiledRun", "DenseStep", "Code", "fast_loop",
+    "CompileError", "CompiledLoop", "BoundLoop", "CompiledRun", "DenseStep", "Code", "fast_loop",
     "evaluate_samples",
 ]  # fmt: skip
 
@@ -111,6 +113,7 @@ class _State(ctypes.Structure):
         ("watch_y", ctypes.c_void_p),
         ("w", ctypes.c_void_p),
         ("iw", ctypes.c_void_p),
+        ("p", ctypes.c_void_p),
     ]
 
 
@@ -139,6 +142,7 @@ def _source(rhs: ca.Function, monitor: ca.Function) -> str:
     sizes = {
         "TB_N": rhs.nnz_in(1),
         "TB_NM": monitor.nnz_out(0),
+        "TB_NP": rhs.nnz_in(2) if rhs.n_in() > 2 else 0,
         "TB_SZ_ARG": max(rhs.sz_arg(), monitor.sz_arg()),
         "TB_SZ_RES": max(rhs.sz_res(), monitor.sz_res()),
     }
@@ -163,12 +167,14 @@ def _shared_subexpressions(fn: ca.Function) -> ca.Function:
 
 
 def _check_signature(fn: ca.Function, what: str) -> None:
-    if fn.n_in() != 2 or fn.nnz_in(0) != 1 or fn.n_out() < 1:
-        raise ValueError(f"{what} must be a CasADi Function of (t, s), got {fn!s:.80}")
+    if fn.n_in() not in (2, 3) or fn.nnz_in(0) != 1 or fn.n_out() < 1:
+        raise ValueError(f"{what} must be a CasADi Function of (t, s) or (t, s, p), got "
+                         f"{fn!s:.80}")  # fmt: skip
 
 
 class CompiledLoop:
-    """``rhs`` and ``monitor`` (CasADi Functions of ``(t, s)``) compiled with the DOP853 driver.
+    """``rhs`` and ``monitor`` (CasADi Functions of ``(t, s)``, or both of ``(t, s, p)``: ``p``
+    the loop's numbers, passed to :meth:`start`) compiled with the DOP853 driver.
 
     Raises
     ------
@@ -191,6 +197,15 @@ class CompiledLoop:
             raise ValueError(
                 f"rhs and monitor must take and return states of one size, got rhs "
                 f"{rhs!s:.80} and monitor {monitor!s:.80}"
+            )
+        #: the size of the input ``p`` (0: functions of ``(t, s)``)
+        self.n_params = int(rhs.nnz_in(2)) if rhs.n_in() > 2 else 0
+        if monitor.n_in() != rhs.n_in() or (
+            self.n_params and int(monitor.nnz_in(2)) != self.n_params
+        ):
+            raise ValueError(
+                f"rhs and monitor must take the same inputs, got rhs {rhs!s:.80} and monitor "
+                f"{monitor!s:.80}"
             )
         rhs, monitor = _shared_subexpressions(rhs), _shared_subexpressions(monitor)
         source = _source(rhs, monitor)
@@ -226,10 +241,30 @@ class CompiledLoop:
         max_steps: int | None,
         default_steps: int,
         steps_per_second: float,
+        p: NDArray[np.float64] | None = None,
     ) -> CompiledRun:
-        """A run from ``(0, s0)`` to ``t_final``, sampled on ``grid`` (``grid[0] = 0``)."""
+        """A run from ``(0, s0)`` to ``t_final``, sampled on ``grid`` (``grid[0] = 0``), with
+        the loop's numbers ``p`` (:attr:`n_params` of them; None for none)."""
         return CompiledRun(self, s0, t_final, grid, rtol, atol, max_step, max_steps,
-                           default_steps, steps_per_second)  # fmt: skip
+                           default_steps, steps_per_second, p)  # fmt: skip
+
+
+class BoundLoop:
+    """A :class:`CompiledLoop` of ``(t, s, p)`` with the numbers ``p`` of one controller and
+    plant: what :func:`fast_loop` hands to the solver, with :class:`CompiledLoop`'s
+    :meth:`start` (the loop itself is shared by every controller of its structure)."""
+
+    def __init__(self, loop: CompiledLoop, p: NDArray[np.float64]) -> None:
+        p = np.ascontiguousarray(p, dtype=float)
+        if p.shape != (loop.n_params,):
+            raise ValueError(f"p must have {loop.n_params} numbers, got shape {p.shape}")
+        self.loop, self.p = loop, p
+        self.size, self.n_margins = loop.size, loop.n_margins
+
+    def start(self, s0: NDArray[np.float64], t_final: float, grid: NDArray[np.float64],
+              **options: Any) -> CompiledRun:  # fmt: skip
+        """:meth:`CompiledLoop.start` with this loop's numbers."""
+        return self.loop.start(s0, t_final, grid, p=self.p, **options)
 
 
 class CompiledRun:
@@ -247,9 +282,18 @@ class CompiledRun:
         max_steps: int | None,
         default_steps: int,
         steps_per_second: float,
+        p: NDArray[np.float64] | None = None,
     ) -> None:
         n = loop.size
         self._loop = loop
+        if loop.n_params:
+            if p is None or np.shape(p) != (loop.n_params,):
+                raise ValueError(
+                    f"p must have {loop.n_params} numbers, got {None if p is None else np.shape(p)}"
+                )
+            self.p = np.array(p, dtype=float)  # owned: the C code reads it at every call
+        else:
+            self.p = np.zeros(1)
         self.grid = np.ascontiguousarray(grid, dtype=float)
         self.samples = np.empty((len(self.grid), n))
         self.samples[0] = s0
@@ -272,7 +316,8 @@ class CompiledRun:
         st.t = st.t_old = 0.0
         for name, arr in (("grid", self.grid), ("samples", self.samples), ("y", self.y),
                           ("y_old", self.y_old), ("F", self.F), ("margins", self.margins),
-                          ("watch_y", self.watch_y), *self._scratch.items()):  # fmt: skip
+                          ("watch_y", self.watch_y), ("p", self.p),
+                          *self._scratch.items()):  # fmt: skip
             setattr(st, name, arr.ctypes.data)
         self._st = st
         self._ref = ctypes.byref(st)
@@ -350,24 +395,55 @@ class DenseStep:
         return y
 
 
+#: The compiled loops of ``(t, s, p)`` of this process, by structure (a few per program).
+_BY_STRUCTURE: dict[Hashable, CompiledLoop | CompileError] = {}
+_BY_STRUCTURE_LOCK = threading.Lock()
+#: How many libraries this process has built or loaded for :func:`fast_loop` (for tests).
+LOADS = {"count": 0}
+
+
+def _compiled(rhs: ca.Function, monitor: ca.Function) -> CompiledLoop | CompileError:
+    LOADS["count"] += 1
+    try:
+        return CompiledLoop(rhs, monitor)
+    except CompileError as exc:
+        return exc
+
+
 def fast_loop(
-    controller: Any, key: Any, rhs: ca.Function, monitor: ca.Function, args: Any
-) -> CompiledLoop | None:
+    controller: Any,
+    key: Any,
+    rhs: ca.Function,
+    monitor: ca.Function,
+    args: Any,
+    *,
+    parametric: Callable[[], Any] | None = None,
+) -> CompiledLoop | BoundLoop | None:
     """The compiled engine's loop of ``rhs`` and ``monitor`` if the run takes it
     (``args.engine == "compiled"``, as :func:`tetherbar.simulate` chose it), compiled once per
     controller and ``key`` (the plant's parameters and options), else None. Without a working
     compiler the default falls back to SciPy, once per controller and ``key``; an explicit
-    ``engine="compiled"`` raises RuntimeError."""
+    ``engine="compiled"`` raises RuntimeError.
+
+    With ``parametric``, a function called only when the run takes the compiled engine and
+    returning a loop whose numbers are an input (as :class:`tetherbar.sim.loops.ParametricLoop`:
+    ``rhs``, ``monitor`` of ``(t, s, p)``, ``values``, ``structure``) or None, its functions
+    are compiled instead, once per structure and process, and bound to its ``values``
+    (:class:`BoundLoop`): controllers and plants that differ only in their numbers share one
+    library; ``rhs`` and ``monitor`` are then unused.
+    """
     if args.engine != "compiled":
         return None
-
-    def build() -> CompiledLoop | CompileError:
-        try:
-            return CompiledLoop(rhs, monitor)
-        except CompileError as exc:
-            return exc
-
-    built = cached(controller, "compiled", key, build)
+    built: CompiledLoop | BoundLoop | CompileError
+    form = None if parametric is None else parametric()
+    if form is not None:
+        with _BY_STRUCTURE_LOCK:
+            loop = _BY_STRUCTURE.get(form.structure)
+            if loop is None:
+                loop = _BY_STRUCTURE[form.structure] = _compiled(form.rhs, form.monitor)
+        built = loop if isinstance(loop, CompileError) else BoundLoop(loop, form.values)
+    else:
+        built = cached(controller, "compiled", key, lambda: _compiled(rhs, monitor))
     if isinstance(built, CompileError):
         if args.engine_requested == "compiled":
             raise RuntimeError(f"engine = 'compiled': {built}; pass engine='scipy'") from built

@@ -11,8 +11,10 @@
  * NumPy's (BLAS), so results agree with SciPy's to rounding.
  *
  * The generated code defined before this file provides TB_N (state size), TB_NM (margins),
- * TB_RHS and TB_MONITOR (CasADi functions (t, s) -> s_dot and (t, s) -> margins) and
- * TB_SZ_ARG, TB_SZ_RES (their pointer-array sizes).
+ * TB_RHS and TB_MONITOR (CasADi functions (t, s) -> s_dot and (t, s) -> margins, or of
+ * (t, s, p) when TB_NP > 0: p the TB_NP numbers of the loop, the parameters, gains and
+ * reference coefficients, read from the field p), TB_SZ_ARG, TB_SZ_RES (their pointer-array
+ * sizes).
  *
  * tb_run advances from one accepted step to the next and returns (see TB_*) when the run ends,
  * when a margin is at or past its threshold at a step's end (the step's dense output is then in
@@ -62,6 +64,8 @@ typedef struct {
   /* the generated functions' work arrays */
   double *w;
   long long *iw;
+  /* the numbers of the loop (TB_NP of them; unused when TB_NP is 0) */
+  const double *p;
 } tb_dop853;
 
 #define TB_SAFETY 0.9
@@ -198,6 +202,9 @@ static int tb_fun(tb_dop853 *s, double t, const double *y, double *out) {
   casadi_real *res[TB_SZ_RES];
   arg[0] = &t;
   arg[1] = y;
+#if TB_NP > 0
+  arg[2] = s->p;
+#endif
   res[0] = out;
   s->nfev++;
   TB_RHS(arg, res, s->iw, s->w, 0);
@@ -219,6 +226,9 @@ static void tb_monitor(tb_dop853 *s, double t, const double *y) {
   casadi_real *res[TB_SZ_RES];
   arg[0] = &t;
   arg[1] = y;
+#if TB_NP > 0
+  arg[2] = s->p;
+#endif
   res[0] = s->margins;
   TB_MONITOR(arg, res, s->iw, s->w, 0);
 }

@@ -7,7 +7,9 @@ controller lives (:func:`tetherbar.sim.protocol.cached`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import threading
+from collections.abc import Hashable
+from dataclasses import dataclass, fields
 from typing import Any, Literal
 
 import casadi as ca
@@ -15,16 +17,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import Controller
+from ..control.graphs import ControllerGraphs, symbolic_copy
 from ..params import SystemParams
+from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z, pair
 from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.dynamics import constraint_residual as _constraint_residual
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
 from ..symbolic.dynamics import vector_field as _vector_field
-from .protocol import cached, graph
+from .protocol import cached
 
-__all__ = ["Loop", "LoopKind", "closed_loop", "sample_outputs"]
+__all__ = [
+    "Loop", "LoopKind", "ParametricLoop", "closed_loop", "parametric_loop", "sample_outputs",
+]  # fmt: skip
 
 LoopKind = Literal["vehicle", "fully_actuated"]
 
@@ -55,13 +61,23 @@ def closed_loop(controller: Controller, plant: SystemParams, kind: LoopKind) -> 
     return cached(controller, "loops", (plant, kind), lambda: _build(controller, plant, kind))
 
 
-def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
+def _functions(
+    graphs: ControllerGraphs,
+    reference: PoseReference,
+    plant: SystemParams,
+    kind: LoopKind,
+    extra: list[Any],
+) -> dict[str, ca.Function]:
+    """``rhs``, ``monitor``, ``sample`` and ``euler`` of the loop of ``graphs`` (on
+    ``reference``) and the model with parameters ``plant``; ``extra`` are further inputs
+    after ``(t, s)`` (the numbers' symbols of a parametric loop, input ``p``)."""
     t = ca.SX.sym("t")
     dt = ca.SX.sym("dt")
+    names = ["p"] if extra else []
     if kind == "vehicle":
         s = ca.SX.sym("zbar", ZBAR_SIZE)
         z = s[ZBAR.z]
-        d = graph(controller, "diagnostics")(t=t, zbar=s)
+        d = graphs.diagnostics(t=t, zbar=s)
         u = ca.vertcat(d["U"][0] * s[ZBAR.r1], d["U"][1] * s[ZBAR.r2])
         om1, om2 = pair(d["omega_r"])
         s_dot = ca.vertcat(
@@ -78,12 +94,12 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
     else:
         s = ca.SX.sym("z", Z_SIZE)
         z = s
-        u = graph(controller, "ucl")(t, z)
+        u = graphs.ucl(t, z)
         s_dot = _vector_field(plant, z, u)
         lyap_zbar = ca.vertcat(z, ca.DM([0, 0, 1, 0, 0, 1]))
-        lyap = graph(controller, "lyapunov")(t=t, zbar=lyap_zbar)  # V1..V3 do not depend on r_i
+        lyap = graphs.lyapunov(t=t, zbar=lyap_zbar)  # V1..V3 do not depend on r_i
         x1 = ca.vertcat(z[Z.p], z[Z.v], z[Z.n], z[Z.omega])
-        s1 = graph(controller, "step1")(t=t, x1=x1)
+        s1 = graphs.step1(t=t, x1=x1)
         T_cl_norm = ca.vertcat(ca.norm_2(s1["u1"]), ca.norm_2(s1["u2"]))
         margins_dom = ca.DM([1.0, 1.0])
         outputs = {
@@ -95,30 +111,80 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
     monitor = ca.vertcat(tensions, margins_dom, T_cl_norm, ucl_norm)
     outputs["tensions"] = tensions
     # the reference the law reads, checked at every sample (construction checks a few times)
-    outputs["ref_p"] = controller.reference.position(t)
-    outputs["ref_n"] = controller.reference.direction(t)
+    outputs["ref_p"] = reference.position(t)
+    outputs["ref_n"] = reference.direction(t)
     residual = _constraint_residual(plant, s)
     outputs["drift"] = ca.mmax(ca.fabs(residual))
-    rhs = ca.Function("rhs", [t, s], [s_dot], ["t", "s"], ["s_dot"])
-    monitor_fn = ca.Function("monitor", [t, s], [monitor], ["t", "s"], ["margins"])
-    sample = ca.Function("sample", [t, s], list(outputs.values()), ["t", "s"], list(outputs))
+    ins, in_names = [t, s, *extra], ["t", "s", *names]
     s_next = _project(plant, s + dt * s_dot)
     # the samples' outputs are evaluated afterwards, mapped over all of them (``sample``)
-    euler = ca.Function(
-        "euler", [t, s, dt], [s_next, monitor], ["t", "s", "dt"], ["s_next", "margins"]
-    )
+    return {
+        "rhs": ca.Function("rhs", ins, [s_dot], in_names, ["s_dot"]),
+        "monitor": ca.Function("monitor", ins, [monitor], in_names, ["margins"]),
+        "sample": ca.Function("sample", ins, list(outputs.values()), in_names, list(outputs)),
+        "euler": ca.Function(
+            "euler", [t, s, dt, *extra], [s_next, monitor], ["t", "s", "dt", *names],
+            ["s_next", "margins"],
+        ),
+    }  # fmt: skip
+
+
+def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
+    fns = _functions(controller.graphs, controller.reference, plant, kind, [])
     fast = compile_function if controller.compiled else (lambda fn: fn)
     return Loop(
         kind=kind,
-        size=int(s.shape[0]),
-        rhs=rhs,
-        monitor=monitor_fn,
-        sample=fast(sample),
-        euler=euler,
-        fast_rhs=FastFunction(fast(rhs)),
-        fast_monitor=FastFunction(fast(monitor_fn)),
-        fast_euler=FastFunction(fast(euler)),
+        size=int(fns["rhs"].nnz_in(1)),
+        rhs=fns["rhs"],
+        monitor=fns["monitor"],
+        sample=fast(fns["sample"]),
+        euler=fns["euler"],
+        fast_rhs=FastFunction(fast(fns["rhs"])),
+        fast_monitor=FastFunction(fast(fns["monitor"])),
+        fast_euler=FastFunction(fast(fns["euler"])),
     )
+
+
+@dataclass(frozen=True)
+class ParametricLoop:
+    """A closed loop whose numbers are an input: ``rhs(t, s, p)``, ``monitor(t, s, p)``,
+    ``sample(t, s, p)``, ``euler(t, s, dt, p)``, shared by every (controller, plant) of one
+    ``structure``; ``values`` is ``p`` for this controller and plant (the controller's
+    :meth:`~tetherbar.Controller.parametric` values, then the plant's fields)."""
+
+    rhs: ca.Function
+    monitor: ca.Function
+    sample: ca.Function
+    euler: ca.Function
+    values: NDArray[np.float64]
+    structure: Hashable
+
+
+#: The parametric loops built in this process, by structure.
+_PARAMETRIC: dict[Hashable, dict[str, ca.Function]] = {}
+_PARAMETRIC_LOCK = threading.Lock()
+
+
+def parametric_loop(
+    controller: Controller, plant: SystemParams, kind: LoopKind
+) -> ParametricLoop | None:
+    """The closed loop of ``controller`` on the model with parameters ``plant``, with every
+    number an input (:class:`ParametricLoop`), or None when the controller has no parametric
+    form (a custom reference: :meth:`tetherbar.Controller.parametric`)."""
+    par = controller.parametric()
+    if par is None:
+        return None
+    structure = ("loop", kind, par.structure)
+    with _PARAMETRIC_LOCK:
+        fns = _PARAMETRIC.get(structure)
+        if fns is None:
+            sym_plant, plant_syms, _, _ = symbolic_copy(plant, "plant")
+            p = ca.vertcat(par.numbers.symbols, *plant_syms)
+            fns = _functions(par.graphs, par.numbers.reference, sym_plant, kind, [p])
+            _PARAMETRIC[structure] = fns
+    plant_values = [float(getattr(plant, f.name)) for f in fields(plant)]
+    values = np.concatenate([par.values, plant_values])
+    return ParametricLoop(**fns, values=values, structure=structure)
 
 
 def sample_outputs(

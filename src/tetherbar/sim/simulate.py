@@ -38,7 +38,7 @@ from .compiled import evaluate_samples, fast_loop
 from .events import MAX_SAMPLES, Budget, Probe, Supervision, vehicle_stages
 from .generic import CallablePlant
 from .hybrid import HybridPlant
-from .loops import Loop, LoopKind, closed_loop, sample_outputs
+from .loops import Loop, LoopKind, closed_loop, parametric_loop, sample_outputs
 from .plant import PlantOptions, initial_extended_state, plant_functions
 from .protocol import Plant, PlantSpec, VehicleController, cached, graph, is_symbolic
 from .result import THRUST_LIMIT_ADVICE, THRUST_ZERO_ADVICE, SimulationResult, Status, assemble
@@ -520,7 +520,8 @@ class IdealPlant:
             run = Euler(args.dt).integrate(loop, s0, args.t_final, supervision)
         else:
             fast = fast_loop(controller, ("loop", self.params, self.kind), loop.rhs,
-                             loop.monitor, args)  # fmt: skip
+                             loop.monitor, args, parametric=lambda: parametric_loop(
+                                 controller, self.params, self.kind))  # fmt: skip
             run = args.adaptive().integrate(
                 loop.fast_rhs, loop.fast_monitor, s0, args.t_final, supervision, fast
             )

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from scipy.integrate import DOP853, RK45, Radau
 
 from ..state import ZBAR_SIZE
-from .compiled import TOO_SMALL_STEP, Code, CompiledLoop
+from .compiled import TOO_SMALL_STEP, BoundLoop, Code, CompiledLoop
 from .events import (
     DEFAULT_STEPS,
     STEPS_PER_SECOND,
@@ -144,7 +144,7 @@ class Adaptive:
         s0: NDArray[np.float64],
         t_final: float,
         supervision: Supervision,
-        compiled: CompiledLoop | None = None,
+        compiled: CompiledLoop | BoundLoop | None = None,
     ) -> Integration:
         """Integrate ``s' = rhs(t, s)[0]`` from ``s0``, watching ``monitor(t, s)[0]`` (the
         margins of :data:`tetherbar.sim.margins.MARGINS`, the first ones or all).
@@ -343,7 +343,7 @@ CHUNK_STEPS, CHUNK_TIME, INTERRUPT_STEPS = 500, 0.5, 5000
 
 
 def _adaptive_compiled(
-    loop: CompiledLoop,
+    loop: CompiledLoop | BoundLoop,
     monitor: Fn,
     s0: NDArray[np.float64],
     t_final: float,
