@@ -1,7 +1,17 @@
-"""Controller call latency and closed-loop run time (issue 3's targets). Prints figures.
+"""Every benchmark of the project, each figure beside its reference path in the same run.
 
 Run: ``make bench`` (or ``.venv/bin/python benchmarks/run_all.py``). Each figure is the median
 of several repetitions; compiled figures exclude the one-time compilation (cached on disk).
+The first table times the point-mass controller and its runs on three paths, in one process:
+
+- interpreted: ``compiled=False`` (CasADi's virtual machine), SciPy's DOP853 in Python;
+- compiled, SciPy path: ``compiled=True``, ``engine="scipy"`` (the reference integrator);
+- compiled engine: ``compiled=True``, the default engine (DOP853 in C with the closed loop).
+
+Then where the time goes: the public ``vehicle_command`` from Python against the compiled
+function alone (CasADi's buffer call, no argument copies) and one evaluation of the closed loop
+inside the compiled engine; SciPy's own stepping per accepted step (the SciPy path's
+integration time less its evaluations of the compiled right-hand side, over its steps).
 """
 
 from __future__ import annotations
@@ -10,15 +20,16 @@ import os
 import platform
 import statistics
 import time
+from typing import Any
 
 import fast_path
 import mujoco_rigid
-import numpy as np
 import rotorpy_crosscheck
 import torque_controller
 from _machine import cpu_model
 
 import tetherbar as tb
+from tetherbar.sim.loops import closed_loop
 
 
 def machine() -> str:
@@ -26,7 +37,7 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
-def per_call_us(fn, *args, n: int = 2000) -> float:
+def per_call_us(fn: Any, *args: Any, n: int = 2000) -> float:
     fn(*args)
     reps = []
     for _ in range(5):
@@ -37,14 +48,16 @@ def per_call_us(fn, *args, n: int = 2000) -> float:
     return statistics.median(reps)
 
 
-def run_s(setup, compiled: bool, **kw) -> tuple[float, tb.SimulationResult]:
-    ctrl = tb.Controller(setup.params, setup.gains, setup.reference, mode=setup.mode,
-                         compiled=compiled)  # fmt: skip
-    tb.simulate(setup.params, ctrl, setup.zbar0, min(setup.t_final, 0.5), **kw)  # build, cache
-    walls = []
+def run_s(setup: Any, ctrl: tb.Controller, **kw: Any) -> tuple[float, tb.SimulationResult]:
+    """The median wall time of three runs of ``setup`` (after one short run that builds and
+    loads everything), and the last result."""
+    tb.simulate(setup.params, ctrl, setup.zbar0, min(setup.t_final, 0.5), **kw)
+    walls, res = [], None
     for _ in range(3):
+        t0 = time.perf_counter()
         res = tb.simulate(setup.params, ctrl, setup.zbar0, setup.t_final, **kw)
-        walls.append(res.wall_time_s)
+        walls.append(time.perf_counter() - t0)
+    assert res is not None
     return statistics.median(walls), res
 
 
@@ -53,29 +66,55 @@ def main() -> None:
     exact = tb.paper.setup("exact")
     paper = tb.paper.setup("paper")
     zbar = exact.zbar0
-    print("\n| figure | interpreted | compiled | target |\n|---|---|---|---|")
-    for name, target in (("fully_actuated", "40 us"), ("vehicle_command", "100 us")):
-        vals = []
-        for compiled in (False, True):
-            ctrl = tb.Controller(exact.params, exact.gains, exact.reference, compiled=compiled)
-            fn = getattr(ctrl, name)
-            vals.append(per_call_us(fn, 0.1, zbar[:24] if name == "fully_actuated" else zbar))
-        print(f"| `{name}` per call, exact mode (us) | {vals[0]:.1f} | {vals[1]:.1f} | {target} |")
-    for label, setup, kw, target in (
-        ("paper-fig4 run, 1300 Euler steps (s)", paper, {}, "0.15 s"),
-        ("paper circle, exact mode, 30 s, rtol 1e-8 (s)", exact, {"rtol": 1e-8, "atol": 1e-8},
-         "0.5 s"),
-        ("paper circle, exact mode, 30 s, rtol 1e-10 (default) (s)", exact, {}, ""),
-    ):  # fmt: skip
-        vals = []
-        for compiled in (False, True):
-            wall, res = run_s(setup, compiled, **kw)
-            vals.append(wall)
-        rtf = res.t[-1] / vals[1]
-        nfev = res.stats.get("nfev", res.stats.get("steps"))
-        print(f"| {label} | {vals[0]:.3f} | {vals[1]:.3f} (real-time x{rtf:.0f}) | {target} |"
-              f"  <!-- {nfev} evaluations -->")  # fmt: skip
-    _ = np
+
+    def controller(setup: Any, compiled: bool) -> tb.Controller:
+        return tb.Controller(setup.params, setup.gains, setup.reference, mode=setup.mode,
+                             compiled=compiled)  # fmt: skip
+
+    interp, comp = controller(exact, False), controller(exact, True)
+    print("\n## the point-mass controller\n")
+    print("| per call from Python | interpreted | compiled | ratio |\n|---|---|---|---|")
+    for name in ("fully_actuated", "vehicle_command"):
+        arg = zbar[:24] if name == "fully_actuated" else zbar
+        a, b = (per_call_us(getattr(c, name), 0.1, arg) for c in (interp, comp))
+        print(f"| `{name}`, exact mode (us) | {a:.1f} | {b:.1f} | x{a / b:.1f} |")
+    fast = comp._fast["vehicle"]
+    fast(0.1, zbar)
+    alone = per_call_us(fast._trigger)
+    print(f"| the compiled vehicle function alone (CasADi's buffer call, us) | | {alone:.2f} | |")
+
+    print(
+        "\n| run (wall time, s) | interpreted | compiled, SciPy path | compiled engine "
+        "| compiled engine vs SciPy path | target |\n|---|---|---|---|---|---|"
+    )
+    paper_i, paper_c = controller(paper, False), controller(paper, True)
+    a, _ = run_s(paper, paper_i)
+    b, _ = run_s(paper, paper_c)
+    print(f"| paper-fig4, 1300 Euler steps | {a:.3f} | {b:.3f} | (Euler: no engine) | | 0.15 |")
+    scipy_run = None
+    for label, kw, target in (
+        ("paper circle, exact, 30 s, rtol 1e-8", {"rtol": 1e-8, "atol": 1e-8}, "0.5"),
+        ("paper circle, exact, 30 s, rtol 1e-10 (default)", {}, "0.03"),
+    ):
+        a, _ = run_s(exact, interp, **kw)
+        b, scipy_run = run_s(exact, comp, engine="scipy", **kw)
+        c, res = run_s(exact, comp, engine="compiled", **kw)
+        print(
+            f"| {label} | {a:.3f} | {b:.3f} | {c:.4f} (real time x{res.t[-1] / c:.0f}) "
+            f"| x{b / c:.1f} | {target} |"
+        )
+    assert scipy_run is not None
+    loop = closed_loop(comp, exact.params, "vehicle")
+    rhs_us = per_call_us(loop.fast_rhs, 0.1, zbar)
+    st = scipy_run.stats
+    stepping = (st["integration_s"] - st["nfev"] * rhs_us * 1e-6) / st["steps"] * 1e6
+    in_c = res.stats["integration_s"] / res.stats["nfev"] * 1e6
+    print(
+        f"\nWhere the time goes (rtol 1e-10): SciPy's DOP853 in Python costs {stepping:.0f} us "
+        f"per accepted step beyond its {st['nfev'] / st['steps']:.1f} evaluations of the "
+        f"compiled right-hand side ({rhs_us:.1f} us each from Python); the compiled engine "
+        f"spends {in_c:.2f} us per evaluation, stepping included."
+    )
     print("\n## step 5, the torque-level law (benchmarks/torque_controller.py)\n")
     torque_controller.main()
     mujoco_rigid.main(t_final=10.0, quick=True)  # prints a skip without mujoco
