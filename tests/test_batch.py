@@ -5,6 +5,7 @@ seeded random starts of the paper's circle, some of which leave the domain; stru
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -170,3 +171,50 @@ def test_bad_inputs_are_named(
     with pytest.raises(exc) as info:
         tb.simulate_many(params, controller, starts, 0.1, **change.get("options", {}))
     assert named in str(info.value), (case, str(info.value))
+
+
+def test_a_reference_edge_takes_every_output_of_its_samples(
+    paper: tuple[tb.SystemParams, tb.Controller], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A run whose reference leaves its domain is cut at that sample: the batch then evaluates
+    every output of its samples (the light path has only the metrics' ones before the last);
+    here the check is made to say so for every run, and the numbers stay simulate's."""
+    import tetherbar.sim.batch as batch_module
+
+    p, ctrl = paper
+    starts = random_starts(p, ctrl, 3, seed=11)
+    calls: list[int] = []
+
+    def edge(*args: Any) -> Any:
+        calls.append(1)
+        return (1, tb.Status.ILL_POSED, "planted", 0.0)
+
+    monkeypatch.setattr(batch_module, "reference_edge", edge)
+    batch = tb.simulate_many(p, ctrl, starts, 1.0, **OPTS)
+    assert len(calls) == 3
+    for i, z0 in enumerate(starts):
+        assert_same_run(batch.summary(i), tb.simulate(p, ctrl, z0, 1.0, **OPTS).summary(), f"{i}")
+
+
+@pytest.mark.slow
+def test_a_reference_that_leaves_its_domain_ends_the_run_as_in_simulate() -> None:
+    """``|n*| = 1.1`` from t = 0.5 s (construction checks only t = 0): ILL_POSED at the first
+    sample after, the trajectory kept up to it, as ``tb.simulate`` says (a new controller: its
+    closed loop is compiled, hence slow the first time)."""
+    import casadi as ca
+
+    p = tb.SystemParams.paper()
+    ref = tb.reference.PoseReference(
+        position=lambda t: [0.0 * t, 0.0 * t, 0.0 * t],
+        direction=lambda t: [1.0 + ca.if_else(t < 0.5, 0.0, 0.1), 0.0 * t, 0.0 * t],
+        check_times=[0.0],
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", tb.control.WellPosednessWarning)
+        ctrl = tb.Controller(p, tb.Gains.paper(p), ref, compiled=True)
+    z0 = tb.paper.initial_state(p)
+    batch = tb.simulate_many(p, ctrl, [z0], 1.0, **OPTS)
+    res = tb.simulate(p, ctrl, z0, 1.0, **OPTS)
+    assert res.status is tb.Status.ILL_POSED and batch.status[0] is res.status
+    assert batch.engine[0] == "compiled"
+    assert_same_run(batch.summary(0), res.summary(), "run 0")
