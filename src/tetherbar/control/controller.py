@@ -15,12 +15,14 @@ from collections.abc import Hashable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR_SIZE, check_number, check_vector, pair
+from ..symbolic.backend import FastFunction, bind, compile_structure
 from .errors import IllPosedError, NonFiniteError, ThrottleUndefinedError
 from .graphs import ControllerGraphs, Numbers, build_graphs, number_values, symbolic_numbers
 from .wellposedness import WellPosedness, well_posedness
@@ -98,6 +100,11 @@ class Controller:
         Keep the backstepping vector ``q_i`` of step 2 (theory §5.1) and the step-4 term with
         ``zeta_i`` (theory §5.5, exact mode). Turning either off is a baseline: the Lyapunov
         identities then no longer hold.
+    fold_numbers : bool
+        With ``compiled``: compile the numbers of the parameters, gains and reference into the
+        code, one compile (about 10 s) per controller, for a run about 10% faster. Default:
+        they are an input of the compiled code (:meth:`parametric`), compiled once per
+        structure, so that a controller with other numbers compiles nothing.
 
     Examples
     --------
@@ -122,6 +129,7 @@ class Controller:
         compiled: bool = False,
         backstepping_q: bool = True,
         backstepping_zeta: bool = True,
+        fold_numbers: bool = False,
     ) -> None:
         if not isinstance(params, SystemParams):
             raise TypeError(f"params must be a SystemParams, got {type(params).__name__}")
@@ -145,6 +153,7 @@ class Controller:
         self.fd_step = float(fd_step)
         self.backstepping_q = bool(backstepping_q)
         self.backstepping_zeta = bool(backstepping_zeta)
+        self.fold_numbers = bool(fold_numbers)
         self.well_posedness: WellPosedness = well_posedness(params, gains, reference, samples=601)
         if not self.well_posedness.ok:
             warnings.warn(
@@ -167,14 +176,18 @@ class Controller:
             backstepping_zeta=self.backstepping_zeta,
         )
         self.compiled = bool(compiled)
-        self._fast = self.graphs.fast_functions(("vehicle", "ucl_checked") if self.compiled else ())
+        self._fast = self.graphs.fast_functions()
+        if self.compiled:
+            self._fast.update(self.compiled_functions(("vehicle", "ucl_checked")))
 
     def parametric(self) -> Parametric | None:
         """The law's graphs with the numbers of the parameters, the gains and the reference as
         inputs, shared by every controller of the same structure (mode, throttle, paper
         mode's ``fd_step``, the backstepping switches, the reference's class and discrete
-        choices); None for a reference without coefficients (a custom one)."""
-        found = number_values(self.params, self.gains, self.reference)
+        choices); None for a reference without coefficients (a custom one) or with
+        ``fold_numbers``."""
+        found = None if self.fold_numbers else number_values(self.params, self.gains,
+                                                             self.reference)  # fmt: skip
         if found is None:
             return None
         values, layout = found
@@ -194,6 +207,28 @@ class Controller:
                 )  # fmt: skip
                 built = _STRUCTURES[structure] = (graphs, numbers)
         return Parametric(built[0], built[1], values, structure)
+
+    def compiled_functions(self, names: tuple[str, ...]) -> dict[str, FastFunction]:
+        """The graphs ``names`` as compiled C, called through :class:`FastFunction`: with the
+        numbers as an input (:meth:`parametric`), one library per structure, bound to this
+        controller's numbers; for a custom reference, with its numbers folded in."""
+        par = self.parametric()
+        if par is None:
+            return self.graphs.fast_functions(names)
+        out = {}
+        for name in names:
+            graph = getattr(par.graphs, name)
+
+            def build(graph: ca.Function = graph, par: Parametric = par) -> ca.Function:
+                ins = graph.sx_in()
+                return ca.Function(
+                    graph.name(), [*ins, par.numbers.symbols], graph.call(ins),
+                    [*graph.name_in(), "p"], graph.name_out(),
+                )  # fmt: skip
+
+            fn = compile_structure((par.structure, name), build)
+            out[name] = FastFunction(bind(fn, par.values))
+        return out
 
     # ------------------------------------------------------------------------------------
     # evaluation

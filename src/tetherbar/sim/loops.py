@@ -21,7 +21,7 @@ from ..control.graphs import ControllerGraphs, symbolic_copy
 from ..params import SystemParams
 from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z, pair
-from ..symbolic.backend import FastFunction, compile_function
+from ..symbolic.backend import FastFunction, bind, compile_function, compile_structure
 from ..symbolic.dynamics import constraint_residual as _constraint_residual
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
@@ -131,18 +131,29 @@ def _functions(
 
 def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
     fns = _functions(controller.graphs, controller.reference, plant, kind, [])
-    fast = compile_function if controller.compiled else (lambda fn: fn)
+    fast: dict[str, ca.Function] = fns
+    if controller.compiled:
+        form = parametric_loop(controller, plant, kind)
+        if form is None:  # a custom reference: its numbers folded in
+            fast = {name: compile_function(fn) for name, fn in fns.items()}
+        else:  # one library per structure, bound to these numbers
+            fast = {name: _shared(form, name, f) for name, f in form.functions().items()}
     return Loop(
         kind=kind,
         size=int(fns["rhs"].nnz_in(1)),
         rhs=fns["rhs"],
         monitor=fns["monitor"],
-        sample=fast(fns["sample"]),
+        sample=fast["sample"],
         euler=fns["euler"],
-        fast_rhs=FastFunction(fast(fns["rhs"])),
-        fast_monitor=FastFunction(fast(fns["monitor"])),
-        fast_euler=FastFunction(fast(fns["euler"])),
+        fast_rhs=FastFunction(fast["rhs"]),
+        fast_monitor=FastFunction(fast["monitor"]),
+        fast_euler=FastFunction(fast["euler"]),
     )
+
+
+def _shared(form: ParametricLoop, name: str, function: ca.Function) -> ca.Function:
+    """``function`` of ``form`` compiled once per structure, bound to ``form``'s numbers."""
+    return bind(compile_structure((form.structure, name), lambda: function), form.values)
 
 
 @dataclass(frozen=True)
@@ -158,6 +169,10 @@ class ParametricLoop:
     euler: ca.Function
     values: NDArray[np.float64]
     structure: Hashable
+
+    def functions(self) -> dict[str, ca.Function]:
+        return {"rhs": self.rhs, "monitor": self.monitor, "sample": self.sample,
+                "euler": self.euler}  # fmt: skip
 
 
 #: The parametric loops built in this process, by structure.

@@ -41,6 +41,8 @@ __all__ = [
     "stack_pairs",
     "compiled",
     "densified",
+    "bind",
+    "compile_structure",
     "FastFunction",
     "compile_function",
     "compile_uncached",
@@ -123,6 +125,34 @@ def densified(function: ca.Function) -> ca.Function:
         function.name(), ins, [ca.densify(o) for o in outs], function.name_in(),
         function.name_out(),
     )  # fmt: skip
+
+
+def bind(function: ca.Function, values: Any) -> ca.Function:
+    """``function`` with its last input fixed to ``values``: a function of the other inputs,
+    under the same names, that calls ``function`` (a compiled graph of ``(t, s, p)`` stays one
+    library shared by every ``p``; the call costs about 0.5 us more)."""
+    n = function.n_in() - 1
+    ins = [ca.MX.sym(function.name_in(i), function.sparsity_in(i)) for i in range(n)]
+    outs = function.call([*ins, ca.DM(np.asarray(values, dtype=float))])
+    return ca.Function(
+        function.name(), ins, outs, function.name_in()[:n], function.name_out()
+    )  # fmt: skip
+
+
+_STRUCTURES: dict[Any, ca.Function] = {}
+_STRUCTURES_LOCK = threading.Lock()
+
+
+def compile_structure(key: Any, build: Callable[[], ca.Function]) -> ca.Function:
+    """:func:`compile_function` of ``build()``, once per ``key`` and process: for graphs whose
+    numbers are an input (``key`` their structure), so that a controller with other numbers
+    costs neither the code generation nor the loading again (the disk cache spares the
+    compiler only)."""
+    with _STRUCTURES_LOCK:
+        found = _STRUCTURES.get(key)
+        if found is None:
+            found = _STRUCTURES[key] = compile_function(build())
+        return found
 
 
 class FastFunction:
