@@ -150,14 +150,14 @@ def test_the_callable_path_agrees_with_the_compiled_one():
 
 def test_margins_table_is_the_one_the_engines_use():
     assert MARGIN_NAMES == ("T1", "T2", "n1_dot_r1", "n2_dot_r2", "T1cl_norm", "T2cl_norm",
-                            "ucl1_norm", "ucl2_norm")  # fmt: skip
+                            "ucl1_norm", "ucl2_norm", "heading1_norm", "heading2_norm")  # fmt: skip
     assert THRESHOLDS.tolist() == [m.threshold for m in MARGINS]
     for m in MARGINS:
         assert m.advice == m.status.advice != ""
     # the C wrapper flags each controller margin
     assert [m.c_flag for m in MARGINS[2:]] == [
         "THROTTLE_1", "THROTTLE_2", "CABLE_FORCE_1", "CABLE_FORCE_2", "VEHICLE_FORCE_1",
-        "VEHICLE_FORCE_2",
+        "VEHICLE_FORCE_2", "HEADING_1", "HEADING_2",
     ]  # fmt: skip
 
 

@@ -483,7 +483,7 @@ def test_c_dop853_refuses_a_non_finite_start():
 def test_compiled_loop_checks_its_functions():
     t, y = ca.SX.sym("t"), ca.SX.sym("y", 2)
     rhs = ca.Function("check_rhs", [t, y], [y])
-    with pytest.raises(ValueError, match="monitor must return 1 to 8 margins"):
-        CompiledLoop(rhs, ca.Function("check_monitor", [t, y], [ca.DM.ones(9)]))
+    with pytest.raises(ValueError, match="monitor must return 1 to 10 margins"):
+        CompiledLoop(rhs, ca.Function("check_monitor", [t, y], [ca.DM.ones(11)]))
     with pytest.raises(ValueError, match="rhs must be a CasADi Function of"):
         CompiledLoop(ca.Function("check_bad", [y], [y]), rhs)

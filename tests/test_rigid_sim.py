@@ -6,10 +6,25 @@ import casadi as ca
 import numpy as np
 import pytest
 from _shared import SETUP, VEHICLES, heading
+from scipy.integrate import solve_ivp
 
 import tetherbar as tb
 from tetherbar import rigid
+from tetherbar.control import RateLoopController
 from tetherbar.control.torque import TorqueController
+from tetherbar.reference import Hover
+from tetherbar.sim import rigid as rigid_sim
+from tetherbar.sim import solvers
+from tetherbar.sim.events import first_dip
+from tetherbar.sim.margins import (
+    CONTROLLER_MARGINS,
+    HEADING_MARGINS,
+    HEADING_TOLERANCE,
+    MARGIN_NAMES,
+    MARGINS,
+    N_POINT_MASS,
+    THRESHOLDS,
+)
 from tetherbar.sim.rigid import heading_edge
 from tetherbar.sim.rotors import (
     DEFAULT_THRUST_TO_WEIGHT,
@@ -304,3 +319,158 @@ def test_scenario_with_vehicles_and_rotors_flies_what_the_api_flies():
     np.testing.assert_array_equal(got.t, want.t)
     np.testing.assert_array_equal(got.rigid_state, want.rigid_state)
     np.testing.assert_array_equal(got.rotor_speeds, want.rotor_speeds)
+
+
+# --- the heading edge: |Pi(r_i) c_i| (theory §9.6), rows of the margins table ------------------
+
+
+def test_heading_margins_are_the_last_rows_of_the_margins_table():
+    """The point-mass rows keep their order (their monitors return the first 8); the two heading
+    margins follow, with the status, threshold and message of an ill-posed law."""
+    assert MARGIN_NAMES[:N_POINT_MASS] == ("T1", "T2", "n1_dot_r1", "n2_dot_r2", "T1cl_norm",
+                                           "T2cl_norm", "ucl1_norm", "ucl2_norm")  # fmt: skip
+    assert MARGIN_NAMES[N_POINT_MASS:] == ("heading1_norm", "heading2_norm")
+    assert CONTROLLER_MARGINS == MARGINS[2:N_POINT_MASS] and HEADING_MARGINS == MARGINS[8:]
+    assert len(THRESHOLDS) == len(MARGINS) == 10
+    for i, m in enumerate(HEADING_MARGINS, start=1):
+        assert m.status is tb.Status.ILL_POSED and m.advice == tb.Status.ILL_POSED.advice
+        assert m.threshold == THRESHOLDS[N_POINT_MASS + i - 1] == HEADING_TOLERANCE
+        assert f"vehicle {i}" in m.message and f"Pi(r{i}) c{i}" in m.message
+        assert m.c_flag == f"HEADING_{i}" and m.unit == "-"
+    # the bound the law itself refuses to command at
+    assert HEADING_TOLERANCE == tb.control.controller.DOMAIN_TOLERANCE
+
+
+@pytest.fixture
+def monitored(monkeypatch):
+    """The lengths of the margins the engines check (every step, every sample)."""
+    seen: list[int] = []
+
+    def spy(margins):
+        seen.append(len(margins))
+        return violation(margins)
+
+    violation = solvers.violation
+    monkeypatch.setattr(solvers, "violation", spy)
+    monkeypatch.setattr(rigid_sim, "violation", spy)
+    return seen
+
+
+@pytest.mark.parametrize("engine", ["scipy", "compiled"])
+def test_rigid_runs_monitor_every_row_and_point_mass_runs_the_first_eight(engine, monitored):
+    kw = {"engine": "scipy"} if engine == "scipy" else {}
+    tc = TorqueController(P, VEH, G, REF, compiled=engine == "compiled")
+    tb.simulate(P, tc, rigid.rigid_state(SETUP.zbar0), 0.1, **kw)
+    assert monitored and set(monitored) == {len(MARGINS)}
+    monitored.clear()
+    tb.simulate(P, tb.Controller(P, G, REF, mode="exact"), SETUP.zbar0, 0.1, engine="scipy")
+    assert monitored and set(monitored) == {N_POINT_MASS}
+
+
+def test_sampled_rate_loop_checks_the_heading_rows_at_each_sample(monitored):
+    """Step 4 behind a sampled rate loop has no heading law (its heading margins are ones): the
+    rows are checked at each control instant with the others, and never end a run."""
+    step4 = tb.Controller(P, G, REF, mode="exact")
+    res = tb.simulate(P, RateLoopController(step4, VEH, rate_gain=60.0, rate_hz=500.0),
+                      rigid.rigid_state(SETUP.zbar0), 0.2)  # fmt: skip
+    assert res.status is tb.Status.SUCCESS, res.message
+    assert len(monitored) == 101 and set(monitored) == {len(MARGINS)}
+
+
+@pytest.fixture(scope="module")
+def hover_edge():
+    """A run that reaches the heading edge: the hover (bar along x, every body in the x-z plane,
+    psi*_i = 0 so c_i = e_x lies in it) with vehicle 1 spun at 200 rad/s about its body y axis,
+    normal to that plane. The mirror symmetry y -> -y keeps the motion in the plane, so r1 turns
+    in it and passes through c1 = e_x: there |Pi(r1) c1| = |r1_z| touches zero (and rises again:
+    the step 4 law catches the vehicle later, at n1 . r1 = 0). The reference time is an
+    independent one: SciPy's own event location on the controller's closed loop, on the signed
+    ``r1_z - HEADING_TOLERANCE`` (signed because the motion is planar)."""
+    ctrl = TorqueController(P, VEH, G, Hover())
+    x0 = ctrl.equilibrium(0.0)
+    assert np.abs(x0[[1, 4, 7, 10]]).max() == 0.0  # the bodies are in the x-z plane
+    x0[XR.Omega1] = [0.0, 200.0, 0.0]
+
+    def r1_z(t, x):
+        return x[XR.R1][8] - HEADING_TOLERANCE
+
+    r1_z.terminal = True
+    r1_z.direction = -1
+    f = ctrl.graphs.closed_loop
+    sol = solve_ivp(lambda t, x: np.asarray(f(t, x)).ravel(), (0.0, 0.1), x0, method="DOP853",
+                    rtol=1e-10, atol=1e-10, events=r1_z)  # fmt: skip
+    assert sol.status == 1
+    return ctrl, x0, float(sol.t_events[0][0])
+
+
+def test_run_stops_at_the_heading_edge_on_both_engines(hover_edge):
+    """The heading edge ends the run with ILL_POSED at the time it is reached, located to
+    machine precision on the dense output, on both engines, with the trajectory up to it."""
+    ctrl, x0, t_ref = hover_edge
+    fast = TorqueController(P, VEH, G, Hover(), compiled=True)
+    runs = {
+        "scipy": tb.simulate(P, ctrl, x0, 0.5, sample_dt=0.002, engine="scipy"),
+        "compiled": tb.simulate(P, fast, x0, 0.5, sample_dt=0.002),
+    }
+    for engine, res in runs.items():
+        assert res.stats["engine"] == engine
+        assert res.status is tb.Status.ILL_POSED, res.message
+        assert res.message.startswith(f"ILL_POSED at t = {res.t_event:.4f} s")
+        assert "heading1_norm" in res.message and "vehicle 1" in res.message
+        # the independent location agrees to the integration's accuracy
+        assert abs(res.t_event - t_ref) < 1e-9
+        # the last sample is the event, the margin there is its threshold to rounding
+        assert res.t[-1] == res.t_event
+        margin = ctrl.margins(res.t[-1], res.rigid_state[-1])[1]
+        assert abs(margin[0] - HEADING_TOLERANCE) < 1e-15 and margin[1] > 0.9
+        r1 = rigid.thrust_directions(res.rigid_state[-1])[0]
+        np.testing.assert_allclose(r1, [1.0, 0.0, 0.0], rtol=0, atol=2e-9)
+        # the trajectory up to it is kept: every sample of the grid before the event
+        np.testing.assert_allclose(res.t[:-1], 0.002 * np.arange(len(res.t) - 1), atol=1e-15)
+        assert len(res.t) == 9 and np.isfinite(res.rigid_state).all()
+        assert res.torques.shape == (9, 2, 3) and np.isfinite(res.torques).all()
+    np.testing.assert_allclose(runs["scipy"].rigid_state, runs["compiled"].rigid_state,
+                               rtol=0, atol=1e-9)  # fmt: skip
+    assert abs(runs["scipy"].t_event - runs["compiled"].t_event) < 1e-12
+
+
+def test_run_that_starts_on_the_heading_edge_stops_at_once(hover_edge):
+    """r1 = c1 = e_x at t = 0 (n1 . r1 > 0: the cable leans towards +x): ILL_POSED at 0."""
+    ctrl, x0, _ = hover_edge
+    x = x0.copy()
+    x[XR.R1] = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]).ravel()
+    x[XR.Omega1] = 0.0
+    res = tb.simulate(P, ctrl, x, 0.5, engine="scipy")
+    assert res.status is tb.Status.ILL_POSED, res.message
+    assert res.t_event == 0.0 and len(res.t) == 1
+    assert "heading1_norm = 0" in res.message
+
+
+def test_runs_inside_the_domain_search_no_interval(tc, monkeypatch):
+    """On the paper's circle (heading margins near 1), no interval leaves room for a dip to the
+    heading edge: nothing is integrated again."""
+    calls: list[tuple[float, float]] = []
+
+    def spy(fun, span, *args, **kwargs):
+        calls.append(span)
+        return solve_ivp(fun, span, *args, **kwargs)
+
+    monkeypatch.setattr(rigid_sim, "solve_ivp", spy)
+    res = tb.simulate(P, tc, initial_state(tc), 1.0)
+    assert res.status is tb.Status.SUCCESS and calls == []
+
+
+def test_first_dip_locates_a_touch_inside_an_interval():
+    """A norm that touches zero inside the interval, never at or below its threshold at the
+    ends: found, to the last bits; a dip that stays above it: None."""
+    slope, t_star = 400.0, 0.3
+
+    def g(t):
+        return slope * abs(t - t_star)
+
+    t = first_dip(g, 0.0, 1.0, 1e-9, rate=slope)
+    assert t is not None and t <= t_star
+    assert abs(g(t) - 1e-9) < 1e-15
+    assert first_dip(lambda t: g(t) + 1e-6, 0.0, 1.0, 1e-9, rate=slope) is None
+    with pytest.raises(ValueError, match="rate must be a finite bound"):
+        first_dip(g, 0.0, 1.0, 1e-9, rate=float("inf"))

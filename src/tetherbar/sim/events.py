@@ -37,6 +37,7 @@ __all__ = [
     "DEFAULT_STEPS",
     "STEPS_PER_SECOND",
     "MAX_SAMPLES",
+    "first_dip",
     "Budget",
     "Watch",
     "Probe",
@@ -114,19 +115,24 @@ def failure(
     t: float,
     y: NDArray[np.float64],
     msg: str | None,
-    edges: Iterable[int] = range(len(MARGIN_NAMES)),
+    edges: Iterable[int] | None = None,
 ) -> tuple[Status, str] | None:
     """The domain edge next to which the integrator failed after ``(t, y)``, or None.
 
     The solution of the closed loop ceases to exist where the law leaves its domain (e.g.
     ``U_i = (n_i . ucl_i)/(n_i . r_i)`` grows without bound as ``n_i . r_i -> 0``): the
-    integrator then fails just before the edge. A margin among ``edges`` already below
-    :data:`NEAR_EDGE` of its initial value is reported as the cause.
+    integrator then fails just before the edge. A margin among ``edges`` (default: every
+    margin the monitor returns) already below :data:`NEAR_EDGE` of its initial value is
+    reported as the cause.
     """
     margins = monitor(t, y)[0]
+    n = len(margins)
+    thresholds = THRESHOLDS[:n]
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = (margins - THRESHOLDS) / (m0 - THRESHOLDS)
-    candidates = [k for k in edges if ratio[k] < NEAR_EDGE]
+        ratio = (margins - thresholds) / (m0 - thresholds)
+    candidates = [
+        k for k in (range(n) if edges is None else edges) if k < n and ratio[k] < NEAR_EDGE
+    ]
     if not candidates:
         return None
     j = min(candidates, key=lambda k: ratio[k])
@@ -143,7 +149,8 @@ def failure(
 def failure_message(t: float, msg: str | None, monitor: Monitor, y: Any) -> str:
     """The message of an integrator failure away from every edge."""
     margins = monitor(t, y)[0]
-    detail = ", ".join(f"{n} = {v:.3g}" for n, v in zip(MARGIN_NAMES, margins, strict=True))
+    names = MARGIN_NAMES[: len(margins)]
+    detail = ", ".join(f"{n} = {v:.3g}" for n, v in zip(names, margins, strict=True))
     return (
         f"INTEGRATOR_FAILURE at t = {t:.4f} s: {msg or 'the step failed'} ({detail}); the "
         f"trajectory up to that time is kept. Try: {Status.INTEGRATOR_FAILURE.advice}."
@@ -164,14 +171,15 @@ def crossing_time(
 
 
 def locate(monitor: Monitor, dense: Any, t_old: float, t_new: float, j: int) -> tuple[float, int]:
-    """Earliest time in ``(t_old, t_new]`` at which some margin crosses its threshold."""
+    """Earliest time in ``(t_old, t_new]`` at which some margin crosses its threshold (the
+    margins the monitor returns: a prefix of :data:`tetherbar.sim.margins.MARGINS`)."""
 
     def g(t: float, k: int) -> float:
         value = monitor(t, dense(t))[0][k] - THRESHOLDS[k]
         return float(value) if np.isfinite(value) else -1.0
 
     best_t, best_j = t_new, j
-    for k in range(len(THRESHOLDS)):
+    for k in range(len(monitor(t_new, dense(t_new))[0])):
         if g(t_new, k) > 0.0:
             continue
         if g(t_old, k) <= 0.0:
@@ -187,6 +195,46 @@ def locate(monitor: Monitor, dense: Any, t_old: float, t_new: float, j: int) -> 
         if cl_norm <= ILL_POSED_TIE:
             best_j = 4 + best_j
     return best_t, best_j
+
+
+def first_dip(
+    g: Callable[[float], float], t_old: float, t_new: float, threshold: float, rate: float
+) -> float | None:
+    """The earliest time in ``(t_old, t_new]`` at which ``g`` reaches ``threshold``, to machine
+    precision, or None; ``g(t_old)`` is above it and ``rate`` bounds ``|g'|`` on the interval.
+
+    For a margin that is a norm (``|Pi(r_i) c_i|``): it does not change sign where its vector
+    passes through zero, it touches zero and rises again, often inside one step, so a check at
+    the ends of the steps misses it. Branch and bound: an interval whose end values ``g_a``,
+    ``g_b`` leave no room for a dip (``(g_a + g_b - rate (b - a)) / 2`` above ``threshold``)
+    is dropped, any other is halved, the earlier half first, down to the spacing of the floats;
+    the first point at or below ``threshold`` brackets the crossing, found by
+    :func:`crossing_time`. Exact when ``rate`` is a bound. Two evaluations for an interval far
+    from the edge; near it, a few per halving level (the halves within about ``rate`` times
+    their width of the dip survive), about 30 levels from a step of 1e-3 s to the dip.
+    """
+
+    def h(t: float) -> float:
+        value = g(t) - threshold
+        return value if math.isfinite(value) else -1.0
+
+    if not math.isfinite(rate):
+        raise ValueError(f"rate must be a finite bound on |g'|, got {rate!r:.80}")
+    eps = float(np.finfo(float).eps)
+    stack = [(t_old, h(t_old), t_new, h(t_new))]
+    while stack:
+        a, ha, b, hb = stack.pop()
+        if hb <= 0.0:
+            return crossing_time(h, a, b)
+        if 0.5 * (ha + hb - rate * (b - a)) > 0.0 or b - a <= 4.0 * eps * max(abs(a), abs(b)):
+            continue
+        m = 0.5 * (a + b)
+        hm = h(m)
+        if hm <= 0.0:
+            return crossing_time(h, a, m)
+        stack.append((m, hm, b, hb))  # the later half after the earlier one
+        stack.append((a, ha, m, hm))
+    return None
 
 
 def first_non_finite_time(

@@ -47,7 +47,7 @@ from .events import (
     vehicle_stages,
 )
 from .loops import closed_loop, sample_outputs
-from .margins import CONTROLLER_MARGINS, MARGIN_STATUS, MARGINS, THRESHOLDS
+from .margins import CONTROLLER_MARGINS, MARGIN_STATUS, N_POINT_MASS, THRESHOLDS
 from .protocol import cached, graph
 from .result import Integration, SimulationResult, Status, assemble
 
@@ -167,7 +167,7 @@ class Outcome:
 
 
 #: The controller's margins among a mode's switching functions (``switch[2:]``).
-_CONTROLLER_EDGES = range(len(MARGINS) - len(CONTROLLER_MARGINS), len(MARGINS))
+_CONTROLLER_EDGES = range(N_POINT_MASS - len(CONTROLLER_MARGINS), N_POINT_MASS)
 
 
 @quiet
@@ -240,7 +240,7 @@ def _run(
             if progress is not None:
                 progress(solver.t)
             m = f["switch"](solver.t, solver.y)[0]
-            bad = np.flatnonzero(~(m > THRESHOLDS))
+            bad = np.flatnonzero(~(m > THRESHOLDS[: len(m)]))
             t_stop = solver.t
             dense = None
             over = None
@@ -252,7 +252,7 @@ def _run(
 
                 t_ok, t_bad = first_non_finite_time(finite_at, t_old, solver.t)
                 m_ok = f["switch"](t_ok, dense(t_ok))[0]
-                bad_ok = np.flatnonzero(~(m_ok > THRESHOLDS))
+                bad_ok = np.flatnonzero(~(m_ok > THRESHOLDS[: len(m_ok)]))
                 if not bad_ok.size:
                     while next_sample < len(grid) and grid[next_sample] <= t_ok + 1e-12:
                         run.t.append(float(grid[next_sample]))

@@ -1,10 +1,19 @@
 """The domain's margins: one table, read by every engine and by the C export.
 
 A run leaves the model's domain when a margin reaches its threshold (at or below it). The
-first two rows are the plant's (the tensions, which need the plant's parameters); the other
+first two rows are the plant's (the tensions, which need the plant's parameters); the next
 six are the controller's, in the order its ``vehicle`` function returns them (and the C
 wrapper's ``margins[6]``): ``n_i . r_i`` (the throttle law), ``|T_icl|`` (the desired cable
-forces) and ``|ucl_i|`` (the desired vehicle forces).
+forces) and ``|ucl_i|`` (the desired vehicle forces). The last two are step 5's (theory
+§9.6): the heading margins ``|Pi(r_i) c_i|`` of the yaw law, whose desired heading axis
+``h_i = nrm(Pi(r_i) c_i)`` is undefined when the thrust axis ``r_i`` is horizontal and along
+the commanded heading direction ``c_i``.
+
+A monitor returns a prefix of the table: the point-mass loops the first
+:data:`N_POINT_MASS` rows, the rigid vehicles all of them. Every reader takes the thresholds
+of as many rows as its margins (``THRESHOLDS[: len(margins)]``). The heading margins are norms
+that touch zero rather than cross it where a thrust axis passes through ``c_i``: the rigid plant
+also searches the steps for such touches (:mod:`tetherbar.sim.rigid`).
 """
 
 from __future__ import annotations
@@ -23,8 +32,19 @@ __all__ = [
     "THRESHOLDS",
     "MARGIN_STATUS",
     "CONTROLLER_MARGINS",
+    "HEADING_MARGINS",
+    "HEADING_TOLERANCE",
+    "N_POINT_MASS",
     "DOMAIN_TOLERANCE",
 ]
+
+#: A heading margin ``|Pi(r_i) c_i|`` (dimensionless: ``c_i`` is a unit vector, the margin is
+#: the sine of the angle between ``r_i`` and ``c_i``) at or below this counts as vanished. The
+#: bound :meth:`tetherbar.TorqueController.torque_command` refuses to command at
+#: (``DOMAIN_TOLERANCE``, used there for every vanishing norm), so that a run stops where the
+#: law would raise: above it, ``h_i`` is computed from ``Pi(r_i) c_i`` to a relative error of
+#: about ``eps / 1e-9 = 2e-7``, below it ``h_i`` is rounding.
+HEADING_TOLERANCE = DOMAIN_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -45,7 +65,8 @@ class Margin:
         Unit of the margin (``"N"`` or ``"-"``).
     c_flag : str or None
         The C wrapper's return-code flag for this edge (``None``: not checked there); its
-        bit is ``1 << k`` for the ``k``-th row of :data:`CONTROLLER_MARGINS`.
+        bit is ``1 << k`` for the ``k``-th row of the controller's margins the wrapper checks
+        (:data:`CONTROLLER_MARGINS`, then :data:`HEADING_MARGINS` for step 5).
     c_text : str
         The flag's comment in the C header.
     """
@@ -82,7 +103,19 @@ MARGINS: tuple[Margin, ...] = (
            "the desired force of vehicle 1 vanished", "N", "VEHICLE_FORCE_1", "|ucl1| vanished"),
     Margin("ucl2_norm", DOMAIN_TOLERANCE, Status.ILL_POSED,
            "the desired force of vehicle 2 vanished", "N", "VEHICLE_FORCE_2", "|ucl2| vanished"),
+    Margin("heading1_norm", HEADING_TOLERANCE, Status.ILL_POSED,
+           "the desired heading axis of vehicle 1 is undefined: its thrust axis r1 is "
+           "horizontal and along the commanded heading direction c1 (Pi(r1) c1 vanished)", "-",
+           "HEADING_1", "|Pi(r1) c1| vanished"),
+    Margin("heading2_norm", HEADING_TOLERANCE, Status.ILL_POSED,
+           "the desired heading axis of vehicle 2 is undefined: its thrust axis r2 is "
+           "horizontal and along the commanded heading direction c2 (Pi(r2) c2 vanished)", "-",
+           "HEADING_2", "|Pi(r2) c2| vanished"),
 )  # fmt: skip
+
+#: Rows monitored by the point-mass loops (the tensions and step 4's margins); the rigid
+#: vehicles' monitors return every row.
+N_POINT_MASS = 8
 
 #: The margins' names, in the table's order.
 MARGIN_NAMES: tuple[str, ...] = tuple(m.name for m in MARGINS)
@@ -90,6 +123,9 @@ MARGIN_NAMES: tuple[str, ...] = tuple(m.name for m in MARGINS)
 THRESHOLDS = np.array([m.threshold for m in MARGINS])
 #: The status of each margin's edge, in the table's order.
 MARGIN_STATUS: tuple[Status, ...] = tuple(m.status for m in MARGINS)
-#: The controller's margins (the rows after the tensions), in the order of its ``vehicle``
-#: function's ``margins`` output.
-CONTROLLER_MARGINS: tuple[Margin, ...] = MARGINS[2:]
+#: Step 4's margins (the rows after the tensions), in the order of its ``vehicle`` function's
+#: ``margins`` output (and the C wrapper's ``margins[6]``).
+CONTROLLER_MARGINS: tuple[Margin, ...] = MARGINS[2:N_POINT_MASS]
+#: Step 5's heading margins ``|Pi(r_i) c_i|``, in the order of the torque law's
+#: ``heading_margin`` output (theory §9.6).
+HEADING_MARGINS: tuple[Margin, ...] = MARGINS[N_POINT_MASS:]

@@ -7,10 +7,17 @@ vehicles (:func:`tetherbar.symbolic.dynamics.vector_field_rigid`) with the plant
 (``torque``) is composed with the plant into one closed loop, integrated by the adaptive solver
 with the events, statuses and budgets of every other engine (:mod:`tetherbar.sim.events`).
 
-The margins are step 4's (the tensions, ``n_i . r_i``, ``|T_icl|``, ``|ucl_i|``, monitored at
-every accepted step) and the heading margins ``|Pi(r_i) c_i|`` of the yaw law (theory §9.6),
-checked at every sample: a run whose desired heading axis becomes undefined ends there with
-``ILL_POSED`` and keeps its trajectory up to the sample before.
+The margins are every row of :data:`tetherbar.sim.margins.MARGINS`: step 4's (the tensions,
+``n_i . r_i``, ``|T_icl|``, ``|ucl_i|``) and the heading margins ``|Pi(r_i) c_i|`` of the yaw
+law (theory §9.6), monitored at every accepted step and located on the step's dense output like
+every other edge: a run whose desired heading axis becomes undefined ends at that time with
+``ILL_POSED`` and keeps its trajectory up to it. A heading margin is a norm, though: where a
+thrust axis passes through ``c_i`` it touches zero and rises again, inside one step, and no
+check at the ends of the steps sees it (the state after is inside the domain; the vehicle's own
+heading axis is then opposite the law's). After the integration, the intervals between samples
+where the margin could have dipped that far (its values there against a bound on its rate)
+are integrated again and searched step by step on their dense output, and the run is cut at
+the first touch (:func:`_heading_touch`); on the paper's circle no interval qualifies.
 
 The rotations are integrated as 3x3 matrices in the state (no projection between steps): at
 the default tolerances (``rtol = atol = 1e-10``) their distance from SO(3),
@@ -27,7 +34,8 @@ adaptive integrator restarted at each sample: the held command makes the right-h
 inside each period (the fastest mode left is the 40-ms motor lag), so a fixed RK4 step resolves
 it to 1e-8 over seconds (halving the substep changes the state 16 times less), whereas DOP853
 would pay its start-up and error control again at every one of the 15,000 samples of a 30-s run
-at 500 Hz. A domain edge is detected at the sample that first sees it (within one period).
+at 500 Hz. A domain edge (the heading margins included) is detected at the sample that first
+sees it (within one period).
 """
 
 from __future__ import annotations
@@ -40,8 +48,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
 
-from ..control.controller import DOMAIN_TOLERANCE
 from ..control.rate_loop import RateLoopController
 from ..control.torque import TorqueController
 from ..model import check_admissible
@@ -52,8 +60,16 @@ from ..symbolic import dynamics as dyn
 from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.geometry import row_major
 from .compiled import fast_loop
-from .events import Probe, Stage, Supervision, all_finite, domain_message, violation
-from .margins import MARGIN_STATUS
+from .events import (
+    Probe,
+    Stage,
+    Supervision,
+    all_finite,
+    domain_message,
+    first_dip,
+    violation,
+)
+from .margins import HEADING_TOLERANCE, MARGIN_STATUS, N_POINT_MASS
 from .protocol import cached
 from .result import Integration, SimulationResult, Status, assemble
 from .rotors import N_ROTORS, RotorOptions, allocate, allocation_matrix
@@ -96,6 +112,8 @@ class _RigidLoop:
     #: the symbolic ``rhs`` and ``monitor``, for the compiled engine (:mod:`tetherbar.sim.compiled`)
     rhs_graph: ca.Function
     monitor_graph: ca.Function
+    #: ``(t, s) -> (heading_margin, heading_speed)`` (2,) each, for :func:`_heading_touch`
+    heading: FastFunction
     initial: FastFunction | None = None
 
 
@@ -187,7 +205,8 @@ def _sizes(controller: Law, rotors: RotorOptions | None) -> tuple[int, int]:
 
 
 def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -> _RigidLoop:
-    """``rhs``, ``monitor`` (the 8 margins of :data:`tetherbar.sim.margins.MARGINS`),
+    """``rhs``, ``monitor`` (every margin of :data:`tetherbar.sim.margins.MARGINS`: the
+    tensions, step 4's margins, the heading margins),
     ``torque`` (``U``, ``tau``) and the named ``sample`` outputs of the continuous closed loop;
     the state is ``x``, then the 8 rotor speeds with ``rotors`` (``initial(t, s)`` gives the
     speeds commanded at ``s``), then the controller's memory."""
@@ -200,13 +219,16 @@ def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -
         controller, params, rotors, t, s, law["U"], law["tau"]
     )
     x_dot = ca.vertcat(x_dot, law["m_out"])
+    monitor = ca.vertcat(tensions, law["margins"], law["heading_margin"])
     outputs["heading_margin"] = law["heading_margin"]
-    monitor = ca.vertcat(tensions, law["margins"])
+    outputs["heading_speed"] = _heading_speed(controller, t, x, outputs["omega_r"])
     fast = compile_function if controller.compiled else (lambda fn: fn)
     rhs = ca.Function("rigid_rhs", [t, s], [x_dot], ["t", "x"], ["x_dot"])
     mon = ca.Function("rigid_monitor", [t, s], [monitor], ["t", "x"], ["margins"])
     torque = ca.Function("rigid_torque", [t, s], [law["U"], law["tau"]], ["t", "x"], ["U", "tau"])
     sample = ca.Function("rigid_sample", [t, s], list(outputs.values()), ["t", "x"], list(outputs))
+    heading = ca.Function("rigid_heading", [t, s], [outputs["heading_margin"],
+                          outputs["heading_speed"]])  # fmt: skip
     initial = None
     if w_cmd is not None:
         initial = FastFunction(ca.Function("rotor_initial", [t, s], [w_cmd]))
@@ -217,8 +239,25 @@ def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -
         sample=fast(sample),
         rhs_graph=rhs,
         monitor_graph=mon,
+        heading=FastFunction(fast(heading)),
         initial=initial,
     )
+
+
+def _heading_speed(controller: Law, t: Any, x: Any, varpi: Any) -> Any:
+    """``|r_i'| + |psi*_i'|`` (2,), 1/s, a bound on ``|d/dt Pi(r_i) c_i|`` at ``(t, x)``; zeros
+    for a law without a heading.
+
+    With ``v = Pi(r) c = c - (r . c) r``: ``v' = (c' - (r . c') r) - ((r' . c) r + (r . c) r')``;
+    the first term is at most ``|c'| = |psi*'|``, and the second has the orthogonal components
+    ``(r' . c) r`` and ``(r . c) r'`` (``r' = omega x r`` is normal to ``r``), of norm
+    ``|r'| ((e . c)^2 + (r . c)^2)^(1/2) <= |r'|`` with ``e = r'/|r'|``."""
+    if not isinstance(controller, TorqueController):
+        return ca.DM.zeros(2)
+    psi_dot = ca.jacobian(controller.graphs.heading(t), t)
+    w = pair(varpi)
+    rs = [dyn.rotation(x, i)[:, 2] for i in range(2)]
+    return ca.vertcat(*[ca.norm_2(ca.cross(w[i], rs[i])) + ca.fabs(psi_dot[i]) for i in range(2)])
 
 
 def _loop(controller: Law, params: SystemParams, rotors: RotorOptions | None) -> _RigidLoop:
@@ -280,12 +319,11 @@ def _build_sampled(
         k3 = f(ti + h / 2, yk + h / 2 * k2, U, tau)
         k4 = f(ti + h, yk + h * k3, U, tau)
         yk = yk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    margins = ca.vertcat(tens(t, s[:n_plant], U, tau), law["margins"])
+    margins = ca.vertcat(tens(t, s[:n_plant], U, tau), law["margins"], law["heading_margin"])
     step = ca.Function(
         "rate_loop_period", [s, t], [ca.vertcat(yk, law["m_out"]), U, tau, margins],
         ["s", "t"], ["s_next", "U", "tau", "margins"],
     )  # fmt: skip
-    outputs["heading_margin"] = ca.DM.ones(2)
     sample = ca.Function(
         "hold_sample", [t, y, U_h, tau_h], list(outputs.values()), ["t", "y", "U_held", "tau_held"],
         list(outputs),
@@ -410,13 +448,17 @@ def heading_edge(
     ts: NDArray[np.float64], margin: NDArray[np.float64], t_event: float | None
 ) -> tuple[int, str, float] | None:
     """The first sample where a desired heading axis is undefined, if any: the samples to
-    keep, the message and the time."""
+    keep, the message and the time.
+
+    For a plant whose run can only be checked at its samples (the RotorPy plant, whose joint
+    state is not this module's closed loop); :class:`RigidPlant` stops at the edge itself
+    (the heading rows of its monitor and :func:`_heading_touch`)."""
     with np.errstate(invalid="ignore"):
-        bad = np.flatnonzero(~(margin > DOMAIN_TOLERANCE).all(axis=1))
+        bad = np.flatnonzero(~(margin > HEADING_TOLERANCE).all(axis=1))
     if bad.size == 0 or (t_event is not None and ts[bad[0]] > t_event):
         return None
     k = int(bad[0])
-    i = int(np.flatnonzero(~(margin[k] > DOMAIN_TOLERANCE))[0])
+    i = int(np.flatnonzero(~(margin[k] > HEADING_TOLERANCE))[0])
     keep = max(k, 1)
     return keep, (
         f"ILL_POSED at t = {ts[k]:.4f} s: the desired heading axis of vehicle {i + 1} is "
@@ -424,6 +466,69 @@ def heading_edge(
         f"horizontal and along the desired heading; the trajectory up to t = "
         f"{ts[keep - 1]:.4f} s is kept. Try: {Status.ILL_POSED.advice}."
     ), float(ts[k])  # fmt: skip
+
+
+#: Safety factor on the bound :func:`_heading_speed` takes at the ends of an interval (two
+#: samples, or one step of the search), for the rate of a heading margin inside it.
+TOUCH_SAFETY = 2.0
+
+
+def _room(m_a: Any, m_b: Any, rate: Any, width: Any) -> Any:
+    """Whether a margin with values ``m_a``, ``m_b`` at the ends of an interval of ``width`` s
+    and rate at most ``rate`` may reach :data:`HEADING_TOLERANCE` inside it (false for
+    non-finite values: a run keeps only finite samples, nothing is searched past them)."""
+    with np.errstate(invalid="ignore"):
+        return (0.5 * (m_a + m_b - rate * width) <= HEADING_TOLERANCE) & np.isfinite(rate)
+
+
+def _heading_touch(
+    loop: _RigidLoop, run: Integration, outputs: dict[str, Any], args: Any
+) -> tuple[float, int, NDArray[np.float64], int] | None:
+    """Where a heading margin touches its edge between two samples, if it does: ``(t, i, s,
+    k)``, the time located to machine precision, the vehicle, the state there and the sample
+    before.
+
+    ``|Pi(r_i) c_i|`` is a norm: where the thrust axis passes through ``c_i`` it touches zero
+    and rises again (the law's ``h_i`` flips; the state after is inside the domain), usually
+    inside one step, so the engines' checks at the ends of the steps cannot see it. An interval
+    between samples may hold such a dip when its end values leave room for it under the bound
+    on the margin's rate (:func:`_heading_speed` at its ends, times :data:`TOUCH_SAFETY`); it
+    is then integrated again from the sample by SciPy's DOP853 at the run's tolerances, and each
+    of its steps that leaves room under the same bound at the step's ends is searched on the
+    dense output (:func:`tetherbar.sim.events.first_dip`)."""
+    if len(run.t) < 2:
+        return None
+    margin, speed = outputs["heading_margin"], outputs["heading_speed"]
+    rates = TOUCH_SAFETY * np.maximum(speed[:-1], speed[1:])
+    room = _room(margin[:-1], margin[1:], rates, np.diff(run.t)[:, None])
+    for k in np.flatnonzero(room.any(axis=1)):
+        t0, t1 = float(run.t[k]), float(run.t[k + 1])
+        sol = solve_ivp(lambda t, y: loop.rhs(t, y)[0], (t0, t1), run.states[k],
+                        method="DOP853", rtol=args.rtol, atol=args.atol, max_step=args.max_step,
+                        dense_output=True)  # fmt: skip
+        if sol.status != 0:
+            continue  # the engine's own outcome stands
+        dense = sol.sol
+        ends = [loop.heading(float(t), y) for t, y in zip(sol.t, sol.y.T, strict=True)]
+        for j in range(len(sol.t) - 1):
+            a, b = float(sol.t[j]), float(sol.t[j + 1])
+            (m_a, v_a), (m_b, v_b) = ends[j][:2], ends[j + 1][:2]
+            found = []
+            for i in range(2):
+                rate = TOUCH_SAFETY * max(float(v_a[i]), float(v_b[i]))
+                if not _room(float(m_a[i]), float(m_b[i]), rate, b - a):
+                    continue
+
+                def g(t: float, i: int = i, dense: Any = dense) -> float:
+                    return float(loop.heading(t, dense(t))[0][i])
+
+                t_i = first_dip(g, a, b, HEADING_TOLERANCE, rate)
+                if t_i is not None:
+                    found.append((t_i, i))
+            if found:
+                t_e, i = min(found)
+                return t_e, i, np.asarray(dense(t_e), dtype=float), int(k)
+    return None
 
 
 @dataclass(frozen=True)
@@ -459,12 +564,6 @@ class RigidPlant:
             run, outputs = _fly_sampled(controller, sampled, s0, args)
         else:
             run, outputs = self._fly_continuous(controller, s0, args)
-        edge = heading_edge(run.t, outputs["heading_margin"], run.t_event)
-        if edge is not None:
-            keep, run.message, run.t_event = edge
-            run.status = Status.ILL_POSED
-            run.t, run.states = run.t[:keep], run.states[:keep]
-            outputs = {k: v[:keep] for k, v in outputs.items()}
         rigid_states = run.states[:, :X_RIGID_SIZE]
         rot = outputs["rotation_drift"][:, 0]
         if self.rotors is not None and len(run.t):
@@ -519,4 +618,15 @@ class RigidPlant:
             args,
         )  # fmt: skip
         run = adaptive.integrate(loop.rhs, loop.monitor, s0, args.t_final, supervision, compiled)
-        return run, _sample(loop, run)
+        outputs = _sample(loop, run)
+        touch = _heading_touch(loop, run, outputs, args)
+        if touch is not None:
+            t_e, i, s_e, k = touch
+            row = N_POINT_MASS + i
+            value = float(loop.monitor(t_e, s_e)[0][row])
+            run.t = np.append(run.t[: k + 1], t_e)
+            run.states = np.vstack([run.states[: k + 1], s_e])
+            run.status, run.t_event = MARGIN_STATUS[row], t_e
+            run.message = domain_message(row, t_e, value)
+            outputs = _sample(loop, run)
+        return run, outputs
