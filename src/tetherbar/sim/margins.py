@@ -65,8 +65,8 @@ class Margin:
         Unit of the margin (``"N"`` or ``"-"``).
     c_flag : str or None
         The C wrapper's return-code flag for this edge (``None``: not checked there); its
-        bit is ``1 << k`` for the ``k``-th row of the controller's margins the wrapper checks
-        (:data:`CONTROLLER_MARGINS`, then :data:`HEADING_MARGINS` for step 5).
+        bit is ``1 << k`` for the ``k``-th row of :data:`CONTROLLER_MARGINS`; the torque
+        export's flags of :data:`HEADING_MARGINS` come after its non-finite flags.
     c_text : str
         The flag's comment in the C header.
     """
