@@ -434,6 +434,17 @@ def test_run_stops_at_the_heading_edge_on_both_engines(hover_edge):
     assert abs(runs["scipy"].t_event - runs["compiled"].t_event) < 1e-12
 
 
+def test_rotor_plant_stops_at_the_heading_edge(hover_edge):
+    """On the rotors (their torque limits cannot stop a 200 rad/s spin): the same edge, sooner."""
+    ctrl, x0, t_free = hover_edge
+    res = tb.simulate(P, ctrl, x0, 0.5, plant=ROT, sample_dt=0.002, engine="scipy")
+    assert res.status is tb.Status.ILL_POSED and "heading1_norm" in res.message, res.message
+    assert 0.002 < res.t_event < t_free and res.t[-1] == res.t_event
+    margin = ctrl.margins(res.t[-1], res.rigid_state[-1])[1][0]
+    assert abs(margin - HEADING_TOLERANCE) < 1e-15
+    assert res.rotor_speeds.shape == (len(res.t), 2, 4) and np.isfinite(res.rotor_speeds).all()
+
+
 def test_run_that_starts_on_the_heading_edge_stops_at_once(hover_edge):
     """r1 = c1 = e_x at t = 0 (n1 . r1 > 0: the cable leans towards +x): ILL_POSED at 0."""
     ctrl, x0, _ = hover_edge

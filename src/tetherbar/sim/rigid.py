@@ -73,7 +73,7 @@ from .margins import HEADING_TOLERANCE, MARGIN_STATUS, N_POINT_MASS
 from .protocol import cached
 from .result import Integration, SimulationResult, Status, assemble
 from .rotors import N_ROTORS, RotorOptions, allocate, allocation_matrix
-from .solvers import Adaptive
+from .solvers import SCIPY_MIN_RTOL, Adaptive
 
 __all__ = ["RigidPlant", "ROTATION_TOLERANCE", "check_rigid_state", "heading_edge"]
 
@@ -504,8 +504,8 @@ def _heading_touch(
     for k in np.flatnonzero(room.any(axis=1)):
         t0, t1 = float(run.t[k]), float(run.t[k + 1])
         sol = solve_ivp(lambda t, y: loop.rhs(t, y)[0], (t0, t1), run.states[k],
-                        method="DOP853", rtol=args.rtol, atol=args.atol, max_step=args.max_step,
-                        dense_output=True)  # fmt: skip
+                        method="DOP853", rtol=max(args.rtol, SCIPY_MIN_RTOL), atol=args.atol,
+                        max_step=args.max_step, dense_output=True)  # fmt: skip
         if sol.status != 0:
             continue  # the engine's own outcome stands
         dense = sol.sol
