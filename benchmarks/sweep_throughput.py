@@ -129,7 +129,9 @@ def per_run(tmp: Path, n: int, t_final: float) -> dict[str, float]:
 
 class Memory:
     """Peak resident memory of this process and of its largest descendant (a worker), MiB,
-    sampled every 0.2 s; :meth:`mark` keeps the peaks so far under a label."""
+    sampled every 0.2 s; :meth:`mark` keeps the peaks so far under a label. Also the CPU
+    seconds of the descendants (the last seen of each), to tell how much of the machine the
+    workers had."""
 
     def __init__(self) -> None:
         import psutil
@@ -137,6 +139,9 @@ class Memory:
         self._proc = psutil.Process()
         self.main = 0.0
         self.worker = 0.0
+        self._cpu: dict[int, float] = {}
+        self._main_cpu0 = sum(self._proc.cpu_times()[:2])
+        self.main_cpu = 0.0
         self.marks: dict[str, tuple[float, float]] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -146,9 +151,11 @@ class Memory:
 
         try:
             self.main = max(self.main, self._proc.memory_info().rss / 2**20)
+            self.main_cpu = sum(self._proc.cpu_times()[:2]) - self._main_cpu0
             for child in self._proc.children(recursive=True):
                 try:
                     self.worker = max(self.worker, child.memory_info().rss / 2**20)
+                    self._cpu[child.pid] = sum(child.cpu_times()[:2])
                 except psutil.Error:
                     pass
         except psutil.Error:
@@ -166,6 +173,11 @@ class Memory:
         self._stop.set()
         self._thread.join()
         self._sample()
+
+    @property
+    def workers_cpu(self) -> float:
+        """CPU seconds of the descendants, as last seen (a worker's last 0.2 s may be missed)."""
+        return sum(self._cpu.values())
 
     def mark(self, label: str) -> None:
         self._sample()
@@ -196,6 +208,8 @@ def sweep(tmp: Path, label: str, runs: int, t_final: float, **where: Any) -> dic
         "quarter": mem.marks.get("quarter", (float("nan"), float("nan"))),
         "end": (mem.main, mem.worker),
         "db_MiB": (out / "runs.sqlite").stat().st_size / 2**20,
+        "workers_cpu_s": mem.workers_cpu,
+        "main_cpu_s": mem.main_cpu,
     }
 
 
@@ -250,12 +264,18 @@ def main(argv: list[str] | None = None) -> None:
                 cluster.close()
         goal = 1.0 if args.runs <= 10_000 else 10.0 * args.runs / 100_000
         print(f"\n{args.runs:,} runs of {args.t_final:g} s (goal: {goal:g} min):\n")
-        print("| where | wall | runs/s | speed-up on the reference (extrapolated) | outcomes |")
-        print("|---|---:|---:|---:|---|")
+        print(
+            "| where | wall | runs/s | speed-up on the reference (extrapolated) | workers' CPU "
+            "per run | share of 2 cores the workers had | main process CPU | outcomes |"
+        )
+        print("|---|---:|---:|---:|---:|---:|---:|---|")
         for label, r in results.items():
             outcomes = ", ".join(f"{k} {v}" for k, v in sorted(r["outcomes"].items()))
+            share = r["workers_cpu_s"] / (2 * r["wall_s"])
+            cpu_ms = r["workers_cpu_s"] / args.runs * 1e3
             print(f"| {label} | {r['wall_s'] / 60:.2f} min | {r['runs_per_s']:.0f} | "
-                  f"{ref_wall / r['wall_s']:.0f}x | {outcomes} |")  # fmt: skip
+                  f"{ref_wall / r['wall_s']:.1f}x | {cpu_ms:.2f} ms | {share:.0%} | "
+                  f"{r['main_cpu_s']:.1f} s | {outcomes} |")  # fmt: skip
         print(
             "\nresident memory (MiB), peak when a quarter of the runs were stored / at the end:\n"
         )

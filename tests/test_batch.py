@@ -100,20 +100,31 @@ def test_reference_engine_and_kept_results(paper: tuple[tb.SystemParams, tb.Cont
 
 
 def test_varying_plants_are_grouped_by_structure(
-    paper: tuple[tb.SystemParams, tb.Controller],
+    paper: tuple[tb.SystemParams, tb.Controller], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    """Two plants (mass mismatch): two groups, one compiled library (the numbers are an
+    input): the second plant compiles nothing, with or without whole results."""
+    import subprocess
+
     p, ctrl = paper
     heavy = p.replace(m=1.1 * p.m)
     starts = random_starts(heavy, ctrl, 4, seed=7)
     plants = [p, heavy, p, heavy]
     starts = np.stack([tb.model.project(q, z) for q, z in zip(plants, starts, strict=True)])
+    tb.simulate_many(p, ctrl, starts[:1], 0.1, **OPTS)  # the structure compiled (or loaded)
+    compiles: list[Any] = []  # every compiler call goes through subprocess.run
+    real = subprocess.run
+    monkeypatch.setattr(subprocess, "run", lambda *a, **k: compiles.append(a) or real(*a, **k))
+    light = tb.simulate_many(plants, ctrl, starts, 1.0, **OPTS)
     batch = tb.simulate_many(plants, ctrl, starts, 1.0, results=True, **OPTS)
-    assert batch.structures == 2
+    assert compiles == []
+    assert batch.structures == light.structures == 2
     assert batch.results is not None
     for i, (q, z0) in enumerate(zip(plants, starts, strict=True)):
         res = tb.simulate(q, ctrl, z0, 1.0, **OPTS)
         np.testing.assert_allclose(batch.results[i].state, res.state, rtol=0, atol=1e-13)
         assert_same_run(batch.summary(i), res.summary(), f"run {i}")
+        assert_same_run(light.summary(i), res.summary(), f"run {i}, metrics only")
 
 
 def test_metrics_are_arrays_by_name(paper: tuple[tb.SystemParams, tb.Controller]) -> None:

@@ -32,7 +32,7 @@ from ..control.torque import TorqueController
 from ..model import check_admissible
 from ..params import SystemParams
 from ..state import ZBAR, ZBAR_SIZE, Z
-from ..symbolic.backend import compile_function
+from ..symbolic.backend import bind, compile_function, compile_structure
 from ..symbolic.dynamics import constraint_residual
 from .compiled import evaluate_samples, fast_loop
 from .events import Supervision
@@ -87,8 +87,8 @@ class BatchResult:
     results : list of SimulationResult or None
         Each run's whole result (``results=True``), else None.
     structures : int
-        Distinct structures (controller and plant parameters): closed loops looked up or
-        compiled, once each.
+        Distinct groups of runs (a controller and the plant's parameters): closed loops looked
+        up once each.
     wall_time_s : float
         Wall-clock time of the whole call, s (each run's share is ``metrics["wall_time_s"]``).
     """
@@ -214,11 +214,15 @@ def simulate_many(
 
     Notes
     -----
-    Runs are grouped by structure, a controller and the plant's parameters: the closed loop of
-    each structure is built (compiled, with a :class:`tetherbar.Controller` of
-    ``compiled=True``) once, and its runs share it. The parameters and gains are constants of
-    the generated code today, so each distinct ``SystemParams`` of the plant (and each
-    controller) is one more closed loop and one more compile (cached on disk afterwards).
+    Runs are grouped by controller and plant parameters: the closed loop of each group is
+    looked up once, and its runs share it. With ``compiled=True`` the generated code takes the
+    numbers (parameters, gains, the reference's coefficients) as an input, so groups that
+    differ only in their numbers share one compiled library per structure (mode, throttle,
+    reference class: :func:`tetherbar.sim.loops.parametric_loop`): a sequence of
+    ``SystemParams`` or of controllers compiles nothing after the first. A custom reference,
+    or ``Controller(..., fold_numbers=True)``, keeps its numbers in the code: one compile per
+    controller and plant then (cached on disk). :attr:`BatchResult.structures` counts the
+    groups.
 
     The batched path (one argument check, samples of many runs evaluated in one mapped call,
     no whole result unless asked) is that of the compiled engine on the paper's plant (a
@@ -348,16 +352,28 @@ def _plan(plant: SystemParams, ctrl: Any, t_final: float, options: dict[str, Any
     return _Plan(loop, loop_probe(ctrl, loop, "vehicle"), fast, args, metrics, ctrl.reference)
 
 
-def metrics_function(ctrl: Controller, plant: SystemParams, loop: Loop) -> ca.Function:
-    """The outputs of the loop's ``sample`` function that the run metrics read at every
-    sample (the tensions, ``n_i . r_i``, ``|T_icl|``, ``e_p``, the reference, the manifold
-    residual), under the same names, compiled (a fifth of ``sample``'s cost: measured 1.4
-    against 6.3 us per sample on the paper's loop, most of ``sample`` being the Lyapunov
-    functions, which no metric reads).
+#: The outputs of the loop's ``sample`` function that the run metrics read at every sample (the
+#: others only at a run's last one).
+METRIC_OUTPUTS = ("tensions", "n_dot_r", "T_cl_norm", "e_p", "ref_p", "ref_n", "drift")
 
-    The outputs are the same formulas (the loop's ``monitor``, the reference, the residual),
-    so the same values to rounding; the metrics of a run's last sample (final errors, angles)
-    are read from ``sample`` itself, so they are the same to the bit."""
+
+def metrics_function(ctrl: Controller, plant: SystemParams, loop: Loop) -> ca.Function:
+    """The outputs :data:`METRIC_OUTPUTS` of the loop's ``sample`` function, compiled (a
+    fifth of ``sample``'s cost: measured 1.4 against 6.3 us per sample on the paper's loop, most
+    of ``sample`` being the Lyapunov functions, which no metric reads).
+
+    Where the loop's numbers are an input (:func:`tetherbar.sim.loops.parametric_loop`) it is
+    compiled once per structure and process and bound to this controller's and plant's
+    numbers, as the loop's own functions are; otherwise (a custom reference, ``fold_numbers``)
+    it is built from the same formulas (the loop's ``monitor``, the reference, the residual)
+    with the numbers folded in. Either way its values are ``sample``'s to rounding (the same
+    operations, their common subexpressions shared); the metrics of a run's last sample (final
+    errors and angles) are read from ``sample`` itself, so they are the same to the bit."""
+    form = parametric_loop(ctrl, plant, "vehicle")
+    if form is not None:
+        sample = form.sample
+        shared = compile_structure((form.structure, "batch_metrics"), lambda: _picked(sample))
+        return bind(shared, form.values)
     t = ca.SX.sym("t")
     s = ca.SX.sym("zbar", ZBAR_SIZE)
     margins = loop.monitor(t, s)
@@ -372,9 +388,20 @@ def metrics_function(ctrl: Controller, plant: SystemParams, loop: Loop) -> ca.Fu
         "ref_n": ctrl.reference.direction(t),
         "drift": ca.mmax(ca.fabs(constraint_residual(plant, s))),
     }
-    shared = ca.cse(list(outputs.values())) if hasattr(ca, "cse") else list(outputs.values())
-    fn = ca.Function("batch_metrics", [t, s], shared, ["t", "s"], list(outputs))
+    values = [outputs[k] for k in METRIC_OUTPUTS]
+    shared_values = ca.cse(values) if hasattr(ca, "cse") else values
+    fn = ca.Function("batch_metrics", [t, s], shared_values, ["t", "s"], list(METRIC_OUTPUTS))
     return compile_function(fn)
+
+
+def _picked(sample: ca.Function) -> ca.Function:
+    """``sample`` with only the outputs :data:`METRIC_OUTPUTS`, its common subexpressions
+    computed once."""
+    ins = sample.sx_in()
+    outs = dict(zip(sample.name_out(), sample.call(ins), strict=True))
+    values = [outs[k] for k in METRIC_OUTPUTS]
+    shared = ca.cse(values) if hasattr(ca, "cse") else values
+    return ca.Function("batch_metrics", ins, shared, sample.name_in(), list(METRIC_OUTPUTS))
 
 
 def sample_blocks(total: int) -> list[tuple[int, int]]:

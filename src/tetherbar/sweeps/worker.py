@@ -205,6 +205,9 @@ class Worker:
             return self.controllers[key]
         b = self.base
         compiled = bool(self.simulation["compiled"])
+        # one structure for the whole sweep: its numbers folded into the code (about a fifth
+        # faster per run than the numbers as an input, for one compile either way)
+        fold = compiled and all(a.group == "state" for a in self.axes)
         with build_lock(repr((key, b.reference, b.mode, b.throttle)) if compiled else None):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # well-posedness: reported in the row instead
@@ -215,6 +218,7 @@ class Worker:
                     mode=b.mode,
                     throttle=b.throttle,
                     compiled=compiled,
+                    fold_numbers=fold,
                 )
                 closed_loop(ctrl, plant, "vehicle")  # compile (or load) now, under the lock
         self.controllers[key] = ctrl
