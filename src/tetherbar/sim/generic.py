@@ -26,7 +26,7 @@ from ..symbolic.backend import FastFunction
 from ..symbolic.dynamics import cable_directions_flat, constraint_residual, tensions, vector_field
 from ..symbolic.geometry import cross, dot
 from .events import Probe, Supervision
-from .margins import MARGINS
+from .margins import N_POINT_MASS
 from .result import Integration, SimulationResult, assemble
 
 __all__ = ["CallablePlant"]
@@ -101,7 +101,7 @@ class CallablePlant:
         wall0 = time.perf_counter()
         plant = _plant(self.params)
         command = _Command(controller)
-        n_ctrl = len(MARGINS) - 4
+        n_ctrl = N_POINT_MASS - 4  # |T_icl|, |ucl_i|: not computed by a Python controller
         unmonitored = np.full(n_ctrl, UNMONITORED)
 
         def rhs(t: float, s: NDArray[np.float64]) -> tuple[Any]:
