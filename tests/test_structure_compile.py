@@ -174,6 +174,35 @@ def test_two_controllers_differing_in_every_number_share_one_compile(monkeypatch
     assert np.abs(runs[0].state[-1] - runs[1].state[-1]).max() > 1e-2
 
 
+def test_the_continuous_realistic_plant_compiles_once_per_structure_and_options(monkeypatch):
+    """Lags and a thrust limit (the options are part of the structure): a second controller
+    and plant with other numbers build nothing, and both runs are the SciPy path's."""
+    builds = []
+    real = backend._build
+
+    def counted(*args, **kw):
+        builds.append(args[1])
+        return real(*args, **kw)
+
+    monkeypatch.setattr(backend, "_build", counted)
+    options = tb.sim.PlantOptions(thrust_max=40.0, tau_att=0.02, tau_thrust=0.03)
+    finals = []
+    for k, (params, gains) in enumerate(((P, G), (P2, G2))):
+        before = len(builds)
+        ctrl = controller(params, gains, REFERENCES["circle"], compiled=True)
+        z0 = tb.paper.initial_state(params)
+        fast = tb.simulate(params, ctrl, z0, 2.0, plant=options, engine="compiled")
+        if k == 1:
+            assert len(builds) == before, builds
+        ref_ctrl = controller(params, gains, REFERENCES["circle"])
+        ref_run = tb.simulate(params, ref_ctrl, z0, 2.0, plant=options, engine="scipy")
+        assert fast.stats["engine"] == "compiled" and fast.success and ref_run.success
+        assert fast.stats["nfev"] == ref_run.stats["nfev"]
+        np.testing.assert_allclose(fast.state, ref_run.state, rtol=0, atol=SAMPLE_TOL)
+        finals.append(fast.state[-1])
+    assert np.abs(finals[0] - finals[1]).max() > 1e-3
+
+
 def test_a_bound_loop_checks_its_numbers():
     t, s, p = ca.SX.sym("t"), ca.SX.sym("s", 2), ca.SX.sym("p", 3)
     rhs = ca.Function("rhs", [t, s, p], [ca.vertcat(s[1], -p[0] * s[0])])
@@ -207,8 +236,17 @@ def test_fold_numbers_keeps_the_numbers_in_the_code():
 @pytest.mark.parametrize("kind", ["vehicle", "fully_actuated"])
 def test_the_parametric_and_folded_compiled_runs_agree(name, kind):
     """Every reference kind and both ideal loops: the numbers as an input and folded in (each
-    compiles its own libraries), on the compiled engine, against the SciPy path."""
+    compiles its own libraries), on the compiled engine, against the SciPy path.
+
+    The point-to-point move starts with the run and ends after it: its clamp at the ends of the
+    move is a kink in the sixth derivative, on which the engines' step-size control decides on
+    a few ulps (a step more or fewer, and 1e-9 apart, folded or not)."""
     ref = REFERENCES[name]
+    if name == "point-to-point":
+        ref = tb.reference.PointToPoint(
+            (0.0, 0.0, 0.0), (0.8, -0.4, 0.5), t_start=0.0, duration=4.0,
+            direction_end=(0.6, 0.8, 0.0),
+        )  # fmt: skip
     runs = []
     for fold in (False, True):
         ctrl = controller(P2, G2, ref, compiled=True, fold_numbers=fold)

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+import threading
+from collections.abc import Hashable
+from dataclasses import dataclass, fields
 from typing import Any
 
 import casadi as ca
@@ -22,8 +24,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import Controller
+from ..control.graphs import symbolic_copy
 from ..params import SystemParams
 from ..state import ZBAR, ZBAR_SIZE, check_number, check_vector, pair, shorten
+from ..symbolic.backend import bind, compile_function, compile_structure
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
 from ..symbolic.dynamics import vector_field as _vector_field
@@ -210,6 +214,80 @@ def plant_functions(
     -> (applied U, applied omega_r, applied u (6), tensions, margins (8)); ``command(t, zbar)``
     -> (U, omega_r, margins) of the controller.
     """
+    return _functions(graph(controller, "vehicle"), controller.params, plant, options, [])
+
+
+@dataclass(frozen=True)
+class ParametricPlant:
+    """:func:`plant_functions` with the numbers of the controller and of the plant's
+    parameters as a last input ``p`` of each, shared by every (controller, plant) of one
+    ``structure`` (the options are part of it); ``values`` is ``p`` for this pair."""
+
+    functions: dict[str, ca.Function]
+    values: NDArray[np.float64]
+    structure: Hashable
+
+    @property
+    def rhs(self) -> ca.Function:
+        return self.functions["rhs"]
+
+    @property
+    def monitor(self) -> ca.Function:
+        return self.functions["monitor"]
+
+
+_PARAMETRIC: dict[Hashable, dict[str, ca.Function]] = {}
+_PARAMETRIC_LOCK = threading.Lock()
+
+
+def parametric_plant(
+    controller: Controller, plant: SystemParams, options: PlantOptions
+) -> ParametricPlant | None:
+    """The realistic plant's functions with the numbers as an input (:class:`ParametricPlant`),
+    or None when the controller has no parametric form (a custom reference, ``fold_numbers``).
+    The options (lags, limits, wind) stay constants: they are part of the structure."""
+    par = controller.parametric()
+    if par is None:
+        return None
+    structure = ("plant", options, par.structure)
+    with _PARAMETRIC_LOCK:
+        fns = _PARAMETRIC.get(structure)
+        if fns is None:
+            sym_plant, plant_syms, _, _ = symbolic_copy(plant, "plant")
+            p = ca.vertcat(par.numbers.symbols, *plant_syms)
+            fns = _functions(par.graphs.vehicle, par.numbers.params, sym_plant, options, [p])
+            _PARAMETRIC[structure] = fns
+    values = np.concatenate([par.values, [float(getattr(plant, f.name)) for f in fields(plant)]])
+    return ParametricPlant(fns, values, structure)
+
+
+def compiled_plant_functions(
+    controller: Controller, plant: SystemParams, options: PlantOptions
+) -> dict[str, ca.Function]:
+    """:func:`plant_functions` compiled: once per structure and bound to these numbers
+    (:func:`parametric_plant`), or with the numbers folded in when there is no parametric
+    form."""
+    form = parametric_plant(controller, plant, options)
+    if form is None:
+        fns = plant_functions(controller, plant, options)
+        return {name: compile_function(f) for name, f in fns.items()}
+    return {name: _shared(form, name, f) for name, f in form.functions.items()}
+
+
+def _shared(form: ParametricPlant, name: str, function: ca.Function) -> ca.Function:
+    """``function`` of ``form`` compiled once per structure, bound to ``form``'s numbers."""
+    return bind(compile_structure((form.structure, name), lambda: function), form.values)
+
+
+def _functions(
+    veh: ca.Function,
+    ctrl_params: SystemParams,
+    plant: SystemParams,
+    options: PlantOptions,
+    extra: list[Any],
+) -> dict[str, ca.Function]:
+    """:func:`plant_functions` of the controller's ``vehicle`` graph ``veh`` (designed for
+    ``ctrl_params``); ``extra`` are further last inputs of each function (``p``)."""
     n_extra = options.extra_states
     t = ca.SX.sym("t")
     s = ca.SX.sym("s", ZBAR_SIZE + n_extra)
@@ -244,21 +322,22 @@ def plant_functions(
         parts.append((U_cmd - U_act) / options.tau_thrust)
     s_dot = ca.vertcat(*parts)
     tensions = _tensions(plant, z, u, f_bar)
-    veh = graph(controller, "vehicle")
-    held = ca.Function("held", [t, s, U_cmd, w_cmd], [s_dot])
+    # with ``extra``, the numbers are symbols, inputs only of the functions returned
+    free = {"allow_free": True} if extra else {}
+    held = ca.Function("held", [t, s, U_cmd, w_cmd], [s_dot], free)
     outputs = ca.Function(
         "plant_outputs", [t, s, U_cmd, w_cmd], [U_app, w_act, u, tensions],
-        ["t", "s", "U_cmd", "w_cmd"], ["U", "omega_r", "u", "tensions"],
+        ["t", "s", "U_cmd", "w_cmd"], ["U", "omega_r", "u", "tensions"], free,
     )  # fmt: skip
     cmd = veh(t=t, zbar=zb)
-    rhs = ca.Function("plant_rhs", [t, s], [held(t, s, cmd["U"], cmd["omega_r"])])
+    rhs = ca.Function("plant_rhs", [t, s], [held(t, s, cmd["U"], cmd["omega_r"])], free)
     monitor = ca.Function(
         "plant_monitor", [t, s],
-        [ca.vertcat(outputs(t, s, cmd["U"], cmd["omega_r"])[3], cmd["margins"])],
+        [ca.vertcat(outputs(t, s, cmd["U"], cmd["omega_r"])[3], cmd["margins"])], free,
     )  # fmt: skip
     cont_outputs = ca.Function(
         "plant_cont_outputs", [t, s], outputs(t, s, cmd["U"], cmd["omega_r"]),
-        ["t", "s"], ["U", "omega_r", "u", "tensions"],
+        ["t", "s"], ["U", "omega_r", "u", "tensions"], free,
     )  # fmt: skip
     h = ca.SX.sym("h")
     k1 = held(t, s, U_cmd, w_cmd)
@@ -267,12 +346,21 @@ def plant_functions(
     k4 = held(t + h, s + h * k3, U_cmd, w_cmd)
     s_next = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     s_next = ca.vertcat(_project(plant, s_next[:ZBAR_SIZE]), s_next[ZBAR_SIZE:])
-    rk4 = ca.Function("plant_rk4", [t, s, U_cmd, w_cmd, h], [s_next])
-    project = ca.Function("measure_project", [zb], [_project(controller.params, zb)])
-    return {
+    rk4 = ca.Function("plant_rk4", [t, s, U_cmd, w_cmd, h], [s_next], free)
+    project = ca.Function("measure_project", [zb], [_project(ctrl_params, zb)], free)
+    fns = {
         "rhs": rhs, "monitor": monitor, "outputs": outputs, "cont_outputs": cont_outputs,
         "rk4": rk4, "command": veh, "project": project,
     }  # fmt: skip
+    if not extra:
+        return fns
+    out = {}
+    for name, fn in fns.items():  # the same functions, with the numbers as a last input
+        ins = fn.sx_in()
+        out[name] = ca.Function(
+            fn.name(), [*ins, *extra], fn.call(ins), [*fn.name_in(), "p"], fn.name_out()
+        )  # fmt: skip
+    return out
 
 
 def initial_extended_state(

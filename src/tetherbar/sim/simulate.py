@@ -33,13 +33,19 @@ from ..control.torque import TorqueController
 from ..model import check_admissible
 from ..params import SystemParams
 from ..state import Z_SIZE, ZBAR_SIZE, check_number
-from ..symbolic.backend import FastFunction, compile_function
+from ..symbolic.backend import FastFunction
 from .compiled import evaluate_samples, fast_loop
 from .events import MAX_SAMPLES, Budget, Probe, Supervision, vehicle_stages
 from .generic import CallablePlant
 from .hybrid import HybridPlant
 from .loops import Loop, LoopKind, closed_loop, parametric_loop, sample_outputs
-from .plant import PlantOptions, initial_extended_state, plant_functions
+from .plant import (
+    PlantOptions,
+    compiled_plant_functions,
+    initial_extended_state,
+    parametric_plant,
+    plant_functions,
+)
 from .protocol import Plant, PlantSpec, VehicleController, cached, graph, is_symbolic
 from .result import THRUST_LIMIT_ADVICE, THRUST_ZERO_ADVICE, SimulationResult, Status, assemble
 from .rigid import RigidPlant, check_rigid_state
@@ -545,8 +551,8 @@ def _plant_functions(
 
     def build() -> tuple[dict[str, Any], ca.Function, dict[str, ca.Function]]:
         fns = plant_functions(controller, params, options)
-        compile_ = compile_function if controller.compiled else (lambda fn: fn)
-        built = {name: compile_(fn) for name, fn in fns.items()}
+        compiled = controller.compiled
+        built = compiled_plant_functions(controller, params, options) if compiled else fns
         fast: dict[str, Any] = {name: FastFunction(fn) for name, fn in built.items()}
         return fast, built["cont_outputs"], fns  # the 2nd mapped over the samples
 
@@ -578,7 +584,8 @@ class RealisticPlant:
             )  # fmt: skip
             supervision = Supervision(budget, probe, args.progress)
             fast = fast_loop(controller, ("plant", params, options), graphs["rhs"],
-                             graphs["monitor"], args)  # fmt: skip
+                             graphs["monitor"], args, parametric=lambda: parametric_plant(
+                                 controller, params, options))  # fmt: skip
             run = args.adaptive().integrate(
                 fns["rhs"], fns["monitor"], s0, args.t_final, supervision, fast
             )
