@@ -32,6 +32,7 @@ from ..transforms import to_cascade
 __all__ = [
     "Certificate",
     "LocalMinimum",
+    "boundary_levels",
     "certify",
     "check_certifiable",
     "search_boundaries",
@@ -360,12 +361,7 @@ def certify(
     window, periodic = time_window(controller, horizon)
     rng = np.random.default_rng(seed)
     found = search_boundaries(controller, window, starts, rng, max_iter=max_iter)
-    levels: dict[str, float] = {"slack": float(controller.gains.k_Vgamma)}
-    argmins: dict[str, tuple[float, NDArray[np.float64]] | None] = {"slack": None}
-    for b in ("throttle", "force"):
-        best = next((m for m in found if m.boundary == b), None)
-        levels[b] = math.inf if best is None else best.value
-        argmins[b] = None if best is None else (best.t, best.zbar)
+    levels, argmins = boundary_levels(controller, found)
     labels = {"slack": ANALYTIC, "throttle": NUMERICAL, "force": NUMERICAL}
     return Certificate(
         level=min(levels.values()), levels=levels, labels=labels, argmins=argmins,
@@ -412,6 +408,21 @@ def time_window(controller: Controller, horizon: float | None) -> tuple[tuple[fl
             "periodic, so the certificate holds only on [0, horizon] s"
         )
     return (0.0, float(check_number("horizon", horizon))), False
+
+
+def boundary_levels(
+    controller: Controller, found: list[LocalMinimum]
+) -> tuple[dict[str, float], dict[str, tuple[float, NDArray[np.float64]] | None]]:
+    """The level of each boundary of :data:`BOUNDARIES` and where it is reached: the slack
+    boundary's ``k_Vgamma`` (analytic, no point), the throttle's and the force's the best of
+    ``found`` (:func:`search_boundaries`, best first), ``inf`` and no point if none was found."""
+    levels: dict[str, float] = {"slack": float(controller.gains.k_Vgamma)}
+    argmins: dict[str, tuple[float, NDArray[np.float64]] | None] = {"slack": None}
+    for b in ("throttle", "force"):
+        best = next((m for m in found if m.boundary == b), None)
+        levels[b] = math.inf if best is None else best.value
+        argmins[b] = None if best is None else (best.t, best.zbar)
+    return levels, argmins
 
 
 def search_boundaries(

@@ -47,6 +47,7 @@ from .certificate import (
     ANALYTIC,
     NUMERICAL,
     Certificate,
+    boundary_levels,
     check_certifiable,
     search_boundaries,
     time_window,
@@ -303,12 +304,7 @@ def certify_weighted(
     if not math.isfinite(alpha):
         raise ValueError(f"no positive rho found on V1 <= bar_level = {bar_level!r}: raise starts")
     found = search_boundaries(controller, window, starts, rng, (alpha, gamma), max_iter=max_iter)
-    levels: dict[str, float] = {"slack": float(controller.gains.k_Vgamma)}
-    argmins: dict[str, tuple[float, NDArray[np.float64]] | None] = {"slack": None}
-    for b in ("throttle", "force"):
-        best = next((m for m in found if m.boundary == b), None)
-        levels[b] = math.inf if best is None else best.value
-        argmins[b] = None if best is None else (best.t, best.zbar)
+    levels, argmins = boundary_levels(controller, found)
     levels["bar"] = alpha * bar_level
     argmins["bar"] = None
     labels = {"slack": ANALYTIC, "throttle": NUMERICAL, "force": NUMERICAL, "bar": RATIO}

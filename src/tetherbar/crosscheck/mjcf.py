@@ -49,7 +49,10 @@ __all__ = [
     "SLACK_SOLIMP",
     "VEHICLE_INERTIA_FRACTION",
     "Variant",
+    "model_head",
     "model_xml",
+    "slack_cable",
+    "xml_float",
 ]
 
 Variant = Literal["rigid", "slack"]
@@ -99,8 +102,49 @@ def check_params(params: Any) -> SystemParams:
     return params
 
 
-def _f(x: float) -> str:
+def xml_float(x: float) -> str:
+    """``x`` as MJCF writes it: the shortest repr that reads back exactly."""
     return repr(float(x))
+
+
+def model_head(params: SystemParams, name: str, dt: float) -> list[str]:
+    """The MJCF lines up to the bar's attachment sites: the compiler, RK4 at ``dt`` under
+    gravity ``-g e3`` with contacts off, and the bar (free joint, inertia
+    ``diag(BAR_AXIAL_INERTIA_FRACTION J, J, J)``, local ``x`` its axis, sites ``attach1``,
+    ``attach2``), its body left open for the cables."""
+    P, f = params, xml_float
+    J_axial = BAR_AXIAL_INERTIA_FRACTION * P.J
+    half = max(abs(P.d1), abs(P.d2), 0.05)
+    return [
+        f'<mujoco model="{name}">',
+        '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
+        f'  <option timestep="{f(dt)}" integrator="RK4" gravity="0 0 {f(-P.g)}">',
+        '    <flag contact="disable"/>',
+        "  </option>",
+        "  <worldbody>",
+        '    <body name="bar" pos="0 0 0">',
+        '      <freejoint name="bar"/>',
+        f'      <inertial pos="0 0 0" mass="{f(P.m)}" '
+        f'diaginertia="{f(J_axial)} {f(P.J)} {f(P.J)}"/>',
+        f'      <geom type="capsule" fromto="{f(-half)} 0 0 {f(half)} 0 0" size="0.01"/>',
+        f'      <site name="attach1" pos="{f(P.d1)} 0 0" size="0.02"/>',
+        f'      <site name="attach2" pos="{f(P.d2)} 0 0" size="0.02"/>',
+    ]
+
+
+def slack_cable(i: int, l_i: float, dt: float) -> list[str]:
+    """The MJCF of cable ``i`` (1 or 2) of the slack variant: a spatial tendon from
+    ``attach{i}`` to ``vehicle{i}`` limited to ``[0, l_i]``, ``solref (2 dt, 1)``,
+    :data:`SLACK_SOLIMP`, :data:`SLACK_MARGIN`."""
+    f = xml_float
+    return [
+        f'    <spatial name="cable{i}" limited="true" range="0 {f(l_i)}" '
+        f'solreflimit="{f(2.0 * dt)} 1" solimplimit="{" ".join(f(x) for x in SLACK_SOLIMP)}" '
+        f'margin="{f(SLACK_MARGIN)}" width="0.003">',
+        f'      <site site="attach{i}"/>',
+        f'      <site site="vehicle{i}"/>',
+        "    </spatial>",
+    ]
 
 
 def model_xml(params: SystemParams, variant: Variant = "rigid", *, dt: float = DEFAULT_DT) -> str:
@@ -133,35 +177,20 @@ def model_xml(params: SystemParams, variant: Variant = "rigid", *, dt: float = D
     P = check_params(params)
     variant = check_variant(variant)
     dt = check_number("dt", dt)
-    J_axial = BAR_AXIAL_INERTIA_FRACTION * P.J
-    half = max(abs(P.d1), abs(P.d2), 0.05)
-    lines = [
-        f'<mujoco model="tetherbar-{variant}">',
-        '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
-        f'  <option timestep="{_f(dt)}" integrator="RK4" gravity="0 0 {_f(-P.g)}">',
-        '    <flag contact="disable"/>',
-        "  </option>",
-        "  <worldbody>",
-        '    <body name="bar" pos="0 0 0">',
-        '      <freejoint name="bar"/>',
-        f'      <inertial pos="0 0 0" mass="{_f(P.m)}" '
-        f'diaginertia="{_f(J_axial)} {_f(P.J)} {_f(P.J)}"/>',
-        f'      <geom type="capsule" fromto="{_f(-half)} 0 0 {_f(half)} 0 0" size="0.01"/>',
-        f'      <site name="attach1" pos="{_f(P.d1)} 0 0" size="0.02"/>',
-        f'      <site name="attach2" pos="{_f(P.d2)} 0 0" size="0.02"/>',
-    ]
+    lines = model_head(P, f"tetherbar-{variant}", dt)
     vehicles = []
     for i, (m_i, d_i, l_i) in enumerate(((P.m1, P.d1, P.l1), (P.m2, P.d2, P.l2)), start=1):
-        inertia = _f(VEHICLE_INERTIA_FRACTION * m_i * l_i**2)
+        inertia = xml_float(VEHICLE_INERTIA_FRACTION * m_i * l_i**2)
         inertial = (
-            f'<inertial pos="0 0 0" mass="{_f(m_i)}" diaginertia="{inertia} {inertia} {inertia}"/>'
+            f'<inertial pos="0 0 0" mass="{xml_float(m_i)}" '
+            f'diaginertia="{inertia} {inertia} {inertia}"/>'
         )
         if variant == "rigid":
             lines += [
-                f'      <body name="cable{i}" pos="{_f(d_i)} 0 0">',
+                f'      <body name="cable{i}" pos="{xml_float(d_i)} 0 0">',
                 f'        <joint name="cable{i}" type="ball"/>',
-                f'        <geom type="capsule" fromto="0 0 0 0 0 {_f(l_i)}" size="0.003"/>',
-                f'        <body name="vehicle{i}" pos="0 0 {_f(l_i)}">',
+                f'        <geom type="capsule" fromto="0 0 0 0 0 {xml_float(l_i)}" size="0.003"/>',
+                f'        <body name="vehicle{i}" pos="0 0 {xml_float(l_i)}">',
                 f"          {inertial}",
                 '          <geom type="sphere" size="0.08"/>',
                 f'          <site name="vehicle{i}" size="0.01"/>',
@@ -170,7 +199,7 @@ def model_xml(params: SystemParams, variant: Variant = "rigid", *, dt: float = D
             ]
         else:
             vehicles += [
-                f'    <body name="vehicle{i}" pos="{_f(d_i)} 0 {_f(l_i)}">',
+                f'    <body name="vehicle{i}" pos="{xml_float(d_i)} 0 {xml_float(l_i)}">',
                 f'      <freejoint name="vehicle{i}"/>',
                 f"      {inertial}",
                 '      <geom type="sphere" size="0.08"/>',
@@ -179,18 +208,9 @@ def model_xml(params: SystemParams, variant: Variant = "rigid", *, dt: float = D
             ]
     lines += ["    </body>", *vehicles, "  </worldbody>"]
     if variant == "slack":
-        solref = f"{_f(2.0 * dt)} 1"
-        solimp = " ".join(_f(x) for x in SLACK_SOLIMP)
         lines.append("  <tendon>")
         for i, l_i in enumerate((P.l1, P.l2), start=1):
-            lines += [
-                f'    <spatial name="cable{i}" limited="true" range="0 {_f(l_i)}" '
-                f'solreflimit="{solref}" solimplimit="{solimp}" margin="{_f(SLACK_MARGIN)}" '
-                'width="0.003">',
-                f'      <site site="attach{i}"/>',
-                f'      <site site="vehicle{i}"/>',
-                "    </spatial>",
-            ]
+            lines += slack_cable(i, l_i, dt)
         lines.append("  </tendon>")
     lines.append("</mujoco>")
     return "\n".join(lines) + "\n"

@@ -42,6 +42,7 @@ __all__ = [
     "OpenLoopAgreement",
     "run_open_loop",
     "open_loop_agreement",
+    "motion_differences",
     "perturbed_hover_forces",
 ]
 
@@ -146,7 +147,7 @@ def run_open_loop(
     plant = MujocoPlant(params, variant, dt)
     plant.set_state(z_init)
     monitor = SlackMonitor(plant.lengths, tol)
-    ts, states, us, Ts, lengths = [], [], [], [], []
+    kept: dict[str, list[Any]] = {k: [] for k in ("t", "state", "u", "cable_lengths", "tensions")}
     for k in range(n_steps + 1):
         t = k * dt
         if variant == "slack" or k % every == 0:
@@ -155,26 +156,15 @@ def run_open_loop(
             monitor.update(t, L)
         if k % every == 0:
             u = check_force(force_history, t)
-            ts.append(t)
-            states.append(z)
-            us.append(u)
-            lengths.append(L)
-            Ts.append(plant.tensions(u))
+            for key, value in zip(kept, (t, z, u, L, plant.tensions(u)), strict=True):
+                kept[key].append(value)
         if k == n_steps:
             break
         plant.apply_forces(check_force(force_history, t + 0.5 * dt))
         plant.step(t)
-        if plant.unstable():
-            raise RuntimeError(
-                f"MuJoCo became unstable at t = {t:.4f} s (mjWARN_BADQACC): a non-finite "
-                "acceleration; try a smaller dt or milder forces"
-            )
+        plant.check_stable(t, "forces")
     return OpenLoopRun(
-        t=np.array(ts),
-        state=np.array(states),
-        u=np.array(us),
-        tensions=np.array(Ts),
-        cable_lengths=np.array(lengths),
+        **{key: np.array(values) for key, values in kept.items()},
         slack=monitor.finish(),
         variant=variant,
         dt=dt,
@@ -241,14 +231,16 @@ class OpenLoopAgreement:
         }
 
 
-def _positions(z: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The bar's and the vehicles' positions, shape (N, 3, 3)."""
-    return np.concatenate([bar_position(z)[:, None], vehicle_positions(z)], axis=1)
+def motion_differences(z_a: NDArray[np.float64], z_b: NDArray[np.float64]) -> tuple[float, float]:
+    """The largest distance between the bar's centres or a vehicle's positions of two runs
+    ``z_a``, ``z_b`` (N, 24) at the same samples, m, and the same of the velocities, m/s."""
 
+    def largest(bar: Any, vehicles: Any) -> float:
+        a, b = ([bar(z)[:, None], vehicles(z)] for z in (z_a, z_b))
+        d = np.concatenate(a, axis=1) - np.concatenate(b, axis=1)  # (N, 3, 3)
+        return float(np.linalg.norm(d, axis=2).max())
 
-def _velocities(z: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The bar's and the vehicles' velocities, shape (N, 3, 3)."""
-    return np.concatenate([bar_velocity(z)[:, None], vehicle_velocities(z)], axis=1)
+    return largest(bar_position, vehicle_positions), largest(bar_velocity, vehicle_velocities)
 
 
 def open_loop_agreement(
@@ -322,13 +314,12 @@ def open_loop_agreement(
     z_tb = sol.y.T
     T_tb = np.array([tensions(params, z, u) for z, u in zip(z_tb, mj.u, strict=True)])
     wall_tb = time.perf_counter() - wall0
-    dpos = np.linalg.norm(_positions(z_tb) - _positions(mj.state), axis=2)
-    dvel = np.linalg.norm(_velocities(z_tb) - _velocities(mj.state), axis=2)
+    dpos, dvel = motion_differences(z_tb, mj.state)
     dn = np.linalg.norm(bar_direction(z_tb) - bar_direction(mj.state), axis=1)
     return OpenLoopAgreement(
-        max_position_difference=float(dpos.max()),
+        max_position_difference=dpos,
         max_direction_difference=float(dn.max()),
-        max_velocity_difference=float(dvel.max()),
+        max_velocity_difference=dvel,
         max_tension_difference=float(np.abs(T_tb - mj.tensions).max()),
         tension_range=(float(T_tb.min()), float(T_tb.max())),
         t=mj.t,

@@ -8,13 +8,16 @@ loop (:func:`tetherbar.crosscheck.fly_mujoco`) keeps them as its own state.
 
 from __future__ import annotations
 
+import inspect
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..params import SystemParams
 from ..sim.events import MAX_SAMPLES
+from ..sim.simulate import simulate
 from ..state import (
     PAIR,
     Z_SIZE,
@@ -47,7 +50,14 @@ from .convert import (
 )
 from .mjcf import DEFAULT_DT, Variant, check_params, check_variant, load_mujoco, model_xml
 
-__all__ = ["MujocoPlant", "step_grid", "steps_per"]
+__all__ = ["INTEGRATOR_OPTIONS", "MujocoPlant", "check_mujoco_run", "step_grid", "steps_per"]
+
+#: The options of tetherbar's own integrators among :func:`tetherbar.simulate`'s arguments,
+#: with their defaults: a run on MuJoCo's fixed steps refuses them when changed.
+INTEGRATOR_OPTIONS: dict[str, Any] = {
+    name: inspect.signature(simulate).parameters[name].default
+    for name in ("rtol", "atol", "max_step", "dt")
+}
 
 
 def step_grid(t_final: object, dt: object, sample_dt: object) -> tuple[float, int, int]:
@@ -66,6 +76,42 @@ def step_grid(t_final: object, dt: object, sample_dt: object) -> tuple[float, in
             f"than the limit of {MAX_SAMPLES:,}: shorten t_final or take a longer dt"
         )
     return dt_, max(1, round(count)), every
+
+
+def check_mujoco_run(
+    spec: str,
+    dt: float,
+    controller: Any,
+    law: type,
+    flies: tuple[str, str],
+    method: Any,
+    args: Any,
+) -> None:
+    """Refuse, naming it, what a run of ``args`` on MuJoCo's fixed steps ``dt`` cannot honour,
+    for the :class:`tetherbar.sim.protocol.PlantSpec` named ``spec``.
+
+    Say how to install MuJoCo if it is missing; refuse a controller that is not a ``law``
+    (``flies``: the law it flies, what flies the others); refuse ``method``, and an option of
+    tetherbar's own integrators changed from its default (:data:`INTEGRATOR_OPTIONS`); refuse
+    a run of more steps than ``MAX_SAMPLES`` or than the run's step budget.
+    """
+    load_mujoco()
+    if not isinstance(controller, law):
+        raise TypeError(f"{spec} flies a {flies[0]}, got {type(controller).__name__}; {flies[1]}")
+    if method is not None:
+        raise ValueError(
+            f"method = {method!r:.80} cannot be used with {spec}: MuJoCo steps by RK4 at "
+            f"{spec}.dt; omit method"
+        )
+    for name, default in INTEGRATOR_OPTIONS.items():
+        if getattr(args, name) != default:
+            raise ValueError(
+                f"{name} = {getattr(args, name)!r:.80} cannot be used with {spec}: it is an "
+                f"option of tetherbar's own integrators, MuJoCo steps by RK4 at {spec}.dt = "
+                f"{dt!r}; omit {name}"
+            )
+    _, n_steps, _ = step_grid(args.t_final, dt, args.sample_dt)
+    args.budget().check_fixed(n_steps, args.t_final, f"MuJoCo at {spec}.dt = {dt:g} s")
 
 
 def steps_per(name: str, interval: float, dt: float) -> int:
@@ -284,3 +330,12 @@ class MujocoPlant:
     def unstable(self) -> bool:
         """MuJoCo met a non-finite acceleration and reset its state (``mjWARN_BADQACC``)."""
         return bool(self.data.warning[self._badqacc].number > 0)
+
+    def check_stable(self, t: float, inputs: str) -> None:
+        """Raise RuntimeError if MuJoCo became :meth:`unstable` in the step from ``t`` (an open
+        loop has no status to end with); ``inputs`` names what to make milder."""
+        if self.unstable():
+            raise RuntimeError(
+                f"MuJoCo became unstable at t = {t:.4f} s (mjWARN_BADQACC): a non-finite "
+                f"acceleration; try a smaller dt or milder {inputs}"
+            )

@@ -59,13 +59,13 @@ from ..rigid import VehicleParams
 from ..sim.rotors import SPINS, RotorOptions
 from ..state import check_number
 from .mjcf import (
-    BAR_AXIAL_INERTIA_FRACTION,
     DEFAULT_DT,
-    SLACK_MARGIN,
-    SLACK_SOLIMP,
     Variant,
     check_params,
     check_variant,
+    model_head,
+    slack_cable,
+    xml_float,
 )
 
 __all__ = [
@@ -101,10 +101,6 @@ def check_vehicles(vehicles: object) -> VehicleParams:
             f"vehicles must be a tetherbar.VehicleParams, got {type(vehicles).__name__}"
         )
     return vehicles
-
-
-def _f(x: float) -> str:
-    return repr(float(x))
 
 
 def rigid_model_xml(
@@ -156,68 +152,45 @@ def rigid_model_xml(
     V = check_vehicles(vehicles)
     variant = check_variant(variant)
     dt = check_number("dt", dt)
-    J_axial = BAR_AXIAL_INERTIA_FRACTION * P.J
-    half = max(abs(P.d1), abs(P.d2), 0.05)
-    lines = [
-        f'<mujoco model="tetherbar-rigid-vehicles-{variant}">',
-        '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
-        f'  <option timestep="{_f(dt)}" integrator="RK4" gravity="0 0 {_f(-P.g)}">',
-        '    <flag contact="disable"/>',
-        "  </option>",
-        "  <worldbody>",
-        '    <body name="bar" pos="0 0 0">',
-        '      <freejoint name="bar"/>',
-        f'      <inertial pos="0 0 0" mass="{_f(P.m)}" '
-        f'diaginertia="{_f(J_axial)} {_f(P.J)} {_f(P.J)}"/>',
-        f'      <geom type="capsule" fromto="{_f(-half)} 0 0 {_f(half)} 0 0" size="0.01"/>',
-        f'      <site name="attach1" pos="{_f(P.d1)} 0 0" size="0.02"/>',
-        f'      <site name="attach2" pos="{_f(P.d2)} 0 0" size="0.02"/>',
-    ]
+    lines = model_head(P, f"tetherbar-rigid-vehicles-{variant}", dt)
     actuators, free, tendons = [], [], []
     for i, (m_i, d_i, l_i) in enumerate(((P.m1, P.d1, P.l1), (P.m2, P.d2, P.l2)), start=1):
         J = V.J_array(i - 1)
-        full = " ".join(_f(c) for c in (J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]))
+        inertia = (J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2])
+        full = " ".join(xml_float(c) for c in inertia)
         vehicle = [
-            f'<inertial pos="0 0 0" mass="{_f(m_i)}" fullinertia="{full}"/>',
+            f'<inertial pos="0 0 0" mass="{xml_float(m_i)}" fullinertia="{full}"/>',
             '<geom type="box" size="0.16 0.16 0.02"/>',
             f'<site name="vehicle{i}" size="0.01"/>',
         ]
         if rotors is not None:
             sites = rotor_sites(rotors, i - 1)
             vehicle += [
-                f'<site name="rotor{i}{j + 1}" pos="{_f(x)} {_f(y)} 0" size="0.01"/>'
+                f'<site name="rotor{i}{j + 1}" pos="{xml_float(x)} {xml_float(y)} 0" size="0.01"/>'
                 for j, (x, y, _) in enumerate(sites)
             ]
             actuators += [
                 f'    <motor name="rotor{i}{j + 1}" site="rotor{i}{j + 1}" '
-                f'gear="0 0 1 0 0 {_f(drag)}"/>'
+                f'gear="0 0 1 0 0 {xml_float(drag)}"/>'
                 for j, (_, _, drag) in enumerate(sites)
             ]
         if variant == "slack":
             free += [
-                f'    <body name="vehicle{i}" pos="{_f(d_i)} 0 {_f(l_i)}">',
+                f'    <body name="vehicle{i}" pos="{xml_float(d_i)} 0 {xml_float(l_i)}">',
                 f'      <freejoint name="vehicle{i}"/>',
                 *(f"      {line}" for line in vehicle),
                 "    </body>",
             ]
-            tendons += [
-                f'    <spatial name="cable{i}" limited="true" range="0 {_f(l_i)}" '
-                f'solreflimit="{_f(2.0 * dt)} 1" '
-                f'solimplimit="{" ".join(_f(x) for x in SLACK_SOLIMP)}" '
-                f'margin="{_f(SLACK_MARGIN)}" width="0.003">',
-                f'      <site site="attach{i}"/>',
-                f'      <site site="vehicle{i}"/>',
-                "    </spatial>",
-            ]
+            tendons += slack_cable(i, l_i, dt)
         else:
-            cable_inertia = _f(CABLE_INERTIA_FRACTION * m_i * l_i**2)
+            cable_inertia = xml_float(CABLE_INERTIA_FRACTION * m_i * l_i**2)
             lines += [
-                f'      <body name="cable{i}" pos="{_f(d_i)} 0 0">',
+                f'      <body name="cable{i}" pos="{xml_float(d_i)} 0 0">',
                 f'        <joint name="cable{i}" type="ball"/>',
-                f'        <inertial pos="0 0 0" mass="{_f(CABLE_MASS_FRACTION * m_i)}" '
+                f'        <inertial pos="0 0 0" mass="{xml_float(CABLE_MASS_FRACTION * m_i)}" '
                 f'diaginertia="{cable_inertia} {cable_inertia} {cable_inertia}"/>',
-                f'        <geom type="capsule" fromto="0 0 0 0 0 {_f(l_i)}" size="0.003"/>',
-                f'        <body name="vehicle{i}" pos="0 0 {_f(l_i)}">',
+                f'        <geom type="capsule" fromto="0 0 0 0 0 {xml_float(l_i)}" size="0.003"/>',
+                f'        <body name="vehicle{i}" pos="0 0 {xml_float(l_i)}">',
                 f'          <joint name="vehicle{i}" type="ball"/>',
                 *(f"          {line}" for line in vehicle),
                 "        </body>",

@@ -25,13 +25,9 @@ from ..rigid import VehicleParams, body_rates, orthogonality_drift, rotations
 from ..sim.rotors import RotorOptions
 from ..state import (
     XR,
-    bar_position,
-    bar_velocity,
     check_number,
     pair,
     shorten,
-    vehicle_positions,
-    vehicle_velocities,
     z_of,
 )
 from .convert import (
@@ -44,6 +40,7 @@ from .convert import (
     at,
 )
 from .mjcf import DEFAULT_DT, Variant, check_params, check_variant
+from .open_loop import motion_differences
 from .plant import MujocoPlant, step_grid, steps_per
 from .rigid_mjcf import (
     ACTUATORS,
@@ -363,7 +360,7 @@ def run_rigid_open_loop(
     wall0 = time.perf_counter()
     plant = MujocoRigidPlant(params, vehicles, "rigid", dt)
     plant.set_state(x_init)
-    ts, states, Us, taus, Ts = [], [], [], [], []
+    kept: dict[str, list[Any]] = {k: [] for k in ("t", "state", "U", "tau", "tensions")}
     U, tau = check_inputs(inputs, 0.0)
     for k in range(n_steps + 1):
         t = k * dt
@@ -372,26 +369,16 @@ def run_rigid_open_loop(
         elif hold is None:
             U, tau = check_inputs(inputs, t + 0.5 * dt)
         if k % every == 0 or k == n_steps:
-            ts.append(t)
-            states.append(plant.state())
-            Us.append(U)
-            taus.append(tau)
-            Ts.append(plant.tensions(U, tau))
+            sample = (t, plant.state(), U, tau, plant.tensions(U, tau))
+            for key, value in zip(kept, sample, strict=True):
+                kept[key].append(value)
         if k == n_steps:
             break
         plant.apply(U, tau)
         plant.step(t)
-        if plant.unstable():
-            raise RuntimeError(
-                f"MuJoCo became unstable at t = {t:.4f} s (mjWARN_BADQACC): a non-finite "
-                "acceleration; try a smaller dt or milder inputs"
-            )
+        plant.base.check_stable(t, "inputs")
     return RigidOpenLoopRun(
-        t=np.array(ts),
-        state=np.array(states),
-        U=np.array(Us),
-        tau=np.array(taus),
-        tensions=np.array(Ts),
+        **{key: np.array(values) for key, values in kept.items()},
         dt=dt,
         input_dt=None if hold is None else hold * dt,
         wall_time_s=time.perf_counter() - wall0,
@@ -501,16 +488,6 @@ def _integrate(
     return np.array(out)
 
 
-def _positions(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    z = x[..., XR.z]
-    return np.concatenate([bar_position(z)[:, None], vehicle_positions(z)], axis=1)
-
-
-def _velocities(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    z = x[..., XR.z]
-    return np.concatenate([bar_velocity(z)[:, None], vehicle_velocities(z)], axis=1)
-
-
 def rigid_open_loop_agreement(
     params: SystemParams,
     vehicles: VehicleParams,
@@ -581,13 +558,12 @@ def rigid_open_loop_agreement(
     x_mj = mj.state
     dR = np.abs(rotations(x_tb) - rotations(x_mj)).max()
     dOm = np.linalg.norm(body_rates(x_tb) - body_rates(x_mj), axis=2)
-    dp = np.linalg.norm(_positions(x_tb) - _positions(x_mj), axis=2)
-    dv = np.linalg.norm(_velocities(x_tb) - _velocities(x_mj), axis=2)
+    dp, dv = motion_differences(x_tb[:, XR.z], x_mj[:, XR.z])
     return RigidOpenLoopAgreement(
-        max_position_difference=float(dp.max()),
+        max_position_difference=dp,
         max_rotation_difference=float(dR),
         max_rate_difference=float(dOm.max()),
-        max_velocity_difference=float(dv.max()),
+        max_velocity_difference=dv,
         max_tension_difference=float(np.abs(T_tb - mj.tensions).max()),
         rotation_drift=float(np.max(orthogonality_drift(x_tb))),
         t=mj.t,

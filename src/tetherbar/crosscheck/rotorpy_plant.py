@@ -51,9 +51,9 @@ from ..control.rate_loop import RateLoopController
 from ..control.torque import TorqueController
 from ..params import SystemParams
 from ..rigid import orthogonality_drift, thrust_directions, world_rates, zbar_of
-from ..sim.events import MAX_SAMPLES, Budget, Probe, Stage, Supervision
-from ..sim.protocol import cached
-from ..sim.result import SimulationResult, Status, assemble
+from ..sim.events import Budget, Probe, Stage, Supervision
+from ..sim.protocol import cached, check_samples, check_torque_level
+from ..sim.result import SimulationResult, Status, assemble_rigid
 from ..sim.rigid import check_rigid_state, heading_edge
 from ..sim.rotors import RotorOptions, allocate
 from ..sim.solvers import Adaptive
@@ -224,24 +224,13 @@ class RotorpyOptions:
 
     def check_run(self, controller: Any, method: Any, args: Any) -> None:
         """Refuse, naming it, what the RotorPy plant cannot fly; say how to install RotorPy."""
-        if not isinstance(controller, TorqueController | RateLoopController):
-            raise TypeError(
-                "plant = RotorpyOptions(...) needs a tetherbar.TorqueController or a "
-                "tetherbar.control.RateLoopController (body torques), got a controller of "
-                f"type {type(controller).__name__}"
-            )
+        check_torque_level("RotorpyOptions", controller, TypeError)
         if method not in (None, "DOP853"):
             raise ValueError(
                 f"method = {method!r:.80} cannot be used with RotorpyOptions: the joint state "
                 "is integrated by DOP853; omit method"
             )
-        count = args.t_final / args.sample_dt + 1
-        if not count <= MAX_SAMPLES:
-            raise ValueError(
-                f"t_final / sample_dt = {args.t_final:g} s / {args.sample_dt:g} s gives "
-                f"{count:.4g} samples, more than the limit of {MAX_SAMPLES:,}: sample less "
-                "often or shorten t_final"
-            )
+        check_samples(args.t_final, args.sample_dt)
         load_rotorpy()
 
     def initial_state(self, params: Any, zbar0: Any) -> NDArray[np.float64]:
@@ -513,19 +502,13 @@ class RotorpyPlant:
             "yaw_saturated_fraction": float((stack["beta"] < 1.0 - 1e-12).any(1).mean()),
         })  # fmt: skip
         run.states = zbars
-        result = assemble(
-            run, outputs, vehicle=True, mode="exact", wall0=wall0,
-            reference=controller.reference, d_i=(self.params.d1, self.params.d2),
+        speeds = [joint[:, JOINT.vehicles[i]][:, RP.rotor_speeds] for i in range(2)]
+        return assemble_rigid(
+            run, outputs, wall0=wall0, reference=controller.reference,
+            d_i=(self.params.d1, self.params.d2), rigid_state=xs,
+            torques=stack["tau"].reshape(-1, 2, 3), rotation_drift=np.asarray(rot),
+            rotor_speeds=np.stack(speeds, axis=1),
         )  # fmt: skip
-        keep = len(result.t)
-        result.rigid_state = xs[:keep]
-        result.torques = stack["tau"][:keep].reshape(-1, 2, 3)
-        result.rotation_drift = np.asarray(rot)[:keep]
-        result.rotor_speeds = np.stack(
-            [joint[:keep, JOINT.vehicles[i]][:, RP.rotor_speeds] for i in range(2)], axis=1
-        )
-        result.wall_time_s = time.perf_counter() - wall0
-        return result
 
 
 class JointProbe(Probe):

@@ -21,8 +21,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import Controller
+from ..control.rate_loop import RateLoopController
+from ..control.torque import TorqueController
 
-__all__ = ["VehicleController", "Plant", "PlantSpec", "graph", "cached", "is_symbolic"]
+__all__ = [
+    "VehicleController",
+    "Plant",
+    "PlantSpec",
+    "graph",
+    "cached",
+    "check_samples",
+    "check_torque_level",
+    "is_symbolic",
+]
 
 
 @runtime_checkable
@@ -91,6 +102,33 @@ class PlantSpec(Protocol):
     def initial_state(self, params: Any, zbar0: Any) -> NDArray[np.float64]: ...
 
     def build(self, params: Any) -> Plant: ...
+
+
+def check_samples(t_final: float, sample_dt: float) -> None:
+    """Refuse, for a :class:`PlantSpec`'s ``check_run``, a run of ``t_final / sample_dt``
+    samples over :data:`tetherbar.sim.events.MAX_SAMPLES`."""
+    from .events import MAX_SAMPLES  # events imports this module
+
+    count = t_final / sample_dt + 1
+    if not count <= MAX_SAMPLES:
+        raise ValueError(
+            f"t_final / sample_dt = {t_final:g} s / {sample_dt:g} s gives "
+            f"{count:.4g} samples, more than the limit of {MAX_SAMPLES:,}: sample less "
+            "often or shorten t_final"
+        )
+
+
+def check_torque_level(spec: str, controller: Any, error: type[Exception]) -> None:
+    """Refuse, raising ``error`` naming the plant ``spec``, a controller that does not command
+    body torques (a :class:`tetherbar.TorqueController` or a
+    :class:`tetherbar.control.RateLoopController`): the check of the rigid plants on rotors
+    (:class:`tetherbar.sim.RotorOptions` raises ValueError, RotorPy's TypeError)."""
+    if not isinstance(controller, TorqueController | RateLoopController):
+        raise error(
+            f"plant = {spec}(...) needs a tetherbar.TorqueController or a "
+            "tetherbar.control.RateLoopController (body torques), got a controller of type "
+            f"{type(controller).__name__}"
+        )
 
 
 def is_symbolic(controller: Any) -> bool:

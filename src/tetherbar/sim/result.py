@@ -19,7 +19,7 @@ from ..reference import UNIT_TOLERANCE
 if TYPE_CHECKING:  # pandas is optional (the dask extra)
     import pandas
 
-__all__ = ["Status", "SimulationResult", "Integration", "advice", "assemble"]
+__all__ = ["Status", "SimulationResult", "Integration", "advice", "assemble", "assemble_rigid"]
 
 
 class Status(enum.Enum):
@@ -446,3 +446,31 @@ def assemble(
         stats=run.stats,
         d_i=d_i,
     )
+
+
+def assemble_rigid(
+    run: Integration,
+    outputs: Mapping[str, Any],
+    *,
+    wall0: float,
+    reference: Any,
+    d_i: tuple[float, float],
+    rigid_state: NDArray[np.float64],
+    torques: NDArray[np.float64],
+    rotation_drift: NDArray[np.float64],
+    rotor_speeds: NDArray[np.float64] | None = None,
+) -> SimulationResult:
+    """:func:`assemble` for a run of rigid vehicles (``run.states`` their ``zbar``), with the
+    48-state, the torques (N, 2, 3), the rotations' drift and the rotor speeds (N, 2, 4) of
+    the samples kept; ``wall_time_s`` measured last."""
+    result = assemble(
+        run, outputs, vehicle=True, mode="exact", wall0=wall0, reference=reference, d_i=d_i
+    )
+    keep = len(result.t)
+    result.rigid_state = rigid_state[:keep]
+    result.torques = torques[:keep]
+    result.rotation_drift = rotation_drift[:keep]
+    if rotor_speeds is not None:
+        result.rotor_speeds = rotor_speeds[:keep]
+    result.wall_time_s = time.perf_counter() - wall0
+    return result

@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from ..params import SystemParams
 from ..state import check_number, shorten
-from .events import MAX_SAMPLES
+from .protocol import check_samples, check_torque_level
 
 __all__ = ["Rotors", "RotorOptions", "allocation_matrix", "allocate", "DEFAULT_THRUST_TO_WEIGHT"]
 
@@ -202,27 +202,13 @@ class RotorOptions:
     # --- the PlantSpec protocol (tetherbar.sim.protocol) ------------------------------------
 
     def check_run(self, controller: Any, method: Any, args: Any) -> None:
-        from ..control.rate_loop import RateLoopController
-        from ..control.torque import TorqueController
-
-        if not isinstance(controller, TorqueController | RateLoopController):
-            raise ValueError(
-                "plant = RotorOptions(...) needs a tetherbar.TorqueController or a "
-                "tetherbar.control.RateLoopController (body torques), got a controller of type "
-                f"{type(controller).__name__}"
-            )
+        check_torque_level("RotorOptions", controller, ValueError)
         if method == "euler":
             raise ValueError(
                 "method = 'euler' cannot be used with RotorOptions: the rotor plant is "
                 "integrated by the adaptive integrators; pass method='DOP853' or omit it"
             )
-        count = args.t_final / args.sample_dt + 1
-        if not count <= MAX_SAMPLES:
-            raise ValueError(
-                f"t_final / sample_dt = {args.t_final:g} s / {args.sample_dt:g} s gives "
-                f"{count:.4g} samples, more than the limit of {MAX_SAMPLES:,}: sample less "
-                "often or shorten t_final"
-            )
+        check_samples(args.t_final, args.sample_dt)
 
     def initial_state(self, params: Any, zbar0: Any) -> NDArray[np.float64]:
         from .rigid import check_rigid_state
