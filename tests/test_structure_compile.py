@@ -27,7 +27,7 @@ from _shared import perturbed_zbar
 
 import tetherbar as tb
 from tetherbar.control.graphs import symbolic_numbers
-from tetherbar.sim.compiled import BoundLoop
+from tetherbar.sim.compiled import BoundLoop, hoisted
 from tetherbar.sim.loops import parametric_loop
 from tetherbar.symbolic import backend
 
@@ -201,6 +201,28 @@ def test_the_continuous_realistic_plant_compiles_once_per_structure_and_options(
         np.testing.assert_allclose(fast.state, ref_run.state, rtol=0, atol=SAMPLE_TOL)
         finals.append(fast.state[-1])
     assert np.abs(finals[0] - finals[1]).max() > 1e-3
+
+
+def test_divisions_by_numbers_become_products_by_reciprocals_computed_once():
+    ctrl = controller(P2, G2, REFERENCES["figure-eight"])
+    form = parametric_loop(ctrl, P2, "vehicle")
+    rhs_q, monitor_q, derive = hoisted(form.rhs, form.monitor)
+    q = np.asarray(derive(form.values)).ravel()
+    assert len(q) > len(form.values)  # p, then the reciprocals
+
+    def divisions(fn):
+        return sum(fn.instruction_id(k) == ca.OP_DIV for k in range(fn.n_instructions()))
+
+    assert divisions(rhs_q) < divisions(form.rhs) - 100
+    rng = np.random.default_rng(5)
+    for k in range(4):
+        t = 1.1 * k
+        zbar = perturbed_zbar(P2, ctrl.equilibrium(t), rng)
+        for new, old in ((rhs_q(t, zbar, q), form.rhs(t, zbar, form.values)),
+                         (monitor_q(t, zbar, q), form.monitor(t, zbar, form.values))):  # fmt: skip
+            new, old = np.asarray(new), np.asarray(old)
+            scale = max(1.0, float(np.abs(old).max()))
+            np.testing.assert_allclose(new, old, rtol=0, atol=GRAPH_RTOL * scale)
 
 
 def test_a_bound_loop_checks_its_numbers():

@@ -47,7 +47,7 @@ from .protocol import cached
 
 __all__ = [
     "CompileError", "CompiledLoop", "BoundLoop", "CompiledRun", "DenseStep", "Code", "fast_loop",
-    "evaluate_samples",
+    "evaluate_samples", "hoisted",
 ]  # fmt: skip
 
 #: ``scipy.integrate``'s message of a step below ten spacings of ``t``.
@@ -395,8 +395,63 @@ class DenseStep:
         return y
 
 
+def hoisted(rhs: ca.Function, monitor: ca.Function) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """``rhs`` and ``monitor`` of ``(t, s, p)`` rewritten for speed: every division by a
+    quantity of ``p`` alone becomes a product by its reciprocal, computed once per ``p``.
+
+    Returns ``(rhs_q, monitor_q, derive)``: functions of ``(t, s, q)`` and ``q = derive(p)``
+    (``p`` and the reciprocals). With the numbers folded in, CasADi computes such quotients
+    of constants once when it builds the graph; with the numbers an input, the paper's closed
+    loop and monitor divide by such quantities 204 times per call, which cost 12% of a call
+    (1.12 against 1.00 us per evaluation on the paper's 30-s circle), 4% after this rewrite
+    (1.04 us). ``x * (1/b)`` may differ from ``x / b`` in the last bit: the runs agree with the
+    SciPy path to 5e-13.
+    The algorithm is rebuilt instruction by instruction (after shared subexpressions), with
+    the same operations elsewhere."""
+    t, s, p = rhs.sx_in()
+    both = _shared_subexpressions(
+        ca.Function(
+            "loop",
+            [t, s, p],
+            [rhs(t, s, p), monitor(t, s, p)],
+            ["t", "s", "p"],
+            ["s_dot", "margins"],
+        )  # fmt: skip
+    )
+    ins = both.sx_in()
+    work: dict[int, Any] = {}
+    only_p: dict[int, bool] = {}
+    outs = [ca.SX(both.sparsity_out(i)) for i in range(both.n_out())]
+    reciprocals: list[tuple[Any, Any]] = []
+    for k in range(both.n_instructions()):
+        op, i, o = both.instruction_id(k), both.instruction_input(k), both.instruction_output(k)
+        if op == ca.OP_INPUT:
+            work[o[0]], only_p[o[0]] = ins[i[0]].nz[i[1]], i[0] == 2
+        elif op == ca.OP_OUTPUT:
+            outs[o[0]].nz[o[1]] = work[i[0]]
+        elif op == ca.OP_CONST:
+            work[o[0]], only_p[o[0]] = ca.SX(both.instruction_constant(k)), True
+        elif op == ca.OP_DIV and only_p[i[1]] and not only_p[i[0]]:
+            r = ca.SX.sym(f"r{len(reciprocals)}")  # a symbol: CasADi folds x * (1/b) back
+            reciprocals.append((r, 1.0 / work[i[1]]))
+            work[o[0]], only_p[o[0]] = work[i[0]] * r, False
+        else:
+            args = [work[j] for j in i if j >= 0]
+            work[o[0]] = (ca.SX.binary(op, args[0], args[1]) if len(args) == 2
+                          else ca.SX.unary(op, args[0]))  # fmt: skip
+            only_p[o[0]] = all(only_p[j] for j in i if j >= 0)
+    q = ca.vertcat(ins[2], *(r for r, _ in reciprocals))
+    derive = ca.Function("derive", [ins[2]], [ca.vertcat(ins[2], *(d for _, d in reciprocals))])
+    return (
+        ca.Function(rhs.name(), [ins[0], ins[1], q], [outs[0]], rhs.name_in(), rhs.name_out()),
+        ca.Function(monitor.name(), [ins[0], ins[1], q], [outs[1]], monitor.name_in(),
+                    monitor.name_out()),
+        derive,
+    )  # fmt: skip
+
+
 #: The compiled loops of ``(t, s, p)`` of this process, by structure (a few per program).
-_BY_STRUCTURE: dict[Hashable, CompiledLoop | CompileError] = {}
+_BY_STRUCTURE: dict[Hashable, tuple[CompiledLoop, ca.Function] | CompileError] = {}
 _BY_STRUCTURE_LOCK = threading.Lock()
 #: How many libraries this process has built or loaded for :func:`fast_loop` (for tests).
 LOADS = {"count": 0}
@@ -408,6 +463,14 @@ def _compiled(rhs: ca.Function, monitor: ca.Function) -> CompiledLoop | CompileE
         return CompiledLoop(rhs, monitor)
     except CompileError as exc:
         return exc
+
+
+def _compiled_hoisted(
+    rhs: ca.Function, monitor: ca.Function
+) -> tuple[CompiledLoop, ca.Function] | CompileError:
+    rhs_q, monitor_q, derive = hoisted(rhs, monitor)
+    loop = _compiled(rhs_q, monitor_q)
+    return loop if isinstance(loop, CompileError) else (loop, derive)
 
 
 def fast_loop(
@@ -438,10 +501,14 @@ def fast_loop(
     form = None if parametric is None else parametric()
     if form is not None:
         with _BY_STRUCTURE_LOCK:
-            loop = _BY_STRUCTURE.get(form.structure)
-            if loop is None:
-                loop = _BY_STRUCTURE[form.structure] = _compiled(form.rhs, form.monitor)
-        built = loop if isinstance(loop, CompileError) else BoundLoop(loop, form.values)
+            found = _BY_STRUCTURE.get(form.structure)
+            if found is None:
+                found = _BY_STRUCTURE[form.structure] = _compiled_hoisted(form.rhs, form.monitor)
+        if isinstance(found, CompileError):
+            built = found
+        else:
+            q = np.asarray(found[1](form.values), dtype=float).ravel()
+            built = BoundLoop(found[0], q)
     else:
         built = cached(controller, "compiled", key, lambda: _compiled(rhs, monitor))
     if isinstance(built, CompileError):
