@@ -17,11 +17,11 @@ then says how to install the extra).
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
@@ -32,7 +32,7 @@ from ..control.errors import ControlDomainError, IllPosedError, NonFiniteError
 from ..model import constraint_residual
 from ..params import SystemParams
 from ..sim.events import MAX_SAMPLES, Probe, controller_stages, domain_message, violation
-from ..sim.margins import CONTROLLER_MARGINS, MARGIN_STATUS, MARGINS
+from ..sim.margins import CONTROLLER_MARGINS, MARGIN_STATUS, MARGINS, N_POINT_MASS
 from ..sim.protocol import graph
 from ..sim.result import Integration, SimulationResult, Status, assemble
 from ..sim.simulate import simulate
@@ -45,8 +45,8 @@ from ..state import (
     with_thrust_directions,
 )
 from .convert import check_initial_state
-from .mjcf import DEFAULT_DT, Variant, check_params, check_variant, load_mujoco
-from .plant import MujocoPlant, step_grid, steps_per
+from .mjcf import DEFAULT_DT, Variant, check_params, check_variant
+from .plant import MujocoPlant, check_mujoco_run, step_grid, steps_per
 from .slack import SLACK_TOLERANCE, SlackInterval, SlackMonitor, slack_time
 
 __all__ = ["MujocoOptions", "MujocoClosedLoop", "fly_mujoco"]
@@ -92,49 +92,18 @@ class MujocoOptions:
     stop_on_slack: bool = False
 
     def __post_init__(self) -> None:
-        if self.cables not in ("rigid", "slack"):
-            raise ValueError(
-                f"MujocoOptions.cables must be 'rigid' or 'slack', got {shorten(self.cables)}"
-            )
-        dt = check_number("dt", self.dt)
-        control = check_number("control_dt", self.control_dt, optional=True)
-        if control is not None:
-            steps_per("control_dt", control, dt)
-        check_number("slack_tolerance", self.slack_tolerance)
-        if not isinstance(self.stop_on_slack, bool):
-            raise TypeError(
-                "MujocoOptions.stop_on_slack must be True or False, got "
-                f"{shorten(self.stop_on_slack)}"
-            )
+        check_loop_options(self, "")
 
     def check_run(self, controller: Any, method: Any, args: Any) -> None:
         """Refuse, naming it, an argument of :func:`tetherbar.simulate` MuJoCo cannot honour;
         refuse a run of more steps than ``MAX_SAMPLES`` or than the step budget; say how to
         install MuJoCo if it is missing."""
-        load_mujoco()
-        if not isinstance(controller, Controller):
-            raise TypeError(
-                "MujocoOptions flies a tetherbar.Controller (point-mass vehicles), got "
-                f"{type(controller).__name__}; a tetherbar.TorqueController flies "
-                "tetherbar.crosscheck.MujocoRigidOptions (rigid vehicles)"
-            )
-        if method is not None:
-            raise ValueError(
-                f"method = {method!r:.80} cannot be used with MujocoOptions: MuJoCo steps by "
-                "RK4 at MujocoOptions.dt; omit method"
-            )
-        defaults = inspect.signature(simulate).parameters
-        for name in ("rtol", "atol", "max_step", "dt"):
-            if getattr(args, name) != defaults[name].default:
-                raise ValueError(
-                    f"{name} = {getattr(args, name)!r:.80} cannot be used with MujocoOptions: "
-                    "it is an option of tetherbar's own integrators, MuJoCo steps by RK4 at "
-                    f"MujocoOptions.dt = {self.dt!r}; omit {name}"
-                )
-        _, n_steps, _ = step_grid(args.t_final, self.dt, args.sample_dt)
-        args.budget().check_fixed(
-            n_steps, args.t_final, f"MuJoCo at MujocoOptions.dt = {self.dt:g} s"
+        flies = (
+            "tetherbar.Controller (point-mass vehicles)",
+            "a tetherbar.TorqueController flies tetherbar.crosscheck.MujocoRigidOptions (rigid "
+            "vehicles)",
         )
+        check_mujoco_run("MujocoOptions", self.dt, controller, Controller, flies, method, args)
 
     def initial_state(self, params: Any, zbar0: ArrayLike) -> NDArray[np.float64]:
         """``zbar0`` checked for the cables (the slack ones may start slack)."""
@@ -143,6 +112,26 @@ class MujocoOptions:
     def build(self, params: SystemParams) -> MujocoClosedLoop:
         """The plant that flies the run."""
         return MujocoClosedLoop(check_params(params), self)
+
+
+def check_loop_options(options: Any, prefix: str) -> None:
+    """Refuse, naming it, a bad field of a MuJoCo closed loop's options (``cables``, ``dt``,
+    ``control_dt``, ``slack_tolerance``, ``stop_on_slack``): the numbers named ``prefix +
+    field``, the others after the options' class."""
+    owner = type(options).__name__
+    if options.cables not in ("rigid", "slack"):
+        raise ValueError(
+            f"{owner}.cables must be 'rigid' or 'slack', got {shorten(options.cables)}"
+        )
+    dt = check_number(f"{prefix}dt", options.dt)
+    control = check_number(f"{prefix}control_dt", options.control_dt, optional=True)
+    if control is not None:
+        steps_per(f"{prefix}control_dt", control, dt)
+    check_number(f"{prefix}slack_tolerance", options.slack_tolerance)
+    if not isinstance(options.stop_on_slack, bool):
+        raise TypeError(
+            f"{owner}.stop_on_slack must be True or False, got {shorten(options.stop_on_slack)}"
+        )
 
 
 def rotate(r: NDArray[np.float64], omega: NDArray[np.float64], h: float) -> NDArray[np.float64]:
@@ -165,31 +154,215 @@ def rotate(r: NDArray[np.float64], omega: NDArray[np.float64], h: float) -> NDAr
     return np.array([ox / norm, oy / norm, oz / norm])
 
 
+class Flight(Protocol):
+    """What :func:`step_loop` flies: the law, its plant's state and the samples kept."""
+
+    #: The samples kept, by name (``"t"`` first).
+    samples: dict[str, list[Any]]
+    #: How the message of a pushed rigid cable ends, ``{:.4f}`` the last sample's time.
+    flew_on: str
+
+    def read(self) -> NDArray[np.float64]:
+        """The state the law reads now."""
+        ...
+
+    def command(self, t: float, s: NDArray[np.float64]) -> None:
+        """The law's command at ``(t, s)``, held until the next (may raise a
+        :class:`~tetherbar.control.errors.ControlDomainError`)."""
+        ...
+
+    def control_error(
+        self, exc: ControlDomainError, t: float, s: NDArray[np.float64], t_kept: float
+    ) -> tuple[Status, str]:
+        """The status and message of the law's leaving its domain at ``(t, s)`` (the samples
+        kept end at ``t_kept``)."""
+        ...
+
+    def record(self, t: float, s: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Keep the sample at ``t``; returns MuJoCo's tensions there."""
+        ...
+
+    def advance(self, t: float, dt: float) -> None:
+        """One MuJoCo step from ``t`` under the held command."""
+        ...
+
+
+@dataclass(frozen=True)
+class Stepped:
+    """How :func:`step_loop` ended, and what it counted."""
+
+    status: Status
+    message: str
+    t_event: float | None
+    dt: float
+    every_control: int
+    steps: int
+    intervals: list[SlackInterval]
+    monitor: SlackMonitor
+    slack: bool
+
+    def stats(
+        self,
+        plant: str,
+        version: str,
+        *,
+        extra: Mapping[str, Any] | None = None,
+        more: Mapping[str, Any] | None = None,
+    ) -> dict[str, Any]:
+        """The run's ``stats``: the ``plant`` and MuJoCo's ``version``, the steps, ``extra``,
+        the slack intervals, ``more``, and with slack cables the stretch and shortest lengths."""
+        out: dict[str, Any] = {
+            "plant": plant,
+            "mujoco_version": version,
+            "dt": self.dt,
+            "control_dt": self.dt * self.every_control,
+            "steps": self.steps,
+            **(extra or {}),
+            "slack_intervals": [
+                (s.cable, s.t_start, s.t_end, s.min_length) for s in self.intervals
+            ],
+            **(more or {}),
+        }
+        if self.slack:
+            out["max_cable_stretch_m"] = max(self.monitor.max_stretch)
+            out["min_cable_length_m"] = list(self.monitor.min_length)
+        return out
+
+
+def step_loop(flight: Flight, base: MujocoPlant, options: Any, args: Any, dt: float) -> Stepped:
+    """Fly ``flight`` on MuJoCo's fixed steps ``dt`` (the plant ``base``) for the run's
+    checked arguments ``args`` and the loop's ``options`` (``cables``, ``control_dt``,
+    ``slack_tolerance``, ``stop_on_slack``).
+
+    At every step: the state read (at every step with slack cables, for their watch), the
+    budget, the command at every control update (a law that leaves its domain stops the run
+    there), the samples (with rigid cables, the first that pushed, ``T_i <= 0``), the step; a
+    non-finite acceleration of MuJoCo stops it as ``INTEGRATOR_FAILURE``. At the end a cable
+    that went slack, or else one that pushed, is the run's status (``CABLE_SLACK``).
+    """
+    slack = options.cables == "slack"
+    _, n_steps, every_sample = step_grid(args.t_final, dt, args.sample_dt)
+    control = options.control_dt
+    every_control = 1 if control is None else steps_per("control_dt", control, dt)
+    tol = options.slack_tolerance
+    budget, progress = args.budget(), args.progress
+    monitor = SlackMonitor(base.lengths, tol)
+    s = np.empty(0)  # read at k = 0, a control update
+    status, message, t_event = Status.SUCCESS, "reached t_final", None
+    pushed: tuple[float, int, float] | None = None  # rigid: first sample with T_i <= 0
+    steps_done = 0
+    for k in range(n_steps + 1):
+        t = k * dt
+        control_now, sample_now = k % every_control == 0, k % every_sample == 0 or k == n_steps
+        if slack or control_now or sample_now:
+            s = flight.read()
+        if slack and monitor.update(t, base.cable_lengths()) and options.stop_on_slack:
+            status, t_event = Status.CABLE_SLACK, t
+        over = budget.wall_exceeded(steps_done, t) if status is Status.SUCCESS else None
+        if over is not None:
+            status, message, t_event = Status.BUDGET_EXCEEDED, over, t
+        if control_now and status is Status.SUCCESS:
+            try:
+                flight.command(t, s)
+            except ControlDomainError as exc:
+                t_kept = flight.samples["t"][-1] if k > 0 else t
+                (status, message), t_event = flight.control_error(exc, t, s, t_kept), t
+        stopping = status is not Status.SUCCESS or k == n_steps
+        # the samples kept have finite outputs (the initial one is always kept)
+        if (sample_now or stopping) and (status is not Status.NON_FINITE or k == 0):
+            T = flight.record(t, s)
+            j = violation(T) if not slack and pushed is None else None
+            if j is not None:
+                pushed = (t, j, float(T[j]))
+        if stopping:
+            break
+        flight.advance(t, dt)
+        steps_done += 1
+        if base.unstable():
+            status, t_event = Status.INTEGRATOR_FAILURE, t
+            message = (
+                f"INTEGRATOR_FAILURE at t = {t:.4f} s: MuJoCo met a non-finite acceleration "
+                "(mjWARN_BADQACC) and reset; the trajectory up to that time is kept. Try a "
+                "smaller dt."
+            )
+            break
+        if progress is not None:
+            progress((k + 1) * dt)
+    intervals = monitor.finish()
+    t_last = float(flight.samples["t"][-1])
+    if intervals and status in (Status.SUCCESS, Status.CABLE_SLACK):
+        status, t_event = Status.CABLE_SLACK, intervals[0].t_start
+        message = _slack_message(intervals, t_last, tol, options.stop_on_slack)
+    if pushed is not None and status is Status.SUCCESS:
+        status, t_event = MARGIN_STATUS[pushed[1]], pushed[0]
+        message = _push_message(*pushed, flight.flew_on.format(t_last))
+    return Stepped(
+        status, message, t_event, dt, every_control, steps_done, intervals, monitor, slack
+    )
+
+
+def domain_error(
+    exc: ControlDomainError, t: float, margins: NDArray[np.float64]
+) -> tuple[Status, str]:
+    """The status and message of a law that left its domain at ``t`` with ``margins``, the
+    full row of :data:`tetherbar.sim.margins.MARGINS`: the first edge crossed, or else
+    ``ILL_POSED`` or ``THROTTLE_UNDEFINED`` (``exc`` says which)."""
+    j = violation(margins)
+    if j is not None:
+        return MARGIN_STATUS[j], domain_message(j, t, float(margins[j]))
+    status = Status.ILL_POSED if isinstance(exc, IllPosedError) else Status.THROTTLE_UNDEFINED
+    return status, (
+        f"{status.name} at t = {t:.4f} s: the control law left its domain ({exc.detail}); the "
+        f"trajectory up to that time is kept. Try: {status.advice}."
+    )
+
+
 #: What the loop records at each sample.
 SAMPLED = ("t", "state", "U", "omega_r", "tensions")
 
 
 class _Flight:
-    """The loop's own state (the thrust directions, the held command) and its samples."""
+    """The point-mass loop's :class:`Flight`: its own state (the thrust directions, the held
+    command) and its samples."""
 
-    def __init__(self, plant: MujocoPlant, zbar0: NDArray[np.float64]) -> None:
-        self.plant = plant
+    flew_on = "the rigid variant flew on, up to t = {:.4f} s: fly variant='slack' to simulate it"
+
+    def __init__(
+        self, plant: MujocoPlant, controller: Controller, zbar0: NDArray[np.float64]
+    ) -> None:
+        self.plant, self.controller = plant, controller
         r = [thrust_direction(zbar0, i) for i in range(2)]
         self.r = [r_i / np.linalg.norm(r_i) for r_i in r]
         self.U = np.zeros(2)
         self.omega_r = np.zeros((2, 3))
         self.samples: dict[str, list[Any]] = {k: [] for k in SAMPLED}
 
-    def zbar(self) -> NDArray[np.float64]:
+    def read(self) -> NDArray[np.float64]:
         """``zbar``: MuJoCo's ``z`` with the loop's thrust directions."""
         return with_thrust_directions(self.plant.state(), self.r)
+
+    def command(self, t: float, zbar: NDArray[np.float64]) -> None:
+        self.U, self.omega_r = self.controller.vehicle_command(t, zbar)
+
+    def control_error(
+        self, exc: ControlDomainError, t: float, zbar: NDArray[np.float64], t_kept: float
+    ) -> tuple[Status, str]:
+        """As in tetherbar's own engines, a non-finite value comes first (a NaN margin is not
+        an edge of the domain): ``NON_FINITE``, naming the first quantity that is not finite;
+        the samples kept then end at ``t_kept``."""
+        controller = self.controller
+        margins = np.asarray(graph(controller, "vehicle")(t, zbar)[2], dtype=float).ravel()
+        if isinstance(exc, NonFiniteError) or not np.isfinite(margins).all():
+            probe = Probe(controller.reference, controller_stages(controller), ZBAR_SIZE)
+            return Status.NON_FINITE, probe.message(t, zbar, t_kept)
+        pad = np.full(N_POINT_MASS - len(CONTROLLER_MARGINS), np.inf)
+        return domain_error(exc, t, np.concatenate([pad, margins]))
 
     def forces(self, r: list[NDArray[np.float64]]) -> NDArray[np.float64]:
         """``u = (U1 r1, U2 r2)`` under the held thrusts."""
         return np.concatenate([self.U[0] * r[0], self.U[1] * r[1]])
 
     def record(self, t: float, zbar: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Keep the sample at ``t``; returns MuJoCo's tensions there."""
         T = self.plant.tensions(self.forces(self.r))
         values = (t, zbar.copy(), self.U.copy(), self.omega_r.copy(), T)
         for key, value in zip(self.samples, values, strict=True):
@@ -204,36 +377,8 @@ class _Flight:
         self.r = [rotate(self.r[i], self.omega_r[i], dt) for i in range(2)]
 
 
-def _control_error(
-    controller: Controller,
-    exc: ControlDomainError,
-    t: float,
-    zbar: NDArray[np.float64],
-    t_kept: float,
-) -> tuple[Status, str]:
-    """The status and message of a control law that left its domain at ``(t, zbar)``.
-
-    As in tetherbar's own engines, a non-finite value comes first (a NaN margin is not an
-    edge of the domain): ``NON_FINITE``, naming the first quantity that is not finite; the
-    samples kept then end at ``t_kept``.
-    """
-    margins = np.asarray(graph(controller, "vehicle")(t, zbar)[2], dtype=float).ravel()
-    if isinstance(exc, NonFiniteError) or not np.isfinite(margins).all():
-        probe = Probe(controller.reference, controller_stages(controller), ZBAR_SIZE)
-        return Status.NON_FINITE, probe.message(t, zbar, t_kept)
-    full = np.concatenate([np.full(len(MARGINS) - len(CONTROLLER_MARGINS), np.inf), margins])
-    j = violation(full)
-    if j is not None:
-        return MARGIN_STATUS[j], domain_message(j, t, float(full[j]))
-    status = Status.ILL_POSED if isinstance(exc, IllPosedError) else Status.THROTTLE_UNDEFINED
-    return status, (
-        f"{status.name} at t = {t:.4f} s: the control law left its domain ({exc.detail}); the "
-        f"trajectory up to that time is kept. Try: {status.advice}."
-    )
-
-
 def _slack_message(intervals: list[SlackInterval], t_last: float, tol: float, stopped: bool) -> str:
-    """The message of a run of the slack variant in which a cable went slack."""
+    """The message of a run with slack cables in which a cable went slack."""
     first = intervals[0]
     total = slack_time(intervals, t_last)
     how = "the run stopped there" if stopped else "MuJoCo simulated the slack cable"
@@ -246,14 +391,14 @@ def _slack_message(intervals: list[SlackInterval], t_last: float, tol: float, st
     )
 
 
-def _push_message(t: float, j: int, value: float, t_last: float) -> str:
-    """The message of a run of the rigid variant in which a cable pushed (``T_i <= 0``)."""
+def _push_message(t: float, j: int, value: float, flew_on: str) -> str:
+    """The message of a run with rigid cables in which a cable pushed (``T_i <= 0``)."""
     margin = MARGINS[j]
     return (
         f"{margin.status.name} at t = {t:.4f} s: {margin.message}: {margin.name} = "
         f"{value:.3g} N at that sample (tensions are checked at the samples), the rigid cable "
-        f"{j + 1} pushed where a real cable would have gone slack; the rigid variant flew on, "
-        f"up to t = {t_last:.4f} s: fly variant='slack' to simulate it. Try: {margin.advice}."
+        f"{j + 1} pushed where a real cable would have gone slack; {flew_on}. "
+        f"Try: {margin.advice}."
     )
 
 
@@ -276,78 +421,12 @@ class MujocoClosedLoop:
         """Fly ``controller`` from ``s0`` with the run's checked arguments ``args``."""
         params, options = self.params, self.options
         variant = options.cables
-        dt, n_steps, every_sample = step_grid(args.t_final, options.dt, args.sample_dt)
-        control = options.control_dt
-        every_control = 1 if control is None else steps_per("control_dt", control, dt)
-        tol = options.slack_tolerance
-        budget, progress = args.budget(), args.progress
-
+        dt, _, _ = step_grid(args.t_final, options.dt, args.sample_dt)
         wall0 = time.perf_counter()
         plant = MujocoPlant(params, variant, dt)
         plant.set_state(s0)
-        flight = _Flight(plant, s0)
-        monitor = SlackMonitor(plant.lengths, tol)
-        zbar = s0
-        status, message, t_event = Status.SUCCESS, "reached t_final", None
-        pushed: tuple[float, int, float] | None = None  # rigid: first sample with T_i <= 0
-        steps_done = 0
-        for k in range(n_steps + 1):
-            t = k * dt
-            control_now, sample_now = k % every_control == 0, k % every_sample == 0 or k == n_steps
-            if variant == "slack" or control_now or sample_now:
-                zbar = flight.zbar()
-            if variant == "slack" and monitor.update(t, plant.cable_lengths()):
-                if options.stop_on_slack:
-                    status, t_event = Status.CABLE_SLACK, t
-            over = budget.wall_exceeded(steps_done, t) if status is Status.SUCCESS else None
-            if over is not None:
-                status, message, t_event = Status.BUDGET_EXCEEDED, over, t
-            if control_now and status is Status.SUCCESS:
-                try:
-                    flight.U, flight.omega_r = controller.vehicle_command(t, zbar)
-                except ControlDomainError as exc:
-                    t_kept = flight.samples["t"][-1] if k > 0 else t
-                    (status, message), t_event = _control_error(controller, exc, t, zbar, t_kept), t
-            stopping = status is not Status.SUCCESS or k == n_steps
-            # the samples kept have finite outputs (the initial one is always kept)
-            if (sample_now or stopping) and (status is not Status.NON_FINITE or k == 0):
-                T = flight.record(t, zbar)
-                j = violation(T) if variant == "rigid" and pushed is None else None
-                if j is not None:
-                    pushed = (t, j, float(T[j]))
-            if stopping:
-                break
-            flight.advance(t, dt)
-            steps_done += 1
-            if plant.unstable():
-                status, t_event = Status.INTEGRATOR_FAILURE, t
-                message = (
-                    f"INTEGRATOR_FAILURE at t = {t:.4f} s: MuJoCo met a non-finite acceleration "
-                    "(mjWARN_BADQACC) and reset; the trajectory up to that time is kept. Try a "
-                    "smaller dt."
-                )
-                break
-            if progress is not None:
-                progress((k + 1) * dt)
-        intervals = monitor.finish()
-        t_last = float(flight.samples["t"][-1])
-        if intervals and status in (Status.SUCCESS, Status.CABLE_SLACK):
-            status, t_event = Status.CABLE_SLACK, intervals[0].t_start
-            message = _slack_message(intervals, t_last, tol, options.stop_on_slack)
-        if pushed is not None and status is Status.SUCCESS:
-            status, t_event = MARGIN_STATUS[pushed[1]], pushed[0]
-            message = _push_message(*pushed, t_last)
-        stats: dict[str, Any] = {
-            "plant": f"mujoco-{variant}",
-            "mujoco_version": plant.version,
-            "dt": dt,
-            "control_dt": dt * every_control,
-            "steps": steps_done,
-            "slack_intervals": [(s.cable, s.t_start, s.t_end, s.min_length) for s in intervals],
-        }
-        if variant == "slack":
-            stats["max_cable_stretch_m"] = max(monitor.max_stretch)
-            stats["min_cable_length_m"] = list(monitor.min_length)
+        flight = _Flight(plant, controller, s0)
+        run = step_loop(flight, plant, options, args, dt)
         samples = {key: np.array(values) for key, values in flight.samples.items()}
         ts, states = samples["t"], samples["state"]
         applied = {
@@ -356,8 +435,9 @@ class MujocoClosedLoop:
             "u": (samples["U"][:, :, None] * thrust_directions(states)).reshape(-1, 6),
             "tensions": samples["tensions"],
         }
+        stats = run.stats(f"mujoco-{variant}", plant.version)
         return assemble(
-            Integration(ts, states, status, message, t_event, stats, applied),
+            Integration(ts, states, run.status, run.message, run.t_event, stats, applied),
             controller_outputs(controller, params, ts, states),
             vehicle=True,
             mode=controller.mode,

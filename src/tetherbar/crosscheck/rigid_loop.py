@@ -19,7 +19,6 @@ failure is ``INTEGRATOR_FAILURE`` and a run over ``max_wall_time`` ``BUDGET_EXCE
 
 from __future__ import annotations
 
-import inspect
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,33 +28,28 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..control.errors import ControlDomainError, IllPosedError, NonFiniteError
+from ..control.errors import ControlDomainError, NonFiniteError
 from ..control.torque import TorqueController
 from ..params import SystemParams
 from ..rigid import VehicleParams, orthogonality_drift, world_rates, zbar_of
-from ..sim.events import MAX_SAMPLES, Budget, domain_message, violation
-from ..sim.margins import MARGIN_STATUS, MARGINS
+from ..sim.events import MAX_SAMPLES, Budget
+from ..sim.margins import N_POINT_MASS
 from ..sim.protocol import cached
-from ..sim.result import Integration, SimulationResult, Status, assemble
+from ..sim.result import Integration, SimulationResult, Status, assemble_rigid
 from ..sim.rigid import check_rigid_state
 from ..sim.rotors import RotorOptions, allocate, allocation_matrix
-from ..sim.simulate import simulate
 from ..state import X_RIGID_SIZE, XR, ZBAR, ZBAR_SIZE, check_number, check_vector, shorten
 from ..symbolic import dynamics as dyn
 from ..transforms import hover_state
-from .closed_loop import _slack_message as slack_message
+from .closed_loop import check_loop_options, domain_error, step_loop
 from .convert import check_initial_state
-from .mjcf import DEFAULT_DT, Variant, check_params, load_mujoco
-from .plant import step_grid, steps_per
+from .mjcf import DEFAULT_DT, Variant, check_params
+from .plant import INTEGRATOR_OPTIONS, check_mujoco_run, step_grid
 from .rigid_mjcf import check_vehicles
 from .rigid_plant import MujocoRigidPlant
-from .slack import SLACK_TOLERANCE, SlackMonitor
+from .slack import SLACK_TOLERANCE
 
 __all__ = ["MujocoRigidOptions", "MujocoRigidClosedLoop", "fly_rigid_mujoco"]
-
-#: :func:`tetherbar.simulate`'s defaults: the options of tetherbar's own integrators, which
-#: :meth:`MujocoRigidOptions.check_run` refuses when changed.
-_DEFAULTS = inspect.signature(simulate).parameters
 
 
 @dataclass(frozen=True)
@@ -114,20 +108,7 @@ class MujocoRigidOptions:
                 "MujocoRigidOptions.rotors must be a tetherbar.sim.RotorOptions or None, got "
                 f"{type(self.rotors).__name__}"
             )
-        if self.cables not in ("rigid", "slack"):
-            raise ValueError(
-                f"MujocoRigidOptions.cables must be 'rigid' or 'slack', got {shorten(self.cables)}"
-            )
-        check_number("MujocoRigidOptions.slack_tolerance", self.slack_tolerance)
-        if not isinstance(self.stop_on_slack, bool):
-            raise TypeError(
-                "MujocoRigidOptions.stop_on_slack must be True or False, got "
-                f"{shorten(self.stop_on_slack)}"
-            )
-        dt = check_number("MujocoRigidOptions.dt", self.dt)
-        control = check_number("MujocoRigidOptions.control_dt", self.control_dt, optional=True)
-        if control is not None:
-            steps_per("MujocoRigidOptions.control_dt", control, dt)
+        check_loop_options(self, "MujocoRigidOptions.")
         if self.vehicles is not None and not isinstance(self.vehicles, VehicleParams):
             raise TypeError(
                 "MujocoRigidOptions.vehicles must be a tetherbar.VehicleParams or None, got "
@@ -138,28 +119,12 @@ class MujocoRigidOptions:
         """Refuse, naming it, a controller or an argument MuJoCo cannot honour; refuse a run
         of more steps than ``MAX_SAMPLES`` or the step budget; say how to install MuJoCo if
         it is missing."""
-        load_mujoco()
-        if not isinstance(controller, TorqueController):
-            raise TypeError(
-                "MujocoRigidOptions flies a tetherbar.TorqueController (torques on rigid "
-                f"vehicles), got {type(controller).__name__}; a tetherbar.Controller flies "
-                "tetherbar.crosscheck.MujocoOptions"
-            )
-        if method is not None:
-            raise ValueError(
-                f"method = {method!r:.80} cannot be used with MujocoRigidOptions: MuJoCo steps "
-                "by RK4 at MujocoRigidOptions.dt; omit method"
-            )
-        for name in ("rtol", "atol", "max_step", "dt"):
-            if getattr(args, name) != _DEFAULTS[name].default:
-                raise ValueError(
-                    f"{name} = {getattr(args, name)!r:.80} cannot be used with "
-                    "MujocoRigidOptions: it is an option of tetherbar's own integrators, MuJoCo "
-                    f"steps by RK4 at MujocoRigidOptions.dt = {self.dt!r}; omit {name}"
-                )
-        _, n_steps, _ = step_grid(args.t_final, self.dt, args.sample_dt)
-        args.budget().check_fixed(
-            n_steps, args.t_final, f"MuJoCo at MujocoRigidOptions.dt = {self.dt:g} s"
+        flies = (
+            "tetherbar.TorqueController (torques on rigid vehicles)",
+            "a tetherbar.Controller flies tetherbar.crosscheck.MujocoOptions",
+        )
+        check_mujoco_run(
+            "MujocoRigidOptions", self.dt, controller, TorqueController, flies, method, args
         )
 
     def initial_state(self, params: Any, zbar0: ArrayLike) -> NDArray[np.float64]:
@@ -224,39 +189,6 @@ def _outputs(
     f = _sampler(controller, params)
     res = f.map(len(ts))(ca.DM(ts).T, ca.DM(xs.T))
     return {f.name_out(i): np.asarray(ca.densify(res[i])).T for i in range(f.n_out())}
-
-
-def _control_error(
-    controller: TorqueController, exc: ControlDomainError, t: float, x: NDArray[np.float64]
-) -> tuple[Status, str]:
-    """The status and message of a law that left its domain at ``(t, x)`` (a non-finite value
-    first, then the first edge of :data:`tetherbar.sim.margins.MARGINS`, then the heading)."""
-    kept = "the trajectory up to that time is kept"
-    if isinstance(exc, NonFiniteError):
-        return Status.NON_FINITE, (
-            f"NON_FINITE at t = {t:.4f} s: {exc.detail}; {kept}. Try: {Status.NON_FINITE.advice}."
-        )
-    margins, _ = controller.margins(t, x)
-    full = np.concatenate([np.full(len(MARGINS) - len(margins), np.inf), margins])
-    j = violation(full)
-    if j is not None:
-        return MARGIN_STATUS[j], domain_message(j, t, float(full[j]))
-    status = Status.ILL_POSED if isinstance(exc, IllPosedError) else Status.THROTTLE_UNDEFINED
-    return status, (
-        f"{status.name} at t = {t:.4f} s: the control law left its domain ({exc.detail}); "
-        f"{kept}. Try: {status.advice}."
-    )
-
-
-def _push_message(t: float, j: int, value: float, t_last: float) -> str:
-    """The message of a run in which a rigid cable pushed (``T_i <= 0`` at a sample)."""
-    margin = MARGINS[j]
-    return (
-        f"{margin.status.name} at t = {t:.4f} s: {margin.message}: {margin.name} = "
-        f"{value:.3g} N at that sample (tensions are checked at the samples), the rigid cable "
-        f"{j + 1} pushed where a real cable would have gone slack; MuJoCo flew on, up to "
-        f"t = {t_last:.4f} s. Try: {margin.advice}."
-    )
 
 
 #: What the loop records at each sample (and what its drive adds: :attr:`Drive.recorded`).
@@ -343,6 +275,49 @@ class RotorDrive(Drive):
         self.w = self.w_c + (self.w - self.w_c) * np.exp(-dt / self.T_m)
 
 
+class _RigidFlight:
+    """The rigid loop's :class:`~tetherbar.crosscheck.closed_loop.Flight`: the law, MuJoCo's
+    48-state, the drive and the samples."""
+
+    flew_on = "MuJoCo flew on, up to t = {:.4f} s"
+
+    def __init__(self, plant: MujocoRigidPlant, drive: Drive, controller: TorqueController) -> None:
+        self.plant, self.drive, self.controller = plant, drive, controller
+        self.samples: dict[str, list[Any]] = {k: [] for k in (*SAMPLED, *drive.recorded)}
+
+    def read(self) -> NDArray[np.float64]:
+        return self.plant.state()
+
+    def command(self, t: float, x: NDArray[np.float64]) -> None:
+        self.drive.command(*self.controller.torque_command(t, x))
+
+    def control_error(
+        self, exc: ControlDomainError, t: float, x: NDArray[np.float64], t_kept: float
+    ) -> tuple[Status, str]:
+        """A non-finite value first, then the first edge of
+        :data:`tetherbar.sim.margins.MARGINS`, the heading's included."""
+        if isinstance(exc, NonFiniteError):
+            return Status.NON_FINITE, (
+                f"NON_FINITE at t = {t:.4f} s: {exc.detail}; the trajectory up to that time is "
+                f"kept. Try: {Status.NON_FINITE.advice}."
+            )
+        margins, heading = self.controller.margins(t, x)
+        pad = np.full(N_POINT_MASS - len(margins), np.inf)
+        return domain_error(exc, t, np.concatenate([pad, margins, heading]))
+
+    def record(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        self.drive.now()
+        T = self.plant.tensions()
+        for key, value in {"t": t, "x": x.copy(), **self.drive.record(), "tensions": T}.items():
+            self.samples[key].append(value)
+        return T
+
+    def advance(self, t: float, dt: float) -> None:
+        self.drive.hold(dt)
+        self.plant.step(t)
+        self.drive.advance(dt)
+
+
 @dataclass(frozen=True)
 class MujocoRigidClosedLoop:
     """A :class:`tetherbar.TorqueController` flying MuJoCo's rigid vehicles for ``params``:
@@ -363,95 +338,28 @@ class MujocoRigidClosedLoop:
         """Fly ``controller`` from ``x0`` with the run's checked arguments ``args``."""
         params, options = self.params, self.options
         vehicles = options.vehicles if options.vehicles is not None else controller.vehicles
-        dt, n_steps, every_sample = step_grid(args.t_final, options.dt, args.sample_dt)
-        control = options.control_dt
-        every_control = 1 if control is None else steps_per("control_dt", control, dt)
-        budget, progress = args.budget(), args.progress
-
+        dt, _, _ = step_grid(args.t_final, options.dt, args.sample_dt)
         wall0 = time.perf_counter()
-        slack = options.cables == "slack"
         plant = MujocoRigidPlant(params, check_vehicles(vehicles), options.cables, dt,
                                  rotors=options.rotors)  # fmt: skip
         plant.set_state(x0)
         drive = Drive(plant) if options.rotors is None else RotorDrive(plant, options.rotors)
-        monitor = SlackMonitor(plant.base.lengths, options.slack_tolerance)
-        samples: dict[str, list[Any]] = {k: [] for k in (*SAMPLED, *drive.recorded)}
-        x = x0
-        status, message, t_event = Status.SUCCESS, "reached t_final", None
-        pushed: tuple[float, int, float] | None = None
-        steps_done = 0
-        for k in range(n_steps + 1):
-            t = k * dt
-            control_now, sample_now = k % every_control == 0, k % every_sample == 0 or k == n_steps
-            if slack or control_now or sample_now:
-                x = plant.state()
-            if slack and monitor.update(t, plant.base.cable_lengths()) and options.stop_on_slack:
-                status, t_event = Status.CABLE_SLACK, t
-            over = budget.wall_exceeded(steps_done, t) if status is Status.SUCCESS else None
-            if over is not None:
-                status, message, t_event = Status.BUDGET_EXCEEDED, over, t
-            if control_now and status is Status.SUCCESS:
-                try:
-                    drive.command(*controller.torque_command(t, x))
-                except ControlDomainError as exc:
-                    (status, message), t_event = _control_error(controller, exc, t, x), t
-            stopping = status is not Status.SUCCESS or k == n_steps
-            if (sample_now or stopping) and (status is not Status.NON_FINITE or k == 0):
-                drive.now()
-                T = plant.tensions()
-                for key, value in {"t": t, "x": x.copy(), **drive.record(), "tensions": T}.items():
-                    samples[key].append(value)
-                j = violation(T) if not slack and pushed is None else None
-                if j is not None:
-                    pushed = (t, j, float(T[j]))
-            if stopping:
-                break
-            drive.hold(dt)
-            plant.step(t)
-            drive.advance(dt)
-            steps_done += 1
-            if plant.unstable():
-                status, t_event = Status.INTEGRATOR_FAILURE, t
-                message = (
-                    f"INTEGRATOR_FAILURE at t = {t:.4f} s: MuJoCo met a non-finite acceleration "
-                    "(mjWARN_BADQACC) and reset; the trajectory up to that time is kept. Try a "
-                    "smaller dt."
-                )
-                break
-            if progress is not None:
-                progress((k + 1) * dt)
-        t_last = float(samples["t"][-1])
-        intervals = monitor.finish()
-        if intervals and status in (Status.SUCCESS, Status.CABLE_SLACK):
-            status, t_event = Status.CABLE_SLACK, intervals[0].t_start
-            message = slack_message(intervals, t_last, options.slack_tolerance,
-                                    options.stop_on_slack)  # fmt: skip
-        if pushed is not None and status is Status.SUCCESS:
-            status, t_event = MARGIN_STATUS[pushed[1]], pushed[0]
-            message = _push_message(*pushed, t_last)
-        arr = {key: np.array(values) for key, values in samples.items()}
+        flight = _RigidFlight(plant, drive, controller)
+        run = step_loop(flight, plant.base, options, args, dt)
+        arr = {key: np.array(values) for key, values in flight.samples.items()}
         ts, xs = arr["t"], arr["x"]
         zbars = zbar_of(xs)
         # MuJoCo's unit quaternions keep R_i on SO(3) to rounding; measured, not assumed
         drift = np.atleast_1d(orthogonality_drift(xs))
-        stats_drift = float(drift.max())
-        stats: dict[str, Any] = {
-            "plant": f"mujoco-rigid-vehicles-{options.cables}",
-            "mujoco_version": plant.version,
-            "dt": dt,
-            "control_dt": dt * every_control,
-            "steps": steps_done,
-            "rotation_drift": stats_drift,
-            "slack_intervals": [(s.cable, s.t_start, s.t_end, s.min_length) for s in intervals],
-        }
+        name = f"mujoco-rigid-vehicles-{options.cables}"
+        saturated: dict[str, float] = {}
         if options.rotors is not None and len(ts):
-            stats["plant"] += f", rotors: {options.rotors!r}"
-            for name, key in (("roll_pitch", "alpha"), ("yaw", "beta")):
+            name += f", rotors: {options.rotors!r}"
+            for part, key in (("roll_pitch", "alpha"), ("yaw", "beta")):
                 cut = arr[key] < 1.0 - 1e-12
-                stats[f"{name}_saturated_fraction"] = float(cut.any(axis=1).mean())
-        if slack:
-            stats["max_cable_stretch_m"] = max(monitor.max_stretch)
-            stats["min_cable_length_m"] = list(monitor.min_length)
+                saturated[f"{part}_saturated_fraction"] = float(cut.any(axis=1).mean())
+        stats = run.stats(name, plant.version, extra={"rotation_drift": float(drift.max())},
+                          more=saturated)  # fmt: skip
         r = np.stack([zbars[:, ZBAR.r1], zbars[:, ZBAR.r2]], axis=1)
         applied = {
             "U": arr["U"],
@@ -459,19 +367,12 @@ class MujocoRigidClosedLoop:
             "u": (arr["U"][:, :, None] * r).reshape(-1, 6),
             "tensions": arr["tensions"],
         }
-        result = assemble(
-            Integration(ts, zbars, status, message, t_event, stats, applied),
-            _outputs(controller, params, ts, xs), vehicle=True, mode="exact", wall0=wall0,
-            reference=controller.reference, d_i=(params.d1, params.d2),
+        return assemble_rigid(
+            Integration(ts, zbars, run.status, run.message, run.t_event, stats, applied),
+            _outputs(controller, params, ts, xs), wall0=wall0, reference=controller.reference,
+            d_i=(params.d1, params.d2), rigid_state=xs, torques=arr["tau"], rotation_drift=drift,
+            rotor_speeds=arr["rotor_speeds"] if options.rotors is not None else None,
         )  # fmt: skip
-        keep = len(result.t)
-        result.rigid_state = xs[:keep]
-        result.torques = arr["tau"][:keep]
-        result.rotation_drift = drift[:keep]
-        if options.rotors is not None:
-            result.rotor_speeds = arr["rotor_speeds"][:keep]
-        result.wall_time_s = time.perf_counter() - wall0
-        return result
 
 
 @dataclass(frozen=True)
@@ -484,10 +385,10 @@ class _Run:
     progress: Callable[[float], None] | None
     max_steps: int | None
     max_wall_time: float | None
-    rtol: float = _DEFAULTS["rtol"].default
-    atol: float = _DEFAULTS["atol"].default
-    max_step: float = _DEFAULTS["max_step"].default
-    dt: float = _DEFAULTS["dt"].default
+    rtol: float = INTEGRATOR_OPTIONS["rtol"]
+    atol: float = INTEGRATOR_OPTIONS["atol"]
+    max_step: float = INTEGRATOR_OPTIONS["max_step"]
+    dt: float = INTEGRATOR_OPTIONS["dt"]
 
     def budget(self) -> Budget:
         return Budget(self.max_steps, self.max_wall_time)
