@@ -510,16 +510,8 @@ def rigid_open_loop_agreement(
 
     Parameters
     ----------
-    params : SystemParams
-    vehicles : VehicleParams
-    x0 : ndarray, shape (48,)
-        Initial state: admissible, ``R_i`` on SO(3).
-    inputs : callable
-        ``t -> (U (2,), tau (2, 3))``. Keep the cables taut (``T_i > 0``).
-    t_final : float
-        Duration, s.
-    dt : float
-        MuJoCo's step, s.
+    params, vehicles, x0, inputs, t_final, dt
+        As :func:`run_rigid_open_loop`. Keep the cables taut (``T_i > 0``).
     input_dt : float or None
         The inputs' hold interval, applied identically to both engines (see
         :func:`run_rigid_open_loop`); ``None``: tetherbar applies them continuously and MuJoCo
