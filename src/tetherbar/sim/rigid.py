@@ -71,7 +71,7 @@ from .events import (
 )
 from .margins import HEADING_TOLERANCE, MARGIN_STATUS, N_POINT_MASS
 from .protocol import cached
-from .result import Integration, SimulationResult, Status, assemble
+from .result import Integration, SimulationResult, Status, assemble_rigid
 from .rotors import N_ROTORS, RotorOptions, allocate, allocation_matrix
 from .solvers import SCIPY_MIN_RTOL, Adaptive
 
@@ -577,18 +577,12 @@ class RigidPlant:
         run.stats["rotation_drift"] = float(rot.max()) if len(rot) else 0.0
         run.stats.setdefault("plant", "rigid")
         run.states = zbar_of(rigid_states) if len(rigid_states) else np.zeros((0, ZBAR_SIZE))
-        result = assemble(
-            run, outputs, vehicle=True, mode="exact", wall0=wall0,
-            reference=controller.reference, d_i=(self.params.d1, self.params.d2),
+        speeds = outputs["rotor_speeds"].reshape(-1, 2, 4) if self.rotors is not None else None
+        return assemble_rigid(
+            run, outputs, wall0=wall0, reference=controller.reference,
+            d_i=(self.params.d1, self.params.d2), rigid_state=rigid_states,
+            torques=outputs["tau"].reshape(-1, 2, 3), rotation_drift=rot, rotor_speeds=speeds,
         )  # fmt: skip
-        keep = len(result.t)
-        result.rigid_state = rigid_states[:keep]
-        result.torques = outputs["tau"][:keep].reshape(-1, 2, 3)
-        result.rotation_drift = rot[:keep]
-        if self.rotors is not None:
-            result.rotor_speeds = outputs["rotor_speeds"][:keep].reshape(-1, 2, 4)
-        result.wall_time_s = time.perf_counter() - wall0
-        return result
 
     def _fly_continuous(
         self, controller: Law, s0: NDArray[np.float64], args: Any
