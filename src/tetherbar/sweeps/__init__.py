@@ -4,7 +4,8 @@ A *sweep file* (TOML) names a base scenario and the *axes* along which runs diff
 (``linspace``, ``geomspace``, ``values``) and seeded random samples (``uniform``, ``normal``)
 over the initial bar position and attitude, the initial cable angles and angular velocities,
 the gains, ``k`` and the parameters. Every combination is one *run*, numbered deterministically
-from the sweep definition, simulated by :func:`tetherbar.simulate` and reduced to one *row* of
+from the sweep definition, simulated as :func:`tetherbar.simulate` does (by
+:func:`tetherbar.simulate_many`, a chunk of runs at a time) and reduced to one *row* of
 plain numbers (status, final and peak errors, minimum tension, minimum ``|T_icl|``, minimum
 ``n_i . r_i``, wall time). Rows are committed to ``runs.sqlite`` in the output directory as each
 run finishes, next to ``sweep.toml`` (the resolved sweep file); running a sweep again with the
@@ -57,8 +58,9 @@ Sweep file
     x = "attitude_error_deg"
     y = "position_offset_m"
 
-The simulation defaults trade accuracy that a map does not need for speed (about 0.05 s per
-15-s run of the paper's system instead of 0.2 s at the scenario's 1e-10): the domain is still
+The simulation defaults trade accuracy that a map does not need for speed (about 3 ms of CPU
+per 15-s run of the paper's system on the compiled engine, instead of 10 ms at the scenario's
+1e-10 and 0.01-s samples): the domain is still
 checked at every accepted step and an event located by root finding, so statuses do not depend
 on ``sample_dt``; against ``rtol = atol = 1e-10`` and 0.01-s samples, on the 81 runs of a
 coarse cable map, every status was the same, event times agreed to 1e-5 s and minimum tensions

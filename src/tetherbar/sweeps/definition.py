@@ -35,9 +35,12 @@ from .perturb import load_base
 __all__ = ["COMPILE_THRESHOLD", "SweepDefinition", "load_sweep", "parse_sweep", "presets"]
 
 #: ``compiled = "auto"`` compiles the closed loop to C when a structure (parameters and gains)
-#: has at least this many runs: compiling costs about 15 s of one core once per structure (then
-#: cached on disk), and saves about 0.3 s per 15-s run of the paper's system (0.07 s compiled
-#: against 0.35 s interpreted, at the sweep's tolerances).
+#: has at least this many runs: compiling costs about 10 s of one core (then cached on disk),
+#: and saves about 0.14 s per 15-s run of the paper's system (3 ms on the compiled engine
+#: against 0.14 s interpreted, at the sweep's tolerances). Structures that differ only in
+#: their numbers now share one library (the numbers are an input of the generated code), so
+#: the rule is cautious for sweeps over gains or parameters; it is kept as it is because the
+#: resolved value is part of a sweep's digest (a stored sweep resumes only with the same).
 COMPILE_THRESHOLD = 50
 
 #: A sweep name: it becomes part of a directory name (``out/sweep-NAME``) and of comments.

@@ -53,7 +53,8 @@ __all__ = [
 #: Columns of a row after the run id and the inputs: (name, SQLite type). Each is named as in
 #: :meth:`tetherbar.sim.result.SimulationResult.summary` (``stats_steps`` and ``stats_nfev``
 #: from its solver statistics), but ``wellposedness_slack``, the controller's, and
-#: ``wall_time_s``, the whole run's.
+#: ``wall_time_s``, the run's whole cost in its worker (its structure and initial state, its
+#: share of its chunk's batched integration and evaluation, its row).
 RESULT_COLUMNS: tuple[tuple[str, str], ...] = (
     ("status", "TEXT"),
     ("t_event_s", "REAL"),
