@@ -229,3 +229,21 @@ def test_a_reference_that_leaves_its_domain_ends_the_run_as_in_simulate() -> Non
     assert res.status is tb.Status.ILL_POSED and batch.status[0] is res.status
     assert batch.engine[0] == "compiled"
     assert_same_run(batch.summary(0), res.summary(), "run 0")
+
+
+@pytest.mark.slow
+def test_many_random_starts_of_15_s_equal_simulate(
+    paper: tuple[tb.SystemParams, tb.Controller],
+) -> None:
+    """1,000 seeded random starts, 15 s each (the sweep's run length): every status, event time
+    and metric as ``tb.simulate`` gives it, for the runs that converge and those that leave the
+    domain (358 SUCCESS, 641 THROTTLE_UNDEFINED, 1 CABLE_SLACK; about 8 s)."""
+    p, ctrl = paper
+    starts = random_starts(p, ctrl, 1000, seed=13)
+    batch = tb.simulate_many(p, ctrl, starts, 15.0, **OPTS)
+    names = {s.name for s in batch.status}
+    assert {"SUCCESS", "THROTTLE_UNDEFINED"} <= names, names
+    for i, z0 in enumerate(starts):
+        res = tb.simulate(p, ctrl, z0, 15.0, **OPTS)
+        assert batch.status[i] is res.status and batch.message[i] == res.message, i
+        assert_same_run(batch.summary(i), res.summary(), f"run {i}")
