@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR_SIZE, check_number, check_vector, pair
-from ..symbolic.backend import FastFunction, bind, compile_structure
+from ..symbolic.backend import FastFunction, compile_bound
 from .errors import IllPosedError, NonFiniteError, ThrottleUndefinedError
 from .graphs import ControllerGraphs, Numbers, build_graphs, number_values, symbolic_numbers
 from .wellposedness import WellPosedness, well_posedness
@@ -226,8 +226,7 @@ class Controller:
                     [*graph.name_in(), "p"], graph.name_out(),
                 )  # fmt: skip
 
-            fn = compile_structure((par.structure, name), build)
-            out[name] = FastFunction(bind(fn, par.values))
+            out[name] = FastFunction(compile_bound((par.structure, name), build, par.values))
         return out
 
     # ------------------------------------------------------------------------------------

@@ -41,7 +41,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ..symbolic.backend import compile_library, densified
+from ..symbolic.backend import compile_library, densified, reciprocal_form
+from ..symbolic.backend import shared_subexpressions as _shared_subexpressions
 from .margins import THRESHOLDS
 from .protocol import cached
 
@@ -153,17 +154,6 @@ def _source(rhs: ca.Function, monitor: ca.Function) -> str:
         f"#define TB_RHS {rhs.name()}\n#define TB_MONITOR {monitor.name()}\n#define TB_EXPORT\n"
         f"{_driver_source()}"
     )
-
-
-def _shared_subexpressions(fn: ca.Function) -> ca.Function:
-    """``fn`` with its repeated subexpressions computed once (CasADi's ``cse``: the paper's
-    closed loop has 12,778 instructions, 5,784 after it, 156 sines of the same angle among
-    them); the same operations on the same values, so the same results to the bit."""
-    if not hasattr(ca, "cse") or not fn.is_a("SXFunction"):
-        return fn
-    ins = fn.sx_in()
-    outs = [ca.cse(o) for o in fn.call(ins)]
-    return ca.Function(fn.name(), ins, outs, fn.name_in(), fn.name_out())
 
 
 def _check_signature(fn: ca.Function, what: str) -> None:
@@ -396,18 +386,11 @@ class DenseStep:
 
 
 def hoisted(rhs: ca.Function, monitor: ca.Function) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """``rhs`` and ``monitor`` of ``(t, s, p)`` rewritten for speed: every division by a
-    quantity of ``p`` alone becomes a product by its reciprocal, computed once per ``p``.
-
-    Returns ``(rhs_q, monitor_q, derive)``: functions of ``(t, s, q)`` and ``q = derive(p)``
-    (``p`` and the reciprocals). With the numbers folded in, CasADi computes such quotients
-    of constants once when it builds the graph; with the numbers an input, the paper's closed
-    loop and monitor divide by such quantities 204 times per call, which cost 12% of a call
-    (1.12 against 1.00 us per evaluation on the paper's 30-s circle), 4% after this rewrite
-    (1.04 us). ``x * (1/b)`` may differ from ``x / b`` in the last bit: the runs agree with the
-    SciPy path to 5e-13.
-    The algorithm is rebuilt instruction by instruction (after shared subexpressions), with
-    the same operations elsewhere."""
+    """``rhs`` and ``monitor`` of ``(t, s, p)`` with every division by a quantity of ``p``
+    alone made a product by its reciprocal, computed once per ``p``
+    (:func:`~tetherbar.symbolic.backend.reciprocal_form` of both at once, after their shared
+    subexpressions): ``(rhs_q, monitor_q, derive)``, functions of ``(t, s, q)`` and
+    ``q = derive(p)``."""
     t, s, p = rhs.sx_in()
     both = _shared_subexpressions(
         ca.Function(
@@ -418,36 +401,14 @@ def hoisted(rhs: ca.Function, monitor: ca.Function) -> tuple[ca.Function, ca.Fun
             ["s_dot", "margins"],
         )  # fmt: skip
     )
-    ins = both.sx_in()
-    work: dict[int, Any] = {}
-    only_p: dict[int, bool] = {}
-    outs = [ca.SX(both.sparsity_out(i)) for i in range(both.n_out())]
-    reciprocals: list[tuple[Any, Any]] = []
-    for k in range(both.n_instructions()):
-        op, i, o = both.instruction_id(k), both.instruction_input(k), both.instruction_output(k)
-        if op == ca.OP_INPUT:
-            work[o[0]], only_p[o[0]] = ins[i[0]].nz[i[1]], i[0] == 2
-        elif op == ca.OP_OUTPUT:
-            outs[o[0]].nz[o[1]] = work[i[0]]
-        elif op == ca.OP_CONST:
-            work[o[0]], only_p[o[0]] = ca.SX(both.instruction_constant(k)), True
-        elif op == ca.OP_DIV and only_p[i[1]] and not only_p[i[0]]:
-            r = ca.SX.sym(f"r{len(reciprocals)}")  # a symbol: CasADi folds x * (1/b) back
-            reciprocals.append((r, 1.0 / work[i[1]]))
-            work[o[0]], only_p[o[0]] = work[i[0]] * r, False
-        else:
-            args = [work[j] for j in i if j >= 0]
-            work[o[0]] = (ca.SX.binary(op, args[0], args[1]) if len(args) == 2
-                          else ca.SX.unary(op, args[0]))  # fmt: skip
-            only_p[o[0]] = all(only_p[j] for j in i if j >= 0)
-    q = ca.vertcat(ins[2], *(r for r, _ in reciprocals))
-    derive = ca.Function("derive", [ins[2]], [ca.vertcat(ins[2], *(d for _, d in reciprocals))])
+    loop, derive = reciprocal_form(both)
+    t, s, q = loop.sx_in()
+    out = loop(t, s, q)
     return (
-        ca.Function(rhs.name(), [ins[0], ins[1], q], [outs[0]], rhs.name_in(), rhs.name_out()),
-        ca.Function(monitor.name(), [ins[0], ins[1], q], [outs[1]], monitor.name_in(),
-                    monitor.name_out()),
+        ca.Function(rhs.name(), [t, s, q], [out[0]], rhs.name_in(), rhs.name_out()),
+        ca.Function(monitor.name(), [t, s, q], [out[1]], monitor.name_in(), monitor.name_out()),
         derive,
-    )  # fmt: skip
+    )
 
 
 #: The compiled loops of ``(t, s, p)`` of this process, by structure (a few per program).

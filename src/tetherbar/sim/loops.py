@@ -21,7 +21,7 @@ from ..control.graphs import ControllerGraphs, symbolic_copy
 from ..params import SystemParams
 from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z, pair
-from ..symbolic.backend import FastFunction, bind, compile_function, compile_structure
+from ..symbolic.backend import FastFunction, compile_bound, compile_function
 from ..symbolic.dynamics import constraint_residual as _constraint_residual
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
@@ -153,7 +153,7 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
 
 def _shared(form: ParametricLoop, name: str, function: ca.Function) -> ca.Function:
     """``function`` of ``form`` compiled once per structure, bound to ``form``'s numbers."""
-    return bind(compile_structure((form.structure, name), lambda: function), form.values)
+    return compile_bound((form.structure, name), lambda: function, form.values)
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from ..control.controller import Controller
 from ..control.graphs import symbolic_copy
 from ..params import SystemParams
 from ..state import ZBAR, ZBAR_SIZE, check_number, check_vector, pair, shorten
-from ..symbolic.backend import bind, compile_function, compile_structure
+from ..symbolic.backend import compile_bound, compile_function
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
 from ..symbolic.dynamics import vector_field as _vector_field
@@ -276,7 +276,7 @@ def compiled_plant_functions(
 
 def _shared(form: ParametricPlant, name: str, function: ca.Function) -> ca.Function:
     """``function`` of ``form`` compiled once per structure, bound to ``form``'s numbers."""
-    return bind(compile_structure((form.structure, name), lambda: function), form.values)
+    return compile_bound((form.structure, name), lambda: function, form.values)
 
 
 def _functions(
