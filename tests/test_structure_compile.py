@@ -225,6 +225,24 @@ def test_divisions_by_numbers_become_products_by_reciprocals_computed_once():
             np.testing.assert_allclose(new, old, rtol=0, atol=GRAPH_RTOL * scale)
 
 
+def test_reciprocal_form_keeps_every_kind_of_operation():
+    t, x, p = ca.SX.sym("t"), ca.SX.sym("x", 2), ca.SX.sym("p", 2)
+    out = ca.vertcat(
+        x[0] / p[0] + ca.sin(x[1]) / (p[0] * p[1]),  # two divisions by numbers
+        ca.sqrt(x[0]) / p[1] - p[0] / p[1],  # one, and a quotient of numbers (kept)
+        ca.fmin(x[0], p[0]) ** 3 + ca.atan2(x[1], t) + p[1] / x[0],  # x in the denominator
+    )
+    f = ca.Function("f", [t, x, p], [out])
+    g, derive = backend.reciprocal_form(f)
+    p_value = np.array([2.0, 3.0])
+    q = np.asarray(derive(p_value)).ravel()
+    np.testing.assert_array_equal(q[:2], p_value)
+    np.testing.assert_allclose(q[2:], [0.5, 1 / 6, 1 / 3], rtol=1e-15)  # 1/p0, 1/(p0 p1), 1/p1
+    for xv in ([0.4, 0.7], [3.0, -1.0], [1e-3, 2.0]):
+        np.testing.assert_allclose(np.asarray(g(0.1, xv, q)), np.asarray(f(0.1, xv, p_value)),
+                                   rtol=1e-15, atol=0)  # fmt: skip
+
+
 def test_a_bound_loop_checks_its_numbers():
     t, s, p = ca.SX.sym("t"), ca.SX.sym("s", 2), ca.SX.sym("p", 3)
     rhs = ca.Function("rhs", [t, s, p], [ca.vertcat(s[1], -p[0] * s[0])])

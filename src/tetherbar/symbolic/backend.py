@@ -169,8 +169,11 @@ def reciprocal_form(function: ca.Function) -> tuple[ca.Function, ca.Function]:
     """
     n = function.n_in()
     ins = function.mx_in() if not function.is_a("SXFunction") else function.sx_in()
+    as_it_is = (function, ca.Function("derive", [ins[-1]], [ins[-1]]))
     if not function.is_a("SXFunction") or n == 0:
-        return function, ca.Function("derive", [ins[-1]], [ins[-1]])
+        return as_it_is
+    if any(function.instruction_id(k) == ca.OP_CALL for k in range(function.n_instructions())):
+        return as_it_is  # calls of other functions: their inputs are not those of one operation
     work: dict[int, Any] = {}
     only_p: dict[int, bool] = {}
     outs = [ca.SX(function.sparsity_out(i)) for i in range(function.n_out())]
