@@ -364,10 +364,6 @@ class Gains:
         much as a thrust-axis error), so that ``k_Vpsi/k_Vw = 100 1/s^2``, the yaw analogue of
         ``k_Vr/k_Vw`` (overdamped while at most ``(k_w - k_psi)^2/4 = 756 1/s^2``).
 
-    Steps 1 to 4 (:class:`tetherbar.Controller`) never read ``k_w``, ``k_Vw``, ``k_psi`` and
-    ``k_Vpsi`` (:data:`STEP5_GAINS`); :class:`tetherbar.TorqueController` reads them, and checks
-    :meth:`check_step5` on construction.
-
     Raises
     ------
     ParamsTypeError (a TypeError)
@@ -376,6 +372,12 @@ class Gains:
         A value is not finite or outside its bounds (:func:`bounds`, with the reason in each
         field's metadata), or ``kd_n / sd`` (the attitude damping rate near rest) exceeds
         1e3 1/s.
+
+    Notes
+    -----
+    Steps 1 to 4 (:class:`tetherbar.Controller`) never read ``k_w``, ``k_Vw``, ``k_psi`` and
+    ``k_Vpsi`` (:data:`STEP5_GAINS`); :class:`tetherbar.TorqueController` reads them, and checks
+    :meth:`check_step5` on construction.
 
     Examples
     --------
