@@ -25,6 +25,7 @@ from typing import Any
 import fast_path
 import mujoco_rigid
 import rotorpy_crosscheck
+import sweep_throughput
 import torque_controller
 from _machine import cpu_model
 
@@ -122,6 +123,8 @@ def main() -> None:
     rotorpy_crosscheck.main([])
     print("\n## the compiled engine (benchmarks/fast_path.py)\n")
     fast_path.main()
+    print("\n## sweeps (benchmarks/sweep_throughput.py, 2,000 runs; --runs 100000 for more)\n")
+    sweep_throughput.main(["--runs", "2000"])
 
 
 if __name__ == "__main__":
