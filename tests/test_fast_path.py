@@ -487,3 +487,36 @@ def test_compiled_loop_checks_its_functions():
         CompiledLoop(rhs, ca.Function("check_monitor", [t, y], [ca.DM.ones(11)]))
     with pytest.raises(ValueError, match="rhs must be a CasADi Function of"):
         CompiledLoop(ca.Function("check_bad", [y], [y]), rhs)
+
+
+# --- the presets ------------------------------------------------------------------------------
+
+#: The presets flown by DOP853 (paper-fig4 is paper mode's Euler scheme, paper-circle-rate-loop
+#: a sampled rate loop: both step in Python), each over its first 2 s.
+DOP853_PRESETS = ["figure-eight", "hover-step", "paper-circle", "paper-circle-rigid",
+                  "point-to-point"]  # fmt: skip
+
+
+def _preset_run(name, engine):
+    s = tb.config.load_scenario(name, ["compiled=true"])
+    law = s.controller()
+    x0 = s.initial_state(law)
+    opts = {k: v for k, v in s.simulate_options().items() if k in ("rtol", "atol", "sample_dt")}
+    plant = s.rotor_options() if s.rigid else s.plant_options()
+    return tb.simulate(s.params, law, x0, 2.0, plant=plant, engine=engine, **opts), law, x0, s
+
+
+@pytest.mark.parametrize("name", DOP853_PRESETS)
+def test_presets_are_the_scipy_runs(name):
+    fast, law, x0, s = _preset_run(name, None)
+    ref, *_ = _preset_run(name, "scipy")
+    assert fast.stats["engine"] == "compiled" and ref.stats["engine"] == "scipy"
+    if s.rigid and s.rotor_options() is not None:
+        # the rotors' clipping (a kink): within the reference's own error, as above
+        tight = tb.simulate(s.params, law, x0, 2.0, plant=s.rotor_options(), engine="scipy",
+                            rtol=ref.stats["rtol"] / 100, atol=ref.stats["atol"] / 100)  # fmt: skip
+        assert fast.status is ref.status is tight.status
+        own = np.abs(tight.state - ref.state).max()
+        np.testing.assert_allclose(fast.state, ref.state, rtol=0, atol=2 * own + SAMPLE_TOL)
+    else:
+        assert_same_run(ref, fast)
