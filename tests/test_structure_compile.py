@@ -29,6 +29,7 @@ import tetherbar as tb
 from tetherbar.control.graphs import symbolic_numbers
 from tetherbar.sim.compiled import BoundLoop, hoisted
 from tetherbar.sim.loops import parametric_loop
+from tetherbar.state import XR
 from tetherbar.symbolic import backend
 
 #: As ``test_fast_path.SAMPLE_TOL`` (its docstring says why).
@@ -303,3 +304,152 @@ def test_the_parametric_and_folded_compiled_runs_agree(name, kind):
         np.testing.assert_allclose(fast.state, slow.state, rtol=0, atol=SAMPLE_TOL)
         runs.append(fast)
     np.testing.assert_allclose(runs[0].state, runs[1].state, rtol=0, atol=SAMPLE_TOL)
+
+
+# --- the rigid vehicles --------------------------------------------------------------------
+
+#: Every number of the rigid law different from the paper's scenario: the parameters and
+#: gains above (step 5's among them), the inertias of other masses, the circle, a constant
+#: heading.
+RIGID_CASES = (
+    (P, tb.VehicleParams.for_system(P), G, tb.reference.Circle(), None),
+    (P2, tb.VehicleParams.for_system(P2), G2,
+     tb.reference.Circle(radius=1.3, rate=2 * math.pi / 18, height=0.6), lambda t: (0.3, -0.2)),
+)  # fmt: skip
+
+
+#: The rigid runs' length, s (the SciPy path's reference runs interpret the folded law).
+T_RIGID = 0.5
+
+
+def torque_controller(params, vehicles, gains, ref, heading, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", tb.control.WellPosednessWarning)
+        return tb.TorqueController(params, vehicles, gains, ref, heading, **kw)
+
+
+def rigid_start(params, heading):
+    """The paper's initial bar and cables, the vehicles at the heading's angles at rest."""
+    psi = (0.0, 0.0) if heading is None else heading(0.0)
+    return tb.rigid.rigid_state(tb.paper.initial_state(params), psi)
+
+
+def counted_builds(monkeypatch):
+    builds = []
+    real = backend._build
+
+    def counted(*args, **kw):
+        builds.append(args[1])
+        return real(*args, **kw)
+
+    monkeypatch.setattr(backend, "_build", counted)
+    return builds
+
+
+def test_rigid_parametric_graphs_compute_the_folded_ones():
+    """Each graph of step 5 on its numbers as an input, with the second case's numbers, is
+    the graph with those numbers folded in (at states off the reference, 3 times)."""
+    params, vehicles, gains, ref, heading = RIGID_CASES[1]
+    first = torque_controller(*RIGID_CASES[0])
+    tc = torque_controller(params, vehicles, gains, ref, heading)
+    par, par0 = tc.parametric(), first.parametric()
+    assert par.structure == par0.structure and par.graphs is par0.graphs
+    assert par.symbols.numel() == len(par.values)
+    assert not np.array_equal(par.values, par0.values)
+    rng = np.random.default_rng(5)
+    for name in ("torque", "closed_loop", "lyapunov", "diagnostics"):
+        folded, graph = getattr(tc.graphs, name), getattr(par.graphs, name)
+        ins = graph.sx_in()
+        with_p = ca.Function("with_p", [*ins, par.symbols], graph.call(ins))
+        for t in (0.0, 0.9, 2.3):
+            x = tc.equilibrium(t)
+            x[XR.R1.start : XR.Omega2.stop] += 0.05 * rng.standard_normal(24)
+            x = tb.rigid.project_rotations(x)
+            for a, b in zip(with_p.call([t, x, par.values]), folded.call([t, x]), strict=True):
+                a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+                np.testing.assert_allclose(a, b, rtol=0, atol=GRAPH_RTOL * (1 + np.abs(b).max()))
+    e = ca.SX.sym("t")
+    eq = ca.Function("eq", [e, par.symbols], [par.graphs.equilibrium(e)])
+    np.testing.assert_allclose(np.asarray(eq(0.4, par.values)).ravel(), tc.equilibrium(0.4),
+                               rtol=0, atol=GRAPH_RTOL)  # fmt: skip
+
+
+def test_a_rigid_law_with_other_structure_or_folded_numbers():
+    params, vehicles, gains, ref, _ = RIGID_CASES[0]
+    moving = torque_controller(params, vehicles, gains, ref, lambda t: (0.1 * t, 0.0))
+    still = torque_controller(params, vehicles, gains, ref, lambda t: (0.1, 0.0))
+    assert moving.parametric().structure != still.parametric().structure
+    assert moving.parametric().values.size == still.parametric().values.size - 2
+    full = tb.VehicleParams(inertia=([[0.02, 0.001, 0], [0.001, 0.02, 0], [0, 0, 0.03]],
+                                     (0.015, 0.015, 0.0275)))  # fmt: skip
+    other = torque_controller(params, full, gains, ref, None)
+    assert other.parametric().structure != still.parametric().structure
+    assert (
+        torque_controller(params, vehicles, gains, ref, None, fold_numbers=True).parametric()
+        is None
+    )
+    step4 = controller(params, gains, ref, compiled=True)
+    sampled = tb.control.RateLoopController(step4, vehicles, 50.0, rate_hz=500.0)
+    assert sampled.parametric() is None  # its hold keeps its numbers folded in
+
+
+@pytest.mark.parametrize("plant", ["ideal", "rotors"])
+def test_two_rigid_controllers_differing_in_every_number_share_one_compile(monkeypatch, plant):
+    """The second torque controller's construction and run build no library, and each run
+    is the SciPy path's (the folded law, interpreted): the same steps, samples to 1e-9; on
+    the rotors, whose allocation clips the rotor speeds (a kink in the vector field), within
+    the SciPy path's own error, as ``test_fast_path`` allows."""
+    builds, loads = counted_builds(monkeypatch), sys.modules["tetherbar.sim.compiled"].LOADS
+    options = tb.sim.RotorOptions() if plant == "rotors" else None
+    finals = []
+    for k, case in enumerate(RIGID_CASES):
+        loads_before, builds_before = loads["count"], len(builds)
+        law = torque_controller(*case, compiled=True)
+        x0 = rigid_start(case[0], case[4])
+        fast = tb.simulate(case[0], law, x0, T_RIGID, engine="compiled", plant=options)
+        if k == 1:  # the structure was compiled for the first one
+            assert loads["count"] == loads_before and len(builds) == builds_before, builds
+        ref_run = tb.simulate(case[0], torque_controller(*case), x0, T_RIGID, engine="scipy",
+                              plant=options)  # fmt: skip
+        assert fast.stats["engine"] == "compiled" and ref_run.stats["engine"] == "scipy"
+        assert fast.status is ref_run.status and fast.success, fast.message
+        np.testing.assert_array_equal(fast.t, ref_run.t)
+        if options is None:
+            for key in ("accepted", "rejected", "nfev"):
+                assert fast.stats[key] == ref_run.stats[key], key
+            np.testing.assert_allclose(fast.rigid_state, ref_run.rigid_state, rtol=0,
+                                       atol=SAMPLE_TOL)  # fmt: skip
+            np.testing.assert_allclose(fast.torques, ref_run.torques, rtol=0, atol=SAMPLE_TOL)
+        else:
+            accepted = ref_run.stats["accepted"]
+            assert abs(fast.stats["accepted"] - accepted) <= 2 + 0.03 * accepted
+            tight = tb.simulate(case[0], law, x0, T_RIGID, engine="scipy", plant=options,
+                                rtol=1e-12, atol=1e-12)  # fmt: skip
+            own = np.abs(tight.rigid_state - ref_run.rigid_state).max()
+            np.testing.assert_allclose(fast.rigid_state, ref_run.rigid_state, rtol=0,
+                                       atol=2 * own + SAMPLE_TOL)  # fmt: skip
+        finals.append(fast.rigid_state[-1])
+    assert np.abs(finals[0] - finals[1]).max() > 1e-2  # different numbers, different runs
+
+
+def test_two_continuous_rate_loops_share_one_compile(monkeypatch):
+    builds = counted_builds(monkeypatch)
+    finals = []
+    for k, (params, vehicles, gains, ref, _) in enumerate(RIGID_CASES):
+        before = len(builds)
+        step4 = controller(params, gains, ref, compiled=True)
+        law = tb.control.RateLoopController(step4, vehicles, 40.0 + 20 * k,
+                                            integral_gain=100.0 + 50 * k)  # fmt: skip
+        x0 = rigid_start(params, None)
+        fast = tb.simulate(params, law, x0, T_RIGID, engine="compiled")
+        if k == 1:
+            assert len(builds) == before, builds
+        folded = tb.control.RateLoopController(
+            controller(params, gains, ref), vehicles, 40.0 + 20 * k, integral_gain=100.0 + 50 * k
+        )
+        ref_run = tb.simulate(params, folded, x0, T_RIGID, engine="scipy")
+        assert fast.stats["engine"] == "compiled" and fast.success, fast.message
+        assert fast.stats["nfev"] == ref_run.stats["nfev"]
+        np.testing.assert_allclose(fast.rigid_state, ref_run.rigid_state, rtol=0, atol=SAMPLE_TOL)
+        finals.append(fast.rigid_state[-1])
+    assert np.abs(finals[0] - finals[1]).max() > 1e-2

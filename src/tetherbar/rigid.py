@@ -196,8 +196,45 @@ class VehicleParams:
         return self.inertia[i]
 
     def J_array(self, i: int) -> NDArray[np.float64]:
-        """``J_i`` as a (3, 3) array, kg m^2."""
-        return np.array(self.inertia[i], dtype=float)
+        """``J_i`` as a (3, 3) array, kg m^2 (a CasADi matrix of symbols in a
+        :meth:`symbolic_copy`)."""
+        J = self.inertia[i]
+        return J if isinstance(J, ca.SX) else np.array(J, dtype=float)
+
+    def J_inverse(self, i: int) -> NDArray[np.float64]:
+        """``J_i^-1`` as a (3, 3) array, 1/(kg m^2) (symbols in a :meth:`symbolic_copy`)."""
+        inverse = getattr(self, "_inverse", None)
+        if inverse is not None:
+            return inverse[i]
+        return np.asarray(np.linalg.inv(self.J_array(i)), dtype=np.float64)
+
+    def symbolic_copy(
+        self, prefix: str = "vehicles"
+    ) -> tuple[VehicleParams, Any, list[float], Any]:
+        """A copy whose ``J_i`` and ``J_i^-1`` are CasADi symbols (one per distinct nonzero
+        entry of the symmetric matrices), for graphs with the numbers as an input: ``(copy,
+        symbols, values, pattern)``, ``pattern`` the nonzero entries (part of a structure:
+        diagonal inertias keep the folded graphs' operations)."""
+        copy = object.__new__(VehicleParams)
+        syms: list[Any] = []
+        values: list[float] = []
+        pattern: list[tuple[tuple[int, int], ...]] = []
+        mats: dict[str, list[Any]] = {"J": [], "J_inv": []}
+        for i in range(2):
+            for kind, M in (("J", self.J_array(i)), ("J_inv", self.J_inverse(i))):
+                S = ca.SX.zeros(3, 3)
+                entries = tuple((a, b) for a in range(3) for b in range(a, 3) if M[a, b] != 0.0)
+                for a, b in entries:
+                    sym = ca.SX.sym(f"{prefix}.{kind}{i + 1}[{a},{b}]")
+                    S[a, b] = S[b, a] = sym
+                    syms.append(sym)
+                    values.append(float(M[a, b]))
+                mats[kind].append(S)
+                pattern.append(entries)
+        object.__setattr__(copy, "inertia", tuple(mats["J"]))
+        object.__setattr__(copy, "rotors", self.rotors)
+        object.__setattr__(copy, "_inverse", tuple(mats["J_inv"]))
+        return copy, ca.vertcat(*syms), values, tuple(pattern)
 
 
 # --- NumPy helpers on the 48-state -------------------------------------------------------

@@ -34,7 +34,10 @@ loop, ``W4`` is no longer the derivative of ``V4``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import threading
+from collections.abc import Hashable
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,8 +50,13 @@ from ..state import X_RIGID_SIZE, XR, check_vector, pair
 from ..symbolic import dynamics as dyn
 from ..symbolic.geometry import cross
 from .controller import Controller
+from .torque import RigidParametric
 
 __all__ = ["RateLoopController", "RateLoopGraphs", "MAX_RATE_HZ"]
+
+#: The parametric graphs of each structure built in this process (a few per program).
+_STRUCTURES: dict[Hashable, RigidParametric] = {}
+_STRUCTURES_LOCK = threading.Lock()
 
 #: Fastest sampled rate loop, Hz (flight controllers run theirs at 0.4 to 8 kHz).
 MAX_RATE_HZ = 1e5
@@ -166,7 +174,38 @@ class RateLoopController:
         self.vehicles = vehicles
         self.compiled = controller.compiled
         #: The CasADi graphs (:class:`RateLoopGraphs`).
-        self.graphs = self._build()
+        self.graphs = self._build(
+            controller.params, vehicles, controller.graphs,
+            (self.rate_gain, self.integral_gain, self.derivative_gain),
+        )  # fmt: skip
+
+    def parametric(self) -> RigidParametric | None:
+        """The continuous loop's graphs with its numbers as inputs (step 4's
+        :meth:`Controller.parametric` numbers, the inertias' entries, then ``rate_gain``,
+        ``integral_gain``), shared by every loop of the same structure (step 4's, the
+        inertias' nonzero pattern, :attr:`memory_size`); None for a sampled loop (its hold is
+        compiled with the numbers folded in), a reference without coefficients or
+        ``fold_numbers``."""
+        par = None if self.rate_hz is not None else self.step4.parametric()
+        if par is None:
+            return None
+        _, _, vehicle_values, pattern = self.vehicles.symbolic_copy()
+        structure = ("rate_loop", par.structure, pattern, self.memory_size)
+        values = np.concatenate([par.values, vehicle_values,
+                                 [self.rate_gain, self.integral_gain]])  # fmt: skip
+        with _STRUCTURES_LOCK:
+            built = _STRUCTURES.get(structure)
+            if built is None:
+                vehicles, vehicle_syms, _, _ = self.vehicles.symbolic_copy()
+                gains = ca.SX.sym("rate_loop.gains", 2)
+                numbers = par.numbers
+                graphs = self._build(numbers.params, vehicles, par.graphs,
+                                     (gains[0], gains[1], 0.0), {"allow_free": True})  # fmt: skip
+                built = _STRUCTURES[structure] = RigidParametric(
+                    graphs, par.graphs, numbers.reference, vehicles,
+                    ca.vertcat(numbers.symbols, vehicle_syms, gains), values, structure,
+                )  # fmt: skip
+        return dataclasses.replace(built, values=values)
 
     @property
     def memory_size(self) -> int:
@@ -177,15 +216,25 @@ class RateLoopController:
             return 6 if self.integral_gain > 0.0 else 0
         return 12 if self.integral_gain > 0.0 or self.derivative_gain > 0.0 else 0
 
-    def _build(self) -> RateLoopGraphs:
+    def _build(
+        self,
+        params: Any,
+        vehicles: VehicleParams,
+        F4: Any,
+        rate_gains: tuple[Any, Any, Any],
+        opts: dict[str, Any] | None = None,
+    ) -> RateLoopGraphs:
+        """The graphs on ``params``, ``vehicles``, step 4's graphs ``F4`` and ``(k_rate, k_I,
+        k_D)``: numbers, or symbols with ``opts`` ``allow_free``."""
+        opts = opts or {}
         t = ca.SX.sym("t")
         x = ca.SX.sym("x", X_RIGID_SIZE)
         m = ca.SX.sym("m", self.memory_size)
         zbar = dyn.zbar_of(x)
-        veh = self.step4.graphs.vehicle(t=t, zbar=zbar)
-        lyap = self.step4.graphs.lyapunov(t=t, zbar=zbar)
+        veh = F4.vehicle(t=t, zbar=zbar)
+        lyap = F4.lyapunov(t=t, zbar=zbar)
         U = veh["U"]
-        k_p, k_i, k_d = self.rate_gain, self.integral_gain, self.derivative_gain
+        k_p, k_i, k_d = rate_gains
         rate = self.rate_hz
         zeros = ca.DM.zeros(6)
         integral, last = zeros, zeros
@@ -196,7 +245,8 @@ class RateLoopController:
         for i in range(2):
             R = dyn.rotation(x, i)
             Om = x[XR.Omega[i]]
-            J = ca.DM(self.vehicles.J_array(i))
+            J = vehicles.J_array(i)
+            J = J if isinstance(J, ca.SX) else ca.DM(J)
             cmd = ca.mtimes(R.T, pair(veh["omega_r"])[i])
             cmds.append(cmd)
             errors.append(cmd - Om)
@@ -217,25 +267,27 @@ class RateLoopController:
             tau = torques(k_p * error + k_i * new_integral + k_d * rate * (error - last))
             m_out = ca.vertcat(new_integral, error) if self.memory_size else ca.DM.zeros(0)
         m0 = {0: ca.DM.zeros(0), 6: zeros, 12: ca.vertcat(zeros, error)}[self.memory_size]
-        x_dot = dyn.vector_field_rigid(self.params, self.vehicles, x, U, tau_p)
+        x_dot = dyn.vector_field_rigid(params, vehicles, x, U, tau_p)
         outs = [U, tau_p, veh["margins"], ca.DM.ones(2)]
         names = ["U", "tau", "margins", "heading_margin"]
         return RateLoopGraphs(
-            torque=ca.Function("rate_loop_torque", [t, x], outs, ["t", "x"], names),
+            torque=ca.Function("rate_loop_torque", [t, x], outs, ["t", "x"], names, opts),
             closed_loop=ca.Function(
-                "rate_loop_closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"]
+                "rate_loop_closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"], opts
             ),
             lyapunov=ca.Function(
-                "rate_loop_lyapunov", [t, x], [lyap["V"], lyap["W"]], ["t", "x"], ["V", "W"]
+                "rate_loop_lyapunov", [t, x], [lyap["V"], lyap["W"]], ["t", "x"], ["V", "W"],
+                opts,
             ),
             rate_command=ca.Function(
-                "rate_loop_command", [t, x], [ca.vertcat(*cmds)], ["t", "x"], ["Omega_cmd"]
+                "rate_loop_command", [t, x], [ca.vertcat(*cmds)], ["t", "x"], ["Omega_cmd"],
+                opts,
             ),
             law=ca.Function(
                 "rate_loop_law", [t, x, m], [U, tau, veh["margins"], ca.DM.ones(2), m_out],
-                ["t", "x", "m"], [*names, "m_out"],
+                ["t", "x", "m"], [*names, "m_out"], opts,
             ),
-            memory0=ca.Function("rate_loop_memory0", [t, x], [m0], ["t", "x"], ["m"]),
+            memory0=ca.Function("rate_loop_memory0", [t, x], [m0], ["t", "x"], ["m"], opts),
         )  # fmt: skip
 
     def torque_command(self, t: float, x: ArrayLike) -> tuple[NDArray[np.float64], Any]:

@@ -9,9 +9,11 @@ directional derivative (``jtimes``) of the graph along the closed loop itself.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import threading
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,6 +26,7 @@ from ..reference import PoseReference
 from ..rigid import VehicleParams
 from ..state import X_RIGID_SIZE, XR, ZBAR, check_vector, pair, shorten
 from ..symbolic import dynamics as dyn
+from ..symbolic.backend import FastFunction, compile_bound
 from ..symbolic.geometry import cross, dot, norm, nrm, proj, row_major, skew, sqnorm
 from .controller import (
     DOMAIN_TOLERANCE,
@@ -32,15 +35,38 @@ from .controller import (
     Controller,
 )
 from .errors import IllPosedError, NonFiniteError
-from .graphs import GraphRecord
+from .graphs import ControllerGraphs, GraphRecord
 
-__all__ = ["TorqueController", "TorqueGraphs", "HEADING_CHECK_ORDER"]
+__all__ = ["TorqueController", "TorqueGraphs", "RigidParametric", "HEADING_CHECK_ORDER"]
 
 Sym = Any
 #: Derivative order of ``psi*_i`` checked finite on construction: the law uses ``psi*''``.
 HEADING_CHECK_ORDER = 2
 
 HeadingFunction = Callable[[Any], Sequence[Any] | Any]
+
+
+@dataclass(frozen=True)
+class RigidParametric:
+    """A rigid-vehicle law's graphs with its numbers as inputs (one compile per structure).
+
+    ``graphs`` (the law's), ``step4`` (step 4's) are built on ``reference`` and ``vehicles``
+    and the symbols ``symbols``; every controller of one ``structure`` shares them, and
+    ``values`` are this controller's numbers in the order of ``symbols``.
+    """
+
+    graphs: Any
+    step4: ControllerGraphs
+    reference: PoseReference
+    vehicles: VehicleParams
+    symbols: Any
+    values: NDArray[np.float64]
+    structure: Hashable
+
+
+#: The parametric graphs of each structure built in this process (a few per program).
+_STRUCTURES: dict[Hashable, RigidParametric] = {}
+_STRUCTURES_LOCK = threading.Lock()
 
 
 def _call_quietly(f: HeadingFunction, t: Any) -> Any:
@@ -123,7 +149,13 @@ class TorqueController:
         ``t -> (psi*_1, psi*_2)``, the desired headings in rad, written like a reference (it is
         evaluated on a CasADi symbol and differentiated exactly). Default: both zero.
     compiled : bool
-        Evaluate the law and the closed loop as compiled C (as :class:`Controller`).
+        Evaluate the law and the closed loop as compiled C (as :class:`Controller`): once per
+        structure, the numbers (the parameters, gains, reference coefficients, inertias and a
+        constant heading) an input of the code (:meth:`parametric`), so that a controller with
+        other numbers compiles nothing.
+    fold_numbers : bool
+        With ``compiled``: compile the numbers into the code, one compile per controller
+        (as :class:`Controller`'s ``fold_numbers``).
 
     Raises
     ------
@@ -170,6 +202,7 @@ class TorqueController:
         heading: HeadingFunction | None = None,
         compiled: bool = False,
         *,
+        fold_numbers: bool = False,
         _cancel_step4: bool = True,
         _cancel_yaw: bool = True,
         _feedforward: bool = True,
@@ -186,7 +219,9 @@ class TorqueController:
         if isinstance(gains, Gains):  # else step 4 refuses it, naming the argument
             gains.check_step5()
         # step 4 in exact mode checks params, gains and reference (and warns on well-posedness)
-        self.step4 = Controller(params, gains, reference, mode="exact")
+        self.step4 = Controller(params, gains, reference, mode="exact",
+                                fold_numbers=fold_numbers)  # fmt: skip
+        self.fold_numbers = bool(fold_numbers)
         self.params, self.vehicles, self.gains = params, vehicles, gains
         self.reference = reference
         self.heading = heading
@@ -197,15 +232,41 @@ class TorqueController:
             "yaw_feedforward": bool(_yaw_feedforward),
         }
         #: The CasADi graphs of the law (:class:`TorqueGraphs`).
-        self.graphs: TorqueGraphs = self._build()
+        t = ca.SX.sym("t")
+        psi = ca.Function("heading", [t], [_heading_column(self.heading, t)])
+        self.graphs: TorqueGraphs = self._build(params, vehicles, gains, self.step4.graphs, psi)
         self._check_heading(np.linspace(0.0, 30.0, 41))
         self.compiled = bool(compiled)
-        self._fast = self.graphs.fast_functions(("torque", "closed_loop") if self.compiled else ())
+        self._fast = self.graphs.fast_functions()
+        if self.compiled:
+            self._fast.update(self.compiled_functions(("torque", "closed_loop")))
+
+    def compiled_functions(self, names: tuple[str, ...]) -> dict[str, FastFunction]:
+        """The graphs ``names`` as compiled C (as :meth:`Controller.compiled_functions`): one
+        library per structure bound to this controller's numbers (:meth:`parametric`), or
+        with the numbers folded in."""
+        par = self.parametric()
+        if par is None:
+            return self.graphs.fast_functions(names)
+        out = {}
+        for name in names:
+            graph = getattr(par.graphs, name)
+
+            def build(graph: ca.Function = graph, par: RigidParametric = par) -> ca.Function:
+                ins = graph.sx_in()
+                return ca.Function(
+                    graph.name(), [*ins, par.symbols], graph.call(ins),
+                    [*graph.name_in(), "p"], graph.name_out(),
+                )  # fmt: skip
+
+            out[name] = FastFunction(compile_bound((par.structure, name), build, par.values))
+        return out
 
     # ------------------------------------------------------------------------------------
     # graph construction
 
-    def _heading_functions(self, psi_fn: ca.Function) -> list[ca.Function]:
+    @staticmethod
+    def _heading_functions(psi_fn: ca.Function, opts: dict[str, Any]) -> list[ca.Function]:
         """Per vehicle: ``(t, r, w) -> (h, h^0', a, |Pi(r) c|)`` of theory §9.2 and §9.3.
 
         ``h^0'`` is the derivative of ``h(t, r)`` in ``t`` and along ``r' = w x r``; ``a`` is the
@@ -224,18 +285,63 @@ class TorqueController:
             a = ca.jacobian(dot(r, cross(h, Dh)), v).T
             out.append(
                 ca.Function(f"heading{i + 1}", [t, r, w], [h, h0_dot, a, norm(pc)],
-                            ["t", "r", "w"], ["h", "h0_dot", "a", "margin"])
+                            ["t", "r", "w"], ["h", "h0_dot", "a", "margin"], opts)
             )  # fmt: skip
         return out
 
-    def _build(self) -> TorqueGraphs:
-        P, V, G, sw = self.params, self.vehicles, self.gains, self._switches
-        F4 = self.step4.graphs
+    def parametric(self) -> RigidParametric | None:
+        """The law's graphs with its numbers as inputs, shared by every controller of the same
+        structure (step 4's :meth:`Controller.parametric` structure, the nonzero pattern of
+        the inertias, the switches, and the heading: none or constant, whose two angles are
+        numbers, or the heading function itself); None for a reference without coefficients
+        or with ``fold_numbers``.
+
+        ``symbols`` are step 4's, then the inertias' and their inverses' entries
+        (:meth:`VehicleParams.symbolic_copy`), then a constant heading's two angles."""
+        par = self.step4.parametric()
+        if par is None:
+            return None
+        _, _, vehicle_values, pattern = self.vehicles.symbolic_copy()
+        t = ca.SX.sym("t")
+        column = ca.SX(_heading_column(self.heading, t))
+        constant = not ca.depends_on(column, t)
+        heading_values = np.asarray(ca.evalf(column) if constant else [], dtype=float).ravel()
+        structure = ("torque", par.structure, pattern, tuple(sorted(self._switches.items())),
+                     "constant" if constant else self.heading)  # fmt: skip
+        values = np.concatenate([par.values, vehicle_values, heading_values])
+        with _STRUCTURES_LOCK:
+            built = _STRUCTURES.get(structure)
+            if built is None:
+                vehicles, vehicle_syms, _, _ = self.vehicles.symbolic_copy()
+                heading_syms = ca.SX.sym("heading.psi", 2) if constant else ca.SX(0, 1)
+                psi = ca.Function("heading", [t], [heading_syms if constant else column],
+                                  {"allow_free": True})  # fmt: skip
+                numbers = par.numbers
+                graphs = self._build(numbers.params, vehicles, numbers.gains, par.graphs, psi,
+                                     {"allow_free": True})  # fmt: skip
+                symbols = ca.vertcat(numbers.symbols, vehicle_syms, heading_syms)
+                built = _STRUCTURES[structure] = RigidParametric(
+                    graphs, par.graphs, numbers.reference, vehicles, symbols, values, structure
+                )
+        return dataclasses.replace(built, values=values)
+
+    def _build(
+        self,
+        P: SystemParams,
+        V: VehicleParams,
+        G: Gains,
+        F4: Any,
+        psi_fn: ca.Function,
+        opts: dict[str, Any] | None = None,
+    ) -> TorqueGraphs:
+        """The graphs on the numbers ``P``, ``V``, ``G`` (numbers, or symbols with ``opts``
+        ``allow_free``), step 4's graphs ``F4`` and the heading ``psi_fn``."""
+        sw = self._switches
+        opts = opts or {}
         fns: dict[str, ca.Function] = {}
         t = ca.SX.sym("t")
-        psi_fn = ca.Function("heading", [t], [_heading_column(self.heading, t)])
         fns["heading"] = psi_fn
-        heading_fns = self._heading_functions(psi_fn)
+        heading_fns = self._heading_functions(psi_fn, opts)
 
         x = ca.SX.sym("x", X_RIGID_SIZE)
         tx = ca.vertcat(t, x)
@@ -290,7 +396,8 @@ class TorqueController:
                 a_i = a_i + (G.k_Vr / G.k_Vw) * cross(rs[i], rc)
             if sw["cancel_yaw"]:
                 a_i = a_i + (G.k_Vpsi / G.k_Vw) * sin_phi[i] * (rs[i] - a_s[i])
-            J = ca.DM(V.J_array(i))
+            J = V.J_array(i)
+            J = J if isinstance(J, ca.SX) else ca.DM(J)
             tau = ca.mtimes(J, ca.mtimes(Rs[i].T, a_i)) + cross(Oms[i], ca.mtimes(J, Oms[i]))
             taus.append(tau)
             acc.append(a_i)
@@ -319,14 +426,16 @@ class TorqueController:
         )
         fns["torque"] = ca.Function(
             "torque", [t, x], [U, tau_vec, margins, heading_margin],
-            ["t", "x"], ["U", "tau", "margins", "heading_margin"],
+            ["t", "x"], ["U", "tau", "margins", "heading_margin"], opts,
         )  # fmt: skip
         fns["closed_loop"] = ca.Function(
-            "closed_loop_rigid", [t, x], [x_dot], ["t", "x"], ["x_dot"]
+            "closed_loop_rigid", [t, x], [x_dot], ["t", "x"], ["x_dot"], opts
         )
-        fns["lyapunov"] = ca.Function("lyapunov_rigid", [t, x], [V5, W5], ["t", "x"], ["V", "W"])
+        fns["lyapunov"] = ca.Function(
+            "lyapunov_rigid", [t, x], [V5, W5], ["t", "x"], ["V", "W"], opts
+        )
         fns["desired_rate"] = ca.Function(
-            "desired_rate", [t, x], [omega_d_vec], ["t", "x"], ["omega_d"]
+            "desired_rate", [t, x], [omega_d_vec], ["t", "x"], ["omega_d"], opts
         )
         diag = {
             "V": V5,
@@ -347,7 +456,7 @@ class TorqueController:
             "psi_ref": psi_fn(t),
         }
         fns["diagnostics"] = ca.Function(
-            "diagnostics_rigid", [t, x], list(diag.values()), ["t", "x"], list(diag)
+            "diagnostics_rigid", [t, x], list(diag.values()), ["t", "x"], list(diag), opts
         )
 
         # The equilibrium trajectory: step 4's, the heading axes on the desired ones (phi = 0),
@@ -364,7 +473,12 @@ class TorqueController:
         w_star = pair(fns["desired_rate"](t, x_rest))
         Om_star = [ca.mtimes(R_star[i].T, w_star[i]) for i in range(2)]
         fns["equilibrium"] = ca.Function(
-            "equilibrium_rigid", [t], [ca.vertcat(x_rest[XR.pose], *Om_star)], ["t"], ["x_star"]
+            "equilibrium_rigid",
+            [t],
+            [ca.vertcat(x_rest[XR.pose], *Om_star)],
+            ["t"],
+            ["x_star"],
+            opts,
         )
         return TorqueGraphs(**fns)
 

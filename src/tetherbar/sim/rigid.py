@@ -19,6 +19,15 @@ where the margin could have dipped that far (its values there against a bound on
 are integrated again and searched step by step on their dense output, and the run is cut at
 the first touch (:func:`_heading_touch`); on the paper's circle no interval qualifies.
 
+With ``compiled=True`` the continuous loop's compiled functions (the compiled engine's
+``rhs`` and ``monitor``, and ``sample``, ``heading`` and the Python path's ``rhs`` and
+``monitor``) take the numbers of the controller and the plant as an input ``p``
+(:func:`parametric_rigid_loop`: the parameters, the gains with step 5's, the reference's
+coefficients, the inertias, a constant heading, the plant's parameters), compiled once per
+structure (the rotor geometry is part of it) and bound to each controller's numbers: a
+second controller with other numbers compiles nothing. A sampled rate loop's hold keeps its
+numbers folded in (one compile per controller).
+
 The rotations are integrated as 3x3 matrices in the state (no projection between steps): at
 the default tolerances (``rtol = atol = 1e-10``) their distance from SO(3),
 ``max |R_i^T R_i - I|``, stays near 1e-10 over a 30-s run. It is measured at every sample and
@@ -41,8 +50,10 @@ sees it (within one period).
 from __future__ import annotations
 
 import math
+import threading
 import time
-from dataclasses import dataclass
+from collections.abc import Hashable
+from dataclasses import dataclass, fields
 from typing import Any
 
 import casadi as ca
@@ -50,6 +61,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from ..control.graphs import symbolic_copy
 from ..control.rate_loop import RateLoopController
 from ..control.torque import TorqueController
 from ..model import check_admissible
@@ -57,7 +69,7 @@ from ..params import SystemParams
 from ..rigid import orthogonality_drift, zbar_of
 from ..state import X_RIGID_SIZE, XR, ZBAR, ZBAR_SIZE, check_vector, pair
 from ..symbolic import dynamics as dyn
-from ..symbolic.backend import FastFunction, compile_function
+from ..symbolic.backend import FastFunction, compile_bound, compile_function
 from ..symbolic.geometry import row_major
 from .compiled import fast_loop
 from .events import (
@@ -120,6 +132,24 @@ class _RigidLoop:
 Law = TorqueController | RateLoopController
 
 
+@dataclass(frozen=True)
+class _View:
+    """What the closed loop reads of a controller: its graphs, step 4's, its reference and
+    vehicles: numbers, or the symbols of its parametric form (:meth:`TorqueController.
+    parametric`)."""
+
+    graphs: Any
+    step4: Any
+    reference: Any
+    vehicles: Any
+    rate_loop: bool
+
+
+def _view(controller: Law) -> _View:
+    return _View(controller.graphs, controller.step4.graphs, controller.reference,
+                 controller.vehicles, isinstance(controller, RateLoopController))  # fmt: skip
+
+
 def _rotor_plant(rotors: RotorOptions, w: Any, U: Any, tau: Any) -> Any:
     """What the rotors apply and how their speeds move: ``(U, tau, w', w_c, alpha, beta)``."""
     assert rotors.rotors is not None
@@ -145,10 +175,10 @@ def memory_size(controller: Law) -> int:
     return controller.memory_size if isinstance(controller, RateLoopController) else 0
 
 
-def _law(controller: Law, t: Any, x: Any, m: Any) -> dict[str, Any]:
+def _law(controller: _View, t: Any, x: Any, m: Any) -> dict[str, Any]:
     """``U``, ``tau``, ``margins``, ``heading_margin`` and ``m_out`` of the law at ``(t, x)``
     with memory ``m``."""
-    if isinstance(controller, RateLoopController):
+    if controller.rate_loop:
         return dict(controller.graphs.law(t=t, x=x, m=m))
     law = dict(controller.graphs.torque(t=t, x=x))
     law["m_out"] = ca.DM.zeros(0)
@@ -156,7 +186,7 @@ def _law(controller: Law, t: Any, x: Any, m: Any) -> dict[str, Any]:
 
 
 def _open_loop(
-    controller: Law,
+    controller: _View,
     params: SystemParams,
     rotors: RotorOptions | None,
     t: Any,
@@ -180,7 +210,7 @@ def _open_loop(
     zbar = dyn.zbar_of(x)
     z = x[XR.z]
     u = ca.vertcat(U[0] * zbar[ZBAR.r1], U[1] * zbar[ZBAR.r2])
-    d4 = controller.step4.graphs.diagnostics(t=t, zbar=zbar)
+    d4 = controller.step4.diagnostics(t=t, zbar=zbar)
     V, W = controller.graphs.lyapunov(t, x)
     tensions = dyn.tensions(params, z, u)
     Rs = [dyn.rotation(x, i) for i in range(2)]
@@ -204,14 +234,21 @@ def _sizes(controller: Law, rotors: RotorOptions | None) -> tuple[int, int]:
     return plant, plant + memory_size(controller)
 
 
-def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -> _RigidLoop:
+def _functions(
+    controller: _View,
+    params: SystemParams,
+    rotors: RotorOptions | None,
+    sizes: tuple[int, int],
+    extra: list[Any],
+) -> dict[str, ca.Function]:
     """``rhs``, ``monitor`` (every margin of :data:`tetherbar.sim.margins.MARGINS`: the
-    tensions, step 4's margins, the heading margins),
-    ``torque`` (``U``, ``tau``) and the named ``sample`` outputs of the continuous closed loop;
-    the state is ``x``, then the 8 rotor speeds with ``rotors`` (``initial(t, s)`` gives the
-    speeds commanded at ``s``), then the controller's memory."""
+    tensions, step 4's margins, the heading margins), ``torque`` (``U``, ``tau``), the named
+    ``sample`` outputs and ``heading`` (for :func:`_heading_touch`) of the continuous closed
+    loop, and with ``rotors`` ``initial`` (the speeds commanded at ``s``); the state is ``x``,
+    then the 8 rotor speeds with ``rotors``, then the controller's memory; ``extra`` are further
+    inputs after ``(t, s)`` (the numbers' symbols of a parametric loop, input ``p``)."""
     t = ca.SX.sym("t")
-    n_plant, size = _sizes(controller, rotors)
+    n_plant, size = sizes
     s = ca.SX.sym("s", size)
     x = s[:X_RIGID_SIZE]
     law = _law(controller, t, x, s[n_plant:])
@@ -222,29 +259,105 @@ def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -
     monitor = ca.vertcat(tensions, law["margins"], law["heading_margin"])
     outputs["heading_margin"] = law["heading_margin"]
     outputs["heading_speed"] = _heading_speed(controller, t, x, outputs["omega_r"])
-    fast = compile_function if controller.compiled else (lambda fn: fn)
-    rhs = ca.Function("rigid_rhs", [t, s], [x_dot], ["t", "x"], ["x_dot"])
-    mon = ca.Function("rigid_monitor", [t, s], [monitor], ["t", "x"], ["margins"])
-    torque = ca.Function("rigid_torque", [t, s], [law["U"], law["tau"]], ["t", "x"], ["U", "tau"])
-    sample = ca.Function("rigid_sample", [t, s], list(outputs.values()), ["t", "x"], list(outputs))
-    heading = ca.Function("rigid_heading", [t, s], [outputs["heading_margin"],
-                          outputs["heading_speed"]])  # fmt: skip
-    initial = None
+    ins, names = [t, s, *extra], ["t", "x", *(["p"] if extra else [])]
+    fns = {
+        "rhs": ca.Function("rigid_rhs", ins, [x_dot], names, ["x_dot"]),
+        "monitor": ca.Function("rigid_monitor", ins, [monitor], names, ["margins"]),
+        "torque": ca.Function("rigid_torque", ins, [law["U"], law["tau"]], names, ["U", "tau"]),
+        "sample": ca.Function("rigid_sample", ins, list(outputs.values()), names,
+                              list(outputs)),
+        "heading": ca.Function("rigid_heading", ins, [outputs["heading_margin"],
+                               outputs["heading_speed"]], names, ["margin", "speed"]),
+    }  # fmt: skip
     if w_cmd is not None:
-        initial = FastFunction(ca.Function("rotor_initial", [t, s], [w_cmd]))
+        fns["initial"] = ca.Function("rotor_initial", ins, [w_cmd], names, ["w"])
+    return fns
+
+
+#: The functions of the continuous loop compiled for the compiled engine and the Python
+#: path's calls (``torque`` and ``initial`` are called a few times per run, interpreted).
+COMPILED = ("rhs", "monitor", "sample", "heading")
+
+
+def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -> _RigidLoop:
+    """The continuous closed loop (:func:`_functions`); compiled, once per structure and
+    bound to the numbers of the controller and plant (:func:`parametric_rigid_loop`), or with
+    the numbers folded in when the controller has no parametric form."""
+    fns = _functions(_view(controller), params, rotors, _sizes(controller, rotors), [])
+    fast = dict(fns)
+    if controller.compiled:
+        form = parametric_rigid_loop(controller, params, rotors)
+        if form is None:
+            fast.update({name: compile_function(fns[name]) for name in COMPILED})
+        else:
+            for name in COMPILED:
+
+                def build(f: ca.Function = form.functions[name]) -> ca.Function:
+                    return f
+
+                fast[name] = compile_bound((form.structure, name), build, form.values)
     return _RigidLoop(
-        rhs=FastFunction(fast(rhs)),
-        monitor=FastFunction(fast(mon)),
-        torque=FastFunction(torque),
-        sample=fast(sample),
-        rhs_graph=rhs,
-        monitor_graph=mon,
-        heading=FastFunction(fast(heading)),
-        initial=initial,
+        rhs=FastFunction(fast["rhs"]),
+        monitor=FastFunction(fast["monitor"]),
+        torque=FastFunction(fns["torque"]),
+        sample=fast["sample"],
+        rhs_graph=fns["rhs"],
+        monitor_graph=fns["monitor"],
+        heading=FastFunction(fast["heading"]),
+        initial=FastFunction(fns["initial"]) if "initial" in fns else None,
     )
 
 
-def _heading_speed(controller: Law, t: Any, x: Any, varpi: Any) -> Any:
+@dataclass(frozen=True)
+class ParametricRigidLoop:
+    """The continuous rigid closed loop with its numbers an input ``p`` (the controller's
+    :meth:`~tetherbar.TorqueController.parametric` values, then the plant's fields):
+    ``functions`` of ``(t, s, p)`` by name (:func:`_functions`), shared by every controller
+    and plant of one ``structure``; ``values`` is ``p`` for this controller and plant."""
+
+    functions: dict[str, ca.Function]
+    values: NDArray[np.float64]
+    structure: Hashable
+
+    @property
+    def rhs(self) -> ca.Function:
+        return self.functions["rhs"]
+
+    @property
+    def monitor(self) -> ca.Function:
+        return self.functions["monitor"]
+
+
+#: The parametric rigid loops built in this process, by structure.
+_PARAMETRIC: dict[Hashable, dict[str, ca.Function]] = {}
+_PARAMETRIC_LOCK = threading.Lock()
+
+
+def parametric_rigid_loop(
+    controller: Law, params: SystemParams, rotors: RotorOptions | None
+) -> ParametricRigidLoop | None:
+    """The continuous closed loop of ``controller`` on the rigid plant with parameters
+    ``params`` (and ``rotors``, whose geometry is part of the structure), every other number an
+    input, or None when the controller has no parametric form (a custom reference,
+    ``fold_numbers``)."""
+    par = controller.parametric()
+    if par is None:
+        return None
+    sizes = _sizes(controller, rotors)
+    structure = ("rigid", par.structure, rotors, sizes)
+    with _PARAMETRIC_LOCK:
+        fns = _PARAMETRIC.get(structure)
+        if fns is None:
+            sym_plant, plant_syms, _, _ = symbolic_copy(params, "plant")
+            view = _View(par.graphs, par.step4, par.reference, par.vehicles,
+                         isinstance(controller, RateLoopController))  # fmt: skip
+            p = ca.vertcat(par.symbols, *plant_syms)
+            fns = _PARAMETRIC[structure] = _functions(view, sym_plant, rotors, sizes, [p])
+    plant_values = [float(getattr(params, f.name)) for f in fields(params)]
+    return ParametricRigidLoop(fns, np.concatenate([par.values, plant_values]), structure)
+
+
+def _heading_speed(controller: _View, t: Any, x: Any, varpi: Any) -> Any:
     """``|r_i'| + |psi*_i'|`` (2,), 1/s, a bound on ``|d/dt Pi(r_i) c_i|`` at ``(t, x)``; zeros
     for a law without a heading.
 
@@ -252,7 +365,7 @@ def _heading_speed(controller: Law, t: Any, x: Any, varpi: Any) -> Any:
     the first term is at most ``|c'| = |psi*'|``, and the second has the orthogonal components
     ``(r' . c) r`` and ``(r . c) r'`` (``r' = omega x r`` is normal to ``r``), of norm
     ``|r'| ((e . c)^2 + (r . c)^2)^(1/2) <= |r'|`` with ``e = r'/|r'|``."""
-    if not isinstance(controller, TorqueController):
+    if controller.rate_loop:
         return ca.DM.zeros(2)
     psi_dot = ca.jacobian(controller.graphs.heading(t), t)
     w = pair(varpi)
@@ -305,11 +418,12 @@ def _build_sampled(
     n_plant, size = _sizes(controller, rotors)
     t, U_h, tau_h = ca.SX.sym("t"), ca.SX.sym("U", 2), ca.SX.sym("tau", 6)
     y = ca.SX.sym("y", n_plant)
-    y_dot, tensions, outputs, w_cmd = _open_loop(controller, params, rotors, t, y, U_h, tau_h)
+    view = _view(controller)
+    y_dot, tensions, outputs, w_cmd = _open_loop(view, params, rotors, t, y, U_h, tau_h)
     f = ca.Function("hold_rhs", [t, y, U_h, tau_h], [y_dot])
     tens = ca.Function("hold_tensions", [t, y, U_h, tau_h], [tensions])
     s = ca.SX.sym("s", size)
-    law = _law(controller, t, s[:X_RIGID_SIZE], s[n_plant:])
+    law = _law(view, t, s[:X_RIGID_SIZE], s[n_plant:])
     U, tau = law["U"], law["tau"]
     yk = s[:n_plant]
     for i in range(n_sub):
@@ -609,7 +723,7 @@ class RigidPlant:
                             args.max_step)  # fmt: skip
         compiled = fast_loop(
             controller, ("rigid", self.params, self.rotors), loop.rhs_graph, loop.monitor_graph,
-            args,
+            args, parametric=lambda: parametric_rigid_loop(controller, self.params, self.rotors),
         )  # fmt: skip
         run = adaptive.integrate(loop.rhs, loop.monitor, s0, args.t_final, supervision, compiled)
         outputs = _sample(loop, run)

@@ -311,10 +311,12 @@ def rotation_from_thrust(r: Sym, c: Sym) -> Sym:
     return ca.horzcat(h, cross(r, h), r)
 
 
-def euler_rate(J: NDArray[np.float64], Omega: Sym, tau: Sym) -> Sym:
-    """``Omega' = J^-1 (tau - Omega x J Omega)``, Euler's equations in the body frame."""
-    Jd = ca.DM(J)
-    return ca.mtimes(ca.DM(np.linalg.inv(J)), tau - cross(Omega, ca.mtimes(Jd, Omega)))
+def euler_rate(J: NDArray[np.float64], Omega: Sym, tau: Sym, J_inv: Any = None) -> Sym:
+    """``Omega' = J^-1 (tau - Omega x J Omega)``, Euler's equations in the body frame; ``J``
+    and ``J_inv`` may be CasADi symbols (a graph with the numbers as an input)."""
+    Jd = J if isinstance(J, ca.SX) else ca.DM(J)
+    Ji = J_inv if isinstance(J_inv, ca.SX) else ca.DM(np.linalg.inv(J) if J_inv is None else J_inv)
+    return ca.mtimes(Ji, tau - cross(Omega, ca.mtimes(Jd, Omega)))
 
 
 def vector_field_rigid(
@@ -329,5 +331,5 @@ def vector_field_rigid(
     for i in range(2):
         Om = x[XR.Omega[i]]
         R_dots.append(row_major(ca.mtimes(rotation(x, i), skew(Om))))
-        Omega_dots.append(euler_rate(vehicles.J_array(i), Om, taus[i]))
+        Omega_dots.append(euler_rate(vehicles.J_array(i), Om, taus[i], vehicles.J_inverse(i)))
     return ca.vertcat(z_dot, *R_dots, *Omega_dots)
