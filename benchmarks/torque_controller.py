@@ -1,8 +1,8 @@
 """Cost of step 5's torque-level law (issue 11's goals), as ratios against step 4 in the same run.
 
-Run: ``.venv/bin/python benchmarks/torque_controller.py [--accuracy]`` (needs gcc for the C
-figures). With ``--accuracy``, the rigid and point-mass runs at ``rtol = atol`` of 1e-10,
-1e-9 and 1e-8, each compared with the same run at 1e-13: their cost at equal accuracy.
+Run: ``.venv/bin/python benchmarks/torque_controller.py [--accuracy | --structure]`` (needs
+gcc for the C figures). With ``--accuracy``, the rigid and point-mass runs at ``rtol = atol``
+of 1e-10, 1e-9 and 1e-8, each compared with the same run at 1e-13: their cost at equal accuracy.
 
 Figures (each the median of 5 repetitions, cycling over 16 seeded admissible states):
 
@@ -21,6 +21,14 @@ Figures (each the median of 5 repetitions, cycling over 16 seeded admissible sta
   evaluations: the wall-time ratio is the ratio of evaluations times the ratio of the cost of
   one evaluation (the closed loop's C and the integrator's work per evaluation).
 
+With ``--structure``: one compile per structure. The 30-s ``paper-circle-rigid`` on the ideal
+rigid plant, compiled engine, with the numbers an input of the code (the default) and folded in
+(``fold_numbers=True``, as every compiled TorqueController was before), alternately, CPU time;
+then the second scenario: a TorqueController with new numbers (gains, masses and inertias, the
+circle, a constant heading, drawn at random so that no disk cache spares the compiler), its
+construction and first 30-s run, the structure already compiled (the default) and with its
+numbers folded in (which compiles its own libraries).
+
 Goals: compiled ``torque_command`` <= 50 us from Python, <= 5 us as C; the 30-s rigid run
 <= 3x the point-mass one. Compilation (cached on disk) is outside every figure. The machine is
 shared: the figures are noisy (each ratio is of two figures measured in the same run).
@@ -28,6 +36,7 @@ shared: the figures are noisy (each ratio is of two figures measured in the same
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import statistics
 import subprocess
@@ -194,5 +203,59 @@ def main() -> None:
                 print(f"| {key} | {tol} | {nfev} | {cpu:.3f} | {z_err:.2g} | {w_err:.2g} |")
 
 
+def structure() -> None:
+    """The figures of ``--structure`` (module docstring)."""
+    base = load_scenario("paper-circle-rigid", [f"duration={T_RUN}", "compiled=true",
+                                                "rotors.enabled=false"])  # fmt: skip
+    law = base.controller(compiled=True)
+    folded = tb.TorqueController(law.params, law.vehicles, law.gains, law.reference,
+                                 law.heading, compiled=True, fold_numbers=True)  # fmt: skip
+    laws = {"an input (the default)": law, "folded in (fold_numbers=True)": folded}
+    for ctrl in laws.values():
+        base.with_overrides(["duration=1.0"]).simulate(controller=ctrl)
+    cpus: dict[str, list[float]] = {k: [] for k in laws}
+    for _ in range(3):
+        for key, ctrl in laws.items():
+            c0 = time.process_time()
+            res = base.simulate(controller=ctrl)
+            cpus[key].append(time.process_time() - c0)
+            assert res.success and res.stats["engine"] == "compiled", res.message
+    print(f"\n30-s paper-circle-rigid, ideal rigid plant, compiled engine ({res.stats['nfev']} "
+          "evaluations), CPU time, median of 3 alternating runs:\n")  # fmt: skip
+    print("| numbers | CPU (s) | ratio |\n|---|---:|---:|")
+    ref_cpu = statistics.median(cpus["folded in (fold_numbers=True)"])
+    for key, values in cpus.items():
+        print(f"| {key} | {statistics.median(values):.3f} | "
+              f"{statistics.median(values) / ref_cpu:.3f}x |")  # fmt: skip
+
+    rng = np.random.default_rng(time.time_ns())
+    print("\nsecond scenario (new gains, masses and inertias, circle, constant heading; the "
+          "structure already compiled):\n")  # fmt: skip
+    print("| numbers | construction (s) | first 30-s run (s) | second run (s) |\n"
+          "|---|---:|---:|---:|")  # fmt: skip
+    for fold in (False, True):
+        p = law.params.replace(m1=1.2 + 0.1 * rng.random(), m2=1.5 + 0.1 * rng.random())
+        g = law.gains.replace(**{f.name: getattr(law.gains, f.name) * (1 + 0.02 * rng.random())
+                                 for f in dataclasses.fields(law.gains)})  # fmt: skip
+        ref = tb.reference.Circle(radius=2.0 + 0.1 * rng.random(), rate=0.4 + 0.01 * rng.random())
+        psi = (0.2 * rng.random(), -0.2 * rng.random())
+        t0 = time.perf_counter()
+        vehicles = tb.VehicleParams.for_system(p)
+        ctrl = tb.TorqueController(p, vehicles, g, ref, lambda t, psi=psi: psi, compiled=True,
+                                   fold_numbers=fold)  # fmt: skip
+        t1 = time.perf_counter()
+        x = rigid_state(tb.paper.initial_state(p), psi)
+        first = tb.simulate(p, ctrl, x, T_RUN, engine="compiled")
+        t2 = time.perf_counter()
+        tb.simulate(p, ctrl, x, T_RUN, engine="compiled")
+        t3 = time.perf_counter()
+        assert first.stats["engine"] == "compiled", first.message
+        what = "folded in (fold_numbers=True)" if fold else "an input (the default)"
+        print(f"| {what} | {t1 - t0:.2f} | {t2 - t1:.2f} | {t3 - t2:.3f} |")
+
+
 if __name__ == "__main__":
-    main()
+    if "--structure" in sys.argv[1:]:
+        structure()
+    else:
+        main()

@@ -5,6 +5,7 @@ seeded random starts of the paper's circle, some of which leave the domain; stru
 from __future__ import annotations
 
 import math
+import sys
 import warnings
 from typing import Any
 
@@ -125,6 +126,74 @@ def test_varying_plants_are_grouped_by_structure(
         np.testing.assert_allclose(batch.results[i].state, res.state, rtol=0, atol=1e-13)
         assert_same_run(batch.summary(i), res.summary(), f"run {i}")
         assert_same_run(light.summary(i), res.summary(), f"run {i}, metrics only")
+
+
+def counted_compiles(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
+    """Every compiler call goes through subprocess.run: the list of them from now on."""
+    import subprocess
+
+    compiles: list[Any] = []
+    real = subprocess.run
+    monkeypatch.setattr(subprocess, "run", lambda *a, **k: compiles.append(a) or real(*a, **k))
+    return compiles
+
+
+def test_varying_gains_and_circles_compile_once(
+    paper: tuple[tb.SystemParams, tb.Controller], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A batch over controllers that differ in every gain and in the circle: one structure,
+    nothing compiled, no closed loop with the numbers folded in built (the batch binds the
+    structure's functions), and each run is simulate's."""
+    p, ctrl = paper
+    g = tb.Gains.paper(p)
+    tb.simulate_many(p, ctrl, [ctrl.equilibrium(0.0)], 0.1, **OPTS)  # the structure compiled
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", tb.control.WellPosednessWarning)
+        ctrls = [
+            tb.Controller(p, g.replace(**{f: getattr(g, f) * (1 + 0.02 * k)
+                                          for f in ("kp", "kv", "kp_n", "kd_n")}),
+                          tb.reference.Circle(radius=2.0 + 0.1 * k), compiled=True)
+            for k in range(3)
+        ]  # fmt: skip
+    starts = [c.equilibrium(0.0) for c in ctrls]
+    compiles = counted_compiles(monkeypatch)
+
+    def folded(*args: Any) -> Any:
+        raise AssertionError("the batch built a closed loop with the numbers folded in")
+
+    with monkeypatch.context() as m:
+        m.setattr(sys.modules["tetherbar.sim.batch"], "closed_loop", folded)
+        batch = tb.simulate_many(p, ctrls, starts, 1.0, **OPTS)
+    assert compiles == [] and batch.structures == 3
+    for i, (c, z0) in enumerate(zip(ctrls, starts, strict=True)):
+        res = tb.simulate(p, c, z0, 1.0, **OPTS)
+        assert batch.engine[i] == "compiled" and batch.status[i] is res.status
+        assert_same_run(batch.summary(i), res.summary(), f"run {i}")
+    assert len({float(batch.metrics["final_position_error_m"][i]) for i in range(3)}) == 3
+
+
+def test_rigid_controllers_with_other_numbers_compile_nothing(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Torque controllers (step 5) over varying gains and inertias: each run through simulate,
+    the structure compiled for the first only."""
+    p = tb.SystemParams.paper()
+    g = tb.Gains.paper(p)
+    ref = tb.reference.Circle()
+    laws = [
+        tb.TorqueController(p, tb.VehicleParams.for_system(p.replace(m1=1.2 + 0.1 * k)),
+                            g.replace(k_w=g.k_w * (1 + 0.1 * k), kp=g.kp * (1 + 0.02 * k)), ref,
+                            compiled=True)
+        for k in range(3)
+    ]  # fmt: skip
+    starts = [law.equilibrium(0.0) for law in laws]
+    tb.simulate_many(p, laws[:1], starts[:1], 0.1, **OPTS)  # the structure compiled (or loaded)
+    compiles = counted_compiles(monkeypatch)
+    batch = tb.simulate_many(p, laws[1:], starts[1:], 0.5, **OPTS)
+    assert compiles == [] and batch.engine == ["compiled", "compiled"]
+    for i, (law, x0) in enumerate(zip(laws[1:], starts[1:], strict=True)):
+        res = tb.simulate(p, law, x0, 0.5, **OPTS)
+        assert_same_run(batch.summary(i), res.summary(), f"run {i}")
 
 
 def test_metrics_are_arrays_by_name(paper: tuple[tb.SystemParams, tb.Controller]) -> None:

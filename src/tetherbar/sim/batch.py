@@ -32,7 +32,13 @@ from ..control.torque import TorqueController
 from ..model import check_admissible
 from ..params import SystemParams
 from ..state import ZBAR, ZBAR_SIZE, Z
-from ..symbolic.backend import bind, compile_function, compile_structure
+from ..symbolic.backend import (
+    FastFunction,
+    bind,
+    compile_bound,
+    compile_function,
+    compile_structure,
+)
 from ..symbolic.dynamics import constraint_residual
 from .compiled import evaluate_samples, fast_loop
 from .events import Supervision
@@ -219,7 +225,9 @@ def simulate_many(
     numbers (parameters, gains, the reference's coefficients) as an input, so groups that
     differ only in their numbers share one compiled library per structure (mode, throttle,
     reference class: :func:`tetherbar.sim.loops.parametric_loop`): a sequence of
-    ``SystemParams`` or of controllers compiles nothing after the first. A custom reference,
+    ``SystemParams`` or of controllers compiles nothing after the first, and a group of such
+    a structure binds its functions to its numbers (:func:`batch_loop`) instead of building its
+    own closed loop (about 5 ms per controller instead of 40). A custom reference,
     or ``Controller(..., fold_numbers=True)``, keeps its numbers in the code: one compile per
     controller and plant then (cached on disk). :attr:`BatchResult.structures` counts the
     groups.
@@ -227,8 +235,9 @@ def simulate_many(
     The batched path (one argument check, samples of many runs evaluated in one mapped call,
     no whole result unless asked) is that of the compiled engine on the paper's plant (a
     :class:`tetherbar.Controller` with ``compiled=True``, method DOP853, no plant options);
-    every other run (``engine="scipy"``, plant options, the Euler scheme, another controller)
-    is one call of :func:`tetherbar.simulate`. Either way each run's status, message, event
+    every other run (``engine="scipy"``, plant options, the Euler scheme, another controller,
+    a rigid vehicles' law, which compiles once per structure too) is one call of
+    :func:`tetherbar.simulate`. Either way each run's status, message, event
     time and metrics are those :func:`tetherbar.simulate` gives it (the same samples, the same
     arithmetic), wall time excepted: a run's ``wall_time_s`` is its integration and its share
     of the batched evaluation.
@@ -341,15 +350,41 @@ def _plan(plant: SystemParams, ctrl: Any, t_final: float, options: dict[str, Any
     kw = _DEFAULTS | {k: v for k, v in options.items() if k != "engine"}
     kw.pop("engine")
     args = _arguments(plant, ctrl, t_final, progress=None, engine_arg=options.get("engine"), **kw)
-    if args.engine != "compiled" or args.plant_kind != "loop" or args.method != "DOP853":
-        return None
-    loop = closed_loop(ctrl, plant, "vehicle")
+    if (args.engine != "compiled" or args.plant_kind != "loop" or args.method != "DOP853"
+            or not isinstance(ctrl, Controller)):  # fmt: skip
+        return None  # a rigid vehicles' law among them: simulate's rigid plant
+    loop = cached(ctrl, "batch-loop", plant, lambda: batch_loop(ctrl, plant))
     fast = fast_loop(ctrl, ("loop", plant, "vehicle"), loop.rhs, loop.monitor, args,
                      parametric=lambda: parametric_loop(ctrl, plant, "vehicle"))  # fmt: skip
     if fast is None:  # no compiler: simulate's fallback, and its one warning
         return None
     metrics = cached(ctrl, "batch-metrics", plant, lambda: metrics_function(ctrl, plant, loop))
     return _Plan(loop, loop_probe(ctrl, loop, "vehicle"), fast, args, metrics, ctrl.reference)
+
+
+def batch_loop(ctrl: Controller, plant: SystemParams) -> Loop:
+    """The vehicle loop of ``ctrl`` on ``plant`` for a batch: where its numbers are an input
+    (:func:`tetherbar.sim.loops.parametric_loop`), the structure's compiled functions bound to
+    this controller's and plant's numbers, without the loop's graphs with the numbers folded
+    in (which :func:`~tetherbar.sim.loops.closed_loop` builds, about 35 ms per controller on
+    the paper's loop: most of a batch's cost per controller over varying gains); otherwise the
+    closed loop itself. The functions are those :func:`tetherbar.simulate` calls (the same
+    libraries, the same numbers), so the runs are the same."""
+    form = parametric_loop(ctrl, plant, "vehicle")
+    if form is None:
+        return closed_loop(ctrl, plant, "vehicle")
+    bound = {}
+    for name, function in form.functions().items():
+
+        def build(function: ca.Function = function) -> ca.Function:
+            return function
+
+        bound[name] = compile_bound((form.structure, name), build, form.values)
+    return Loop(
+        kind="vehicle", size=ZBAR_SIZE, rhs=bound["rhs"], monitor=bound["monitor"],
+        sample=bound["sample"], euler=bound["euler"], fast_rhs=FastFunction(bound["rhs"]),
+        fast_monitor=FastFunction(bound["monitor"]), fast_euler=FastFunction(bound["euler"]),
+    )  # fmt: skip
 
 
 #: The outputs of the loop's ``sample`` function that the run metrics read at every sample (the
