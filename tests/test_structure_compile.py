@@ -400,9 +400,15 @@ def test_two_rigid_controllers_differing_in_every_number_share_one_compile(monke
     the rotors, whose allocation clips the rotor speeds (a kink in the vector field), within
     the SciPy path's own error, as ``test_fast_path`` allows."""
     builds, loads = counted_builds(monkeypatch), sys.modules["tetherbar.sim.compiled"].LOADS
-    options = tb.sim.RotorOptions() if plant == "rotors" else None
     finals = []
     for k, case in enumerate(RIGID_CASES):
+        options = None
+        if plant == "rotors":  # the rotors' numbers differ too (an input of the code)
+            sized = tb.sim.RotorOptions.for_system(case[0]).rotors
+            options = tb.sim.RotorOptions(rotors=tuple(
+                dataclasses.replace(r, arm_length=r.arm_length * (1 + 0.1 * k),
+                                    motor_time_constant=r.motor_time_constant * (1 - 0.2 * k))
+                for r in sized))  # fmt: skip
         loads_before, builds_before = loads["count"], len(builds)
         law = torque_controller(*case, compiled=True)
         x0 = rigid_start(case[0], case[4])

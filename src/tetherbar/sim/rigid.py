@@ -23,9 +23,9 @@ With ``compiled=True`` the continuous loop's compiled functions (the compiled en
 ``rhs`` and ``monitor``, and ``sample``, ``heading`` and the Python path's ``rhs`` and
 ``monitor``) take the numbers of the controller and the plant as an input ``p``
 (:func:`parametric_rigid_loop`: the parameters, the gains with step 5's, the reference's
-coefficients, the inertias, a constant heading, the plant's parameters), compiled once per
-structure (the rotor geometry is part of it) and bound to each controller's numbers: a
-second controller with other numbers compiles nothing. A sampled rate loop's hold keeps its
+coefficients, the inertias, a constant heading, the plant's parameters, the rotors' numbers),
+compiled once per structure and bound to each controller's and plant's numbers: a second
+controller or rotor set with other numbers compiles nothing. A sampled rate loop's hold keeps its
 numbers folded in (one compile per controller).
 
 The rotations are integrated as 3x3 matrices in the state (no projection between steps): at
@@ -84,7 +84,7 @@ from .events import (
 from .margins import HEADING_TOLERANCE, MARGIN_STATUS, N_POINT_MASS
 from .protocol import cached
 from .result import Integration, SimulationResult, Status, assemble_rigid
-from .rotors import N_ROTORS, RotorOptions, allocate, allocation_matrix
+from .rotors import N_ROTORS, RotorOptions, allocate, rotor_matrices, symbolic_rotors
 from .solvers import SCIPY_MIN_RTOL, Adaptive
 
 __all__ = ["RigidPlant", "ROTATION_TOLERANCE", "check_rigid_state", "heading_edge"]
@@ -150,7 +150,7 @@ def _view(controller: Law) -> _View:
                  controller.vehicles, isinstance(controller, RateLoopController))  # fmt: skip
 
 
-def _rotor_plant(rotors: RotorOptions, w: Any, U: Any, tau: Any) -> Any:
+def _rotor_plant(rotors: Any, w: Any, U: Any, tau: Any) -> Any:
     """What the rotors apply and how their speeds move: ``(U, tau, w', w_c, alpha, beta)``."""
     assert rotors.rotors is not None
     U_app, tau_app, w_dot, w_cmd, alphas, betas = [], [], [], [], [], []
@@ -158,7 +158,7 @@ def _rotor_plant(rotors: RotorOptions, w: Any, U: Any, tau: Any) -> Any:
         f_des, alpha, beta = allocate(rot, U[i], pair(tau)[i])
         wc = ca.sqrt(f_des / rot.k_f)
         wi = w[4 * i : 4 * i + 4]
-        applied = ca.mtimes(ca.DM(allocation_matrix(rot)), rot.k_f * wi**2)
+        applied = ca.mtimes(rotor_matrices(rot)[0], rot.k_f * wi**2)
         U_app.append(applied[0])
         tau_app.append(applied[1:4])
         w_dot.append((wc - wi) / rot.motor_time_constant)
@@ -188,7 +188,7 @@ def _law(controller: _View, t: Any, x: Any, m: Any) -> dict[str, Any]:
 def _open_loop(
     controller: _View,
     params: SystemParams,
-    rotors: RotorOptions | None,
+    rotors: Any,
     t: Any,
     s: Any,
     U: Any,
@@ -237,7 +237,7 @@ def _sizes(controller: Law, rotors: RotorOptions | None) -> tuple[int, int]:
 def _functions(
     controller: _View,
     params: SystemParams,
-    rotors: RotorOptions | None,
+    rotors: Any,
     sizes: tuple[int, int],
     extra: list[Any],
 ) -> dict[str, ca.Function]:
@@ -337,24 +337,43 @@ def parametric_rigid_loop(
     controller: Law, params: SystemParams, rotors: RotorOptions | None
 ) -> ParametricRigidLoop | None:
     """The continuous closed loop of ``controller`` on the rigid plant with parameters
-    ``params`` (and ``rotors``, whose geometry is part of the structure), every other number an
-    input, or None when the controller has no parametric form (a custom reference,
+    ``params`` (and ``rotors``), with every number an input (the controller's, ``params``'
+    fields, then each vehicle's rotors' as :func:`~tetherbar.sim.rotors.symbolic_rotors`
+    lists them), or None when the controller has no parametric form (a custom reference,
     ``fold_numbers``)."""
     par = controller.parametric()
     if par is None:
         return None
     sizes = _sizes(controller, rotors)
-    structure = ("rigid", par.structure, rotors, sizes)
+    structure = ("rigid", par.structure, rotors is not None, sizes)
+    rotor_values: list[float] = []
+    if rotors is not None and rotors.rotors is not None:
+        for i, rot in enumerate(rotors.rotors):
+            rotor_values += symbolic_rotors(rot, f"rotors{i + 1}")[2]
     with _PARAMETRIC_LOCK:
         fns = _PARAMETRIC.get(structure)
         if fns is None:
             sym_plant, plant_syms, _, _ = symbolic_copy(params, "plant")
             view = _View(par.graphs, par.step4, par.reference, par.vehicles,
                          isinstance(controller, RateLoopController))  # fmt: skip
-            p = ca.vertcat(par.symbols, *plant_syms)
-            fns = _PARAMETRIC[structure] = _functions(view, sym_plant, rotors, sizes, [p])
+            sym_rotors, rotor_syms = None, []
+            if rotors is not None and rotors.rotors is not None:
+                pair_ = [symbolic_rotors(rot, f"rotors{i + 1}") for i, rot in
+                         enumerate(rotors.rotors)]  # fmt: skip
+                sym_rotors = _SymbolicRotorOptions((pair_[0][0], pair_[1][0]))
+                rotor_syms = [*pair_[0][1], *pair_[1][1]]
+            p = ca.vertcat(par.symbols, *plant_syms, *rotor_syms)
+            fns = _PARAMETRIC[structure] = _functions(view, sym_plant, sym_rotors, sizes, [p])
     plant_values = [float(getattr(params, f.name)) for f in fields(params)]
-    return ParametricRigidLoop(fns, np.concatenate([par.values, plant_values]), structure)
+    values = np.concatenate([par.values, plant_values, rotor_values])
+    return ParametricRigidLoop(fns, values, structure)
+
+
+@dataclass(frozen=True)
+class _SymbolicRotorOptions:
+    """A :class:`RotorOptions` whose rotors' numbers are symbols (:func:`symbolic_rotors`)."""
+
+    rotors: tuple[Any, Any]
 
 
 def _heading_speed(controller: _View, t: Any, x: Any, varpi: Any) -> Any:

@@ -121,6 +121,47 @@ def allocation_matrix(rotors: Rotors) -> NDArray[np.float64]:
     return np.array([[1.0] * 4, y, [-xj for xj in x], [s * c for s in SPINS]])
 
 
+@dataclass(frozen=True)
+class SymbolicRotors:
+    """What the rotor plant reads of one :class:`Rotors`, as CasADi symbols (graphs with the
+    numbers as an input, :func:`symbolic_rotors`): ``k_f``, ``motor_time_constant``, the
+    thrust range and the allocation matrix ``M`` with its inverse."""
+
+    k_f: Any
+    motor_time_constant: Any
+    thrust_range: tuple[Any, Any]
+    M: Any
+    M_inv: Any
+
+
+def symbolic_rotors(rotors: Rotors, prefix: str) -> tuple[SymbolicRotors, list[Any], list[float]]:
+    """``rotors`` with a symbol for each number the plant reads (``M`` and ``M^-1`` entry by
+    entry, computed here as the folded graphs compute them), the symbols and their values."""
+    M = allocation_matrix(rotors)
+    numbers: dict[str, Any] = {
+        "k_f": rotors.k_f, "motor_time_constant": rotors.motor_time_constant,
+        "thrust_min": rotors.thrust_range[0], "thrust_max": rotors.thrust_range[1],
+    }  # fmt: skip
+    syms = {k: ca.SX.sym(f"{prefix}.{k}") for k in numbers}
+    values = [float(v) for v in numbers.values()]
+    mats = []
+    for name, A in (("M", M), ("M_inv", np.linalg.inv(M))):
+        S = ca.SX.sym(f"{prefix}.{name}", 4, 4)
+        mats.append(S)
+        values += [float(v) for v in A.ravel(order="F")]  # CasADi's order, column by column
+    out = SymbolicRotors(syms["k_f"], syms["motor_time_constant"],
+                         (syms["thrust_min"], syms["thrust_max"]), mats[0], mats[1])  # fmt: skip
+    return out, [*syms.values(), ca.vec(mats[0]), ca.vec(mats[1])], values
+
+
+def rotor_matrices(rotors: Rotors | SymbolicRotors) -> tuple[Any, Any]:
+    """``M`` and ``M^-1`` (:func:`allocation_matrix`) as CasADi matrices."""
+    if isinstance(rotors, SymbolicRotors):
+        return rotors.M, rotors.M_inv
+    M = allocation_matrix(rotors)
+    return ca.DM(M), ca.DM(np.linalg.inv(M))
+
+
 def _scale(base: Any, add: Any, lo: float, hi: float) -> Any:
     """The largest ``a`` in [0, 1] with ``lo <= base_j + a add_j <= hi`` for every rotor."""
     room = []
@@ -131,12 +172,12 @@ def _scale(base: Any, add: Any, lo: float, hi: float) -> Any:
     return ca.fmax(0.0, ca.fmin(1.0, ca.mmin(ca.vertcat(*room))))
 
 
-def allocate(rotors: Rotors, U: Any, tau: Any) -> tuple[Any, Any, Any]:
+def allocate(rotors: Rotors | SymbolicRotors, U: Any, tau: Any) -> tuple[Any, Any, Any]:
     """Rotor thrusts (4,) for the thrust ``U`` and body torque ``tau`` (3,), saturated with
     the priority thrust, roll/pitch, yaw (module docstring); returns ``(f, alpha, beta)``, the
     scales of the roll/pitch and yaw torques kept (1: none cut). CasADi expressions."""
     lo, hi = rotors.thrust_range
-    Minv = ca.DM(np.linalg.inv(allocation_matrix(rotors)))
+    Minv = rotor_matrices(rotors)[1]
     collective = ca.fmin(hi, ca.fmax(lo, U / 4.0)) * ca.DM.ones(4)
     roll_pitch = ca.mtimes(Minv, ca.vertcat(0.0, tau[0], tau[1], 0.0))
     yaw = ca.mtimes(Minv, ca.vertcat(0.0, 0.0, 0.0, tau[2]))
