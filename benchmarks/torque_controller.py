@@ -22,12 +22,13 @@ Figures (each the median of 5 repetitions, cycling over 16 seeded admissible sta
   one evaluation (the closed loop's C and the integrator's work per evaluation).
 
 With ``--structure``: one compile per structure. The 30-s ``paper-circle-rigid`` on the ideal
-rigid plant, compiled engine, with the numbers an input of the code (the default) and folded in
-(``fold_numbers=True``, as every compiled TorqueController was before), alternately, CPU time;
-then the second scenario: a TorqueController with new numbers (gains, masses and inertias, the
-circle, a constant heading, drawn at random so that no disk cache spares the compiler), its
-construction and first 30-s run, the structure already compiled (the default) and with its
-numbers folded in (which compiles its own libraries).
+torques and on its rotor plant, compiled engine, with the numbers an input of the code (the
+default) and folded in (``fold_numbers=True``, as every compiled TorqueController was before),
+alternately, CPU time; then the second scenario: a TorqueController with new numbers (gains,
+masses and inertias, the circle, a constant heading, drawn at random so that no disk cache
+spares the compiler), its construction and first 30-s run on the ideal torques, the structure
+already compiled (the default) and with its numbers folded in (which compiles its own
+libraries).
 
 Goals: compiled ``torque_command`` <= 50 us from Python, <= 5 us as C; the 30-s rigid run
 <= 3x the point-mass one. Compilation (cached on disk) is outside every figure. The machine is
@@ -205,32 +206,35 @@ def main() -> None:
 
 def structure() -> None:
     """The figures of ``--structure`` (module docstring)."""
-    base = load_scenario("paper-circle-rigid", [f"duration={T_RUN}", "compiled=true",
-                                                "rotors.enabled=false"])  # fmt: skip
-    law = base.controller(compiled=True)
-    folded = tb.TorqueController(law.params, law.vehicles, law.gains, law.reference,
-                                 law.heading, compiled=True, fold_numbers=True)  # fmt: skip
-    laws = {"an input (the default)": law, "folded in (fold_numbers=True)": folded}
-    for ctrl in laws.values():
-        base.with_overrides(["duration=1.0"]).simulate(controller=ctrl)
-    cpus: dict[str, list[float]] = {k: [] for k in laws}
-    for _ in range(3):
-        for key, ctrl in laws.items():
-            c0 = time.process_time()
-            res = base.simulate(controller=ctrl)
-            cpus[key].append(time.process_time() - c0)
-            assert res.success and res.stats["engine"] == "compiled", res.message
-    print(f"\n30-s paper-circle-rigid, ideal rigid plant, compiled engine ({res.stats['nfev']} "
-          "evaluations), CPU time, median of 3 alternating runs:\n")  # fmt: skip
-    print("| numbers | CPU (s) | ratio |\n|---|---:|---:|")
-    ref_cpu = statistics.median(cpus["folded in (fold_numbers=True)"])
-    for key, values in cpus.items():
-        print(f"| {key} | {statistics.median(values):.3f} | "
-              f"{statistics.median(values) / ref_cpu:.3f}x |")  # fmt: skip
+    print("\n30-s paper-circle-rigid, compiled engine, CPU time, median of 3 alternating "
+          "runs:\n")  # fmt: skip
+    print("| plant | numbers | evaluations | CPU (s) | ratio |\n|---|---|---:|---:|---:|")
+    for plant, extra in (("ideal torques", ["rotors.enabled=false"]), ("rotors", [])):
+        base = load_scenario("paper-circle-rigid", [f"duration={T_RUN}", "compiled=true",
+                                                    *extra])  # fmt: skip
+        law = base.controller(compiled=True)
+        folded = tb.TorqueController(law.params, law.vehicles, law.gains, law.reference,
+                                     law.heading, compiled=True, fold_numbers=True)  # fmt: skip
+        laws = {"an input (the default)": law, "folded in (fold_numbers=True)": folded}
+        for ctrl in laws.values():
+            base.with_overrides(["duration=1.0"]).simulate(controller=ctrl)
+        cpus: dict[str, list[float]] = {k: [] for k in laws}
+        nfev = {}
+        for _ in range(3):
+            for key, ctrl in laws.items():
+                c0 = time.process_time()
+                res = base.simulate(controller=ctrl)
+                cpus[key].append(time.process_time() - c0)
+                assert res.success and res.stats["engine"] == "compiled", res.message
+                nfev[key] = res.stats["nfev"]
+        ref_cpu = statistics.median(cpus["folded in (fold_numbers=True)"])
+        for key, values in cpus.items():
+            print(f"| {plant} | {key} | {nfev[key]} | {statistics.median(values):.3f} | "
+                  f"{statistics.median(values) / ref_cpu:.3f}x |")  # fmt: skip
 
     rng = np.random.default_rng(time.time_ns())
-    print("\nsecond scenario (new gains, masses and inertias, circle, constant heading; the "
-          "structure already compiled):\n")  # fmt: skip
+    print("\nsecond scenario (new gains, masses and inertias, circle, constant heading; ideal "
+          "torques; the structure already compiled):\n")  # fmt: skip
     print("| numbers | construction (s) | first 30-s run (s) | second run (s) |\n"
           "|---|---:|---:|---:|")  # fmt: skip
     for fold in (False, True):
