@@ -416,7 +416,7 @@ class RotorpyPlant:
             y_dot[JOINT.vehicles[i]] = veh.with_force(free[i], -T[i] * pair(n)[i])
         return {
             "y_dot": y_dot, "x": x, "u": u, "tensions": T, "z_dot": z_dot,
-            "margins": np.concatenate([T, margins]), "heading_margin": heading,
+            "margins": np.concatenate([T, margins, heading]), "heading_margin": heading,
             "alpha": alpha, "beta": beta, "w_cmd": w_cmd,
             "tau": np.concatenate([veh.applied_torque(s[i], free[i]) for i, veh in
                                    enumerate(vehicles)]),
@@ -476,6 +476,8 @@ class RotorpyPlant:
 
         samples = [evaluate(float(t), y) for t, y in zip(run.t, run.states, strict=True)]
         stack = {k: np.array([smp[k] for smp in samples]) for k in samples[0]}
+        # the heading margins are monitored at every step (a crossing is located); a touch of
+        # zero between two step ends is caught at the samples only
         edge = heading_edge(run.t, stack["heading_margin"], run.t_event)
         if edge is not None:
             keep, run.message, run.t_event = edge
