@@ -50,6 +50,7 @@ __all__ = [
     "symbolic_numbers",
     "number_values",
     "symbolic_copy",
+    "field_values",
 ]
 
 Sym = Any
@@ -76,15 +77,20 @@ def symbolic_copy(obj: Any, prefix: str) -> tuple[Any, list[Sym], list[float], l
     CasADi symbol in every field, built without its checks (the numbers were checked in
     ``obj``); with the symbols, the values and the names ``prefix.field``, in field order."""
     copy = object.__new__(type(obj))
-    syms, values, names = [], [], []
+    syms, names = [], []
     for f in fields(obj):
         name = f"{prefix}.{f.name}"
         sym = ca.SX.sym(name)
         object.__setattr__(copy, f.name, sym)
         syms.append(sym)
-        values.append(float(getattr(obj, f.name)))
         names.append(name)
-    return copy, syms, values, names
+    return copy, syms, field_values(obj), names
+
+
+def field_values(obj: Any) -> list[float]:
+    """The numbers of the frozen dataclass ``obj``, in field order (the values of
+    :func:`symbolic_copy`'s symbols)."""
+    return [float(getattr(obj, f.name)) for f in fields(obj)]
 
 
 @dataclass(frozen=True)

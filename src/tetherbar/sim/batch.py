@@ -35,7 +35,6 @@ from ..state import ZBAR, ZBAR_SIZE, Z
 from ..symbolic.backend import (
     FastFunction,
     bind,
-    compile_bound,
     compile_function,
     compile_structure,
 )
@@ -373,13 +372,7 @@ def batch_loop(ctrl: Controller, plant: SystemParams) -> Loop:
     form = parametric_loop(ctrl, plant, "vehicle")
     if form is None:
         return closed_loop(ctrl, plant, "vehicle")
-    bound = {}
-    for name, function in form.functions().items():
-
-        def build(function: ca.Function = function) -> ca.Function:
-            return function
-
-        bound[name] = compile_bound((form.structure, name), build, form.values)
+    bound = {name: form.bound(name) for name in form.functions}
     return Loop(
         kind="vehicle", size=ZBAR_SIZE, rhs=bound["rhs"], monitor=bound["monitor"],
         sample=bound["sample"], euler=bound["euler"], fast_rhs=FastFunction(bound["rhs"]),
@@ -406,7 +399,7 @@ def metrics_function(ctrl: Controller, plant: SystemParams, loop: Loop) -> ca.Fu
     errors and angles) are read from ``sample`` itself, so they are the same to the bit."""
     form = parametric_loop(ctrl, plant, "vehicle")
     if form is not None:
-        sample = form.sample
+        sample = form.functions["sample"]
         shared = compile_structure((form.structure, "batch_metrics"), lambda: _picked(sample))
         return bind(shared, form.values)
     t = ca.SX.sym("t")

@@ -7,9 +7,7 @@ controller lives (:func:`tetherbar.sim.protocol.cached`).
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Hashable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import casadi as ca
@@ -17,19 +15,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import Controller
-from ..control.graphs import ControllerGraphs, symbolic_copy
+from ..control.graphs import ControllerGraphs, field_values, symbolic_copy
 from ..params import SystemParams
 from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z, pair
-from ..symbolic.backend import FastFunction, compile_bound, compile_function
+from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.dynamics import constraint_residual as _constraint_residual
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
 from ..symbolic.dynamics import vector_field as _vector_field
-from .protocol import cached
+from .protocol import Parametric, cached
 
 __all__ = [
-    "Loop", "LoopKind", "ParametricLoop", "closed_loop", "parametric_loop", "sample_outputs",
+    "Loop", "LoopKind", "closed_loop", "parametric_loop", "sample_outputs",
 ]  # fmt: skip
 
 LoopKind = Literal["vehicle", "fully_actuated"]
@@ -137,7 +135,7 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
         if form is None:  # a custom reference: its numbers folded in
             fast = {name: compile_function(fn) for name, fn in fns.items()}
         else:  # one library per structure, bound to these numbers
-            fast = {name: _shared(form, name, f) for name, f in form.functions().items()}
+            fast = {name: form.bound(name) for name in form.functions}
     return Loop(
         kind=kind,
         size=int(fns["rhs"].nnz_in(1)),
@@ -151,55 +149,25 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
     )
 
 
-def _shared(form: ParametricLoop, name: str, function: ca.Function) -> ca.Function:
-    """``function`` of ``form`` compiled once per structure, bound to ``form``'s numbers."""
-    return compile_bound((form.structure, name), lambda: function, form.values)
-
-
-@dataclass(frozen=True)
-class ParametricLoop:
-    """A closed loop whose numbers are an input: ``rhs(t, s, p)``, ``monitor(t, s, p)``,
-    ``sample(t, s, p)``, ``euler(t, s, dt, p)``, shared by every (controller, plant) of one
-    ``structure``; ``values`` is ``p`` for this controller and plant (the controller's
-    :meth:`~tetherbar.Controller.parametric` values, then the plant's fields)."""
-
-    rhs: ca.Function
-    monitor: ca.Function
-    sample: ca.Function
-    euler: ca.Function
-    values: NDArray[np.float64]
-    structure: Hashable
-
-    def functions(self) -> dict[str, ca.Function]:
-        return {"rhs": self.rhs, "monitor": self.monitor, "sample": self.sample,
-                "euler": self.euler}  # fmt: skip
-
-
-#: The parametric loops built in this process, by structure.
-_PARAMETRIC: dict[Hashable, dict[str, ca.Function]] = {}
-_PARAMETRIC_LOCK = threading.Lock()
-
-
 def parametric_loop(
     controller: Controller, plant: SystemParams, kind: LoopKind
-) -> ParametricLoop | None:
+) -> Parametric | None:
     """The closed loop of ``controller`` on the model with parameters ``plant``, with every
-    number an input (:class:`ParametricLoop`), or None when the controller has no parametric
-    form (a custom reference: :meth:`tetherbar.Controller.parametric`)."""
+    number an input: ``rhs(t, s, p)``, ``monitor(t, s, p)``, ``sample(t, s, p)``,
+    ``euler(t, s, dt, p)``, ``p`` the controller's :meth:`~tetherbar.Controller.parametric`
+    values, then the plant's fields (:class:`~tetherbar.sim.protocol.Parametric`); or None
+    when the controller has no parametric form (a custom reference)."""
     par = controller.parametric()
     if par is None:
         return None
-    structure = ("loop", kind, par.structure)
-    with _PARAMETRIC_LOCK:
-        fns = _PARAMETRIC.get(structure)
-        if fns is None:
-            sym_plant, plant_syms, _, _ = symbolic_copy(plant, "plant")
-            p = ca.vertcat(par.numbers.symbols, *plant_syms)
-            fns = _functions(par.graphs, par.numbers.reference, sym_plant, kind, [p])
-            _PARAMETRIC[structure] = fns
-    plant_values = [float(getattr(plant, f.name)) for f in fields(plant)]
-    values = np.concatenate([par.values, plant_values])
-    return ParametricLoop(**fns, values=values, structure=structure)
+
+    def build() -> dict[str, ca.Function]:
+        sym_plant, plant_syms, _, _ = symbolic_copy(plant, "plant")
+        p = ca.vertcat(par.numbers.symbols, *plant_syms)
+        return _functions(par.graphs, par.numbers.reference, sym_plant, kind, [p])
+
+    values = np.concatenate([par.values, field_values(plant)])
+    return Parametric.shared(("loop", kind, par.structure), build, values)
 
 
 def sample_outputs(

@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import threading
-from collections.abc import Hashable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -24,15 +22,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import Controller
-from ..control.graphs import symbolic_copy
+from ..control.graphs import field_values, symbolic_copy
 from ..params import SystemParams
 from ..state import ZBAR, ZBAR_SIZE, check_number, check_vector, pair, shorten
-from ..symbolic.backend import compile_bound, compile_function
+from ..symbolic.backend import compile_function
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
 from ..symbolic.dynamics import vector_field as _vector_field
 from ..symbolic.geometry import cross
-from .protocol import graph
+from .protocol import Parametric, graph
 
 __all__ = ["PlantOptions", "Noise", "Wind", "mismatched"]
 
@@ -217,48 +215,24 @@ def plant_functions(
     return _functions(graph(controller, "vehicle"), controller.params, plant, options, [])
 
 
-@dataclass(frozen=True)
-class ParametricPlant:
-    """:func:`plant_functions` with the numbers of the controller and of the plant's
-    parameters as a last input ``p`` of each, shared by every (controller, plant) of one
-    ``structure`` (the options are part of it); ``values`` is ``p`` for this pair."""
-
-    functions: dict[str, ca.Function]
-    values: NDArray[np.float64]
-    structure: Hashable
-
-    @property
-    def rhs(self) -> ca.Function:
-        return self.functions["rhs"]
-
-    @property
-    def monitor(self) -> ca.Function:
-        return self.functions["monitor"]
-
-
-_PARAMETRIC: dict[Hashable, dict[str, ca.Function]] = {}
-_PARAMETRIC_LOCK = threading.Lock()
-
-
 def parametric_plant(
     controller: Controller, plant: SystemParams, options: PlantOptions
-) -> ParametricPlant | None:
-    """The realistic plant's functions with the numbers as an input (:class:`ParametricPlant`),
+) -> Parametric | None:
+    """The realistic plant's functions with the numbers of the controller and of the plant's
+    parameters as a last input ``p`` of each (:class:`~tetherbar.sim.protocol.Parametric`),
     or None when the controller has no parametric form (a custom reference, ``fold_numbers``).
     The options (lags, limits, wind) stay constants: they are part of the structure."""
     par = controller.parametric()
     if par is None:
         return None
-    structure = ("plant", options, par.structure)
-    with _PARAMETRIC_LOCK:
-        fns = _PARAMETRIC.get(structure)
-        if fns is None:
-            sym_plant, plant_syms, _, _ = symbolic_copy(plant, "plant")
-            p = ca.vertcat(par.numbers.symbols, *plant_syms)
-            fns = _functions(par.graphs.vehicle, par.numbers.params, sym_plant, options, [p])
-            _PARAMETRIC[structure] = fns
-    values = np.concatenate([par.values, [float(getattr(plant, f.name)) for f in fields(plant)]])
-    return ParametricPlant(fns, values, structure)
+
+    def build() -> dict[str, ca.Function]:
+        sym_plant, plant_syms, _, _ = symbolic_copy(plant, "plant")
+        p = ca.vertcat(par.numbers.symbols, *plant_syms)
+        return _functions(par.graphs.vehicle, par.numbers.params, sym_plant, options, [p])
+
+    values = np.concatenate([par.values, field_values(plant)])
+    return Parametric.shared(("plant", options, par.structure), build, values)
 
 
 def compiled_plant_functions(
@@ -271,12 +245,7 @@ def compiled_plant_functions(
     if form is None:
         fns = plant_functions(controller, plant, options)
         return {name: compile_function(f) for name, f in fns.items()}
-    return {name: _shared(form, name, f) for name, f in form.functions.items()}
-
-
-def _shared(form: ParametricPlant, name: str, function: ca.Function) -> ca.Function:
-    """``function`` of ``form`` compiled once per structure, bound to ``form``'s numbers."""
-    return compile_bound((form.structure, name), lambda: function, form.values)
+    return {name: form.bound(name) for name in form.functions}
 
 
 def _functions(

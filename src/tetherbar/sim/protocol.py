@@ -8,12 +8,16 @@ its Python method (:mod:`tetherbar.sim.generic`).
 
 The closed loops built for a controller are kept in :func:`cached`, a module-level cache
 keyed weakly by the controller: they live as long as it does and nothing is written into it.
+The functions of a closed loop whose numbers are an input are shared by every controller and
+plant of one structure: :class:`Parametric`.
 """
 
 from __future__ import annotations
 
+import threading
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import casadi as ca
@@ -23,6 +27,7 @@ from numpy.typing import NDArray
 from ..control.controller import Controller
 from ..control.rate_loop import RateLoopController
 from ..control.torque import TorqueController
+from ..symbolic.backend import compile_bound
 
 __all__ = [
     "VehicleController",
@@ -30,6 +35,7 @@ __all__ = [
     "PlantSpec",
     "graph",
     "cached",
+    "Parametric",
     "check_samples",
     "check_torque_level",
     "is_symbolic",
@@ -158,3 +164,45 @@ def cached(controller: Any, kind: str, key: Any, build: Callable[[], T]) -> T:
         per[key] = build()
     value: T = per[key]
     return value
+
+
+#: The functions of each structure built in this process (:meth:`Parametric.shared`).
+_BY_STRUCTURE: dict[Hashable, dict[str, ca.Function]] = {}
+_BY_STRUCTURE_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class Parametric:
+    """A closed loop's (or a plant's) functions whose last input ``p`` holds the numbers of a
+    controller and plant, shared by every controller and plant of one ``structure``;
+    ``values`` is ``p`` for this pair."""
+
+    functions: dict[str, ca.Function]
+    values: NDArray[np.float64]
+    structure: Hashable
+
+    @classmethod
+    def shared(
+        cls, structure: Hashable, build: Callable[[], dict[str, ca.Function]], values: Any
+    ) -> Parametric:
+        """The functions of ``structure``, built by ``build()`` once per process, with these
+        ``values``."""
+        with _BY_STRUCTURE_LOCK:
+            functions = _BY_STRUCTURE.get(structure)
+            if functions is None:
+                functions = _BY_STRUCTURE[structure] = build()
+        return cls(functions, np.asarray(values, dtype=float), structure)
+
+    @property
+    def rhs(self) -> ca.Function:
+        return self.functions["rhs"]
+
+    @property
+    def monitor(self) -> ca.Function:
+        return self.functions["monitor"]
+
+    def bound(self, name: str) -> ca.Function:
+        """The function ``name`` compiled once per structure and process, bound to ``values``
+        (:func:`tetherbar.symbolic.backend.compile_bound`)."""
+        function = self.functions[name]
+        return compile_bound((self.structure, name), lambda: function, self.values)

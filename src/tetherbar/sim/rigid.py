@@ -50,10 +50,8 @@ sees it (within one period).
 from __future__ import annotations
 
 import math
-import threading
 import time
-from collections.abc import Hashable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -61,7 +59,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from ..control.graphs import symbolic_copy
+from ..control.graphs import field_values, symbolic_copy
 from ..control.rate_loop import RateLoopController
 from ..control.torque import TorqueController
 from ..model import check_admissible
@@ -69,7 +67,7 @@ from ..params import SystemParams
 from ..rigid import orthogonality_drift, zbar_of
 from ..state import X_RIGID_SIZE, XR, ZBAR, ZBAR_SIZE, check_vector, pair
 from ..symbolic import dynamics as dyn
-from ..symbolic.backend import FastFunction, compile_bound, compile_function
+from ..symbolic.backend import FastFunction, compile_function
 from ..symbolic.geometry import row_major
 from .compiled import fast_loop
 from .events import (
@@ -82,7 +80,7 @@ from .events import (
     violation,
 )
 from .margins import HEADING_TOLERANCE, MARGIN_STATUS, N_POINT_MASS
-from .protocol import cached
+from .protocol import Parametric, cached
 from .result import Integration, SimulationResult, Status, assemble_rigid
 from .rotors import N_ROTORS, RotorOptions, allocate, rotor_matrices, symbolic_rotors
 from .solvers import SCIPY_MIN_RTOL, Adaptive
@@ -290,12 +288,7 @@ def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -
         if form is None:
             fast.update({name: compile_function(fns[name]) for name in COMPILED})
         else:
-            for name in COMPILED:
-
-                def build(f: ca.Function = form.functions[name]) -> ca.Function:
-                    return f
-
-                fast[name] = compile_bound((form.structure, name), build, form.values)
+            fast.update({name: form.bound(name) for name in COMPILED})
     return _RigidLoop(
         rhs=FastFunction(fast["rhs"]),
         monitor=FastFunction(fast["monitor"]),
@@ -308,34 +301,9 @@ def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -
     )
 
 
-@dataclass(frozen=True)
-class ParametricRigidLoop:
-    """The continuous rigid closed loop with its numbers an input ``p`` (the controller's
-    :meth:`~tetherbar.TorqueController.parametric` values, then the plant's fields):
-    ``functions`` of ``(t, s, p)`` by name (:func:`_functions`), shared by every controller
-    and plant of one ``structure``; ``values`` is ``p`` for this controller and plant."""
-
-    functions: dict[str, ca.Function]
-    values: NDArray[np.float64]
-    structure: Hashable
-
-    @property
-    def rhs(self) -> ca.Function:
-        return self.functions["rhs"]
-
-    @property
-    def monitor(self) -> ca.Function:
-        return self.functions["monitor"]
-
-
-#: The parametric rigid loops built in this process, by structure.
-_PARAMETRIC: dict[Hashable, dict[str, ca.Function]] = {}
-_PARAMETRIC_LOCK = threading.Lock()
-
-
 def parametric_rigid_loop(
     controller: Law, params: SystemParams, rotors: RotorOptions | None
-) -> ParametricRigidLoop | None:
+) -> Parametric | None:
     """The continuous closed loop of ``controller`` on the rigid plant with parameters
     ``params`` (and ``rotors``), with every number an input (the controller's, ``params``'
     fields, then each vehicle's rotors' as :func:`~tetherbar.sim.rotors.symbolic_rotors`
@@ -350,23 +318,22 @@ def parametric_rigid_loop(
     if rotors is not None and rotors.rotors is not None:
         for i, rot in enumerate(rotors.rotors):
             rotor_values += symbolic_rotors(rot, f"rotors{i + 1}")[2]
-    with _PARAMETRIC_LOCK:
-        fns = _PARAMETRIC.get(structure)
-        if fns is None:
-            sym_plant, plant_syms, _, _ = symbolic_copy(params, "plant")
-            view = _View(par.graphs, par.step4, par.reference, par.vehicles,
-                         isinstance(controller, RateLoopController))  # fmt: skip
-            sym_rotors, rotor_syms = None, []
-            if rotors is not None and rotors.rotors is not None:
-                pair_ = [symbolic_rotors(rot, f"rotors{i + 1}") for i, rot in
-                         enumerate(rotors.rotors)]  # fmt: skip
-                sym_rotors = _SymbolicRotorOptions((pair_[0][0], pair_[1][0]))
-                rotor_syms = [*pair_[0][1], *pair_[1][1]]
-            p = ca.vertcat(par.symbols, *plant_syms, *rotor_syms)
-            fns = _PARAMETRIC[structure] = _functions(view, sym_plant, sym_rotors, sizes, [p])
-    plant_values = [float(getattr(params, f.name)) for f in fields(params)]
-    values = np.concatenate([par.values, plant_values, rotor_values])
-    return ParametricRigidLoop(fns, values, structure)
+
+    def build() -> dict[str, ca.Function]:
+        sym_plant, plant_syms, _, _ = symbolic_copy(params, "plant")
+        view = _View(par.graphs, par.step4, par.reference, par.vehicles,
+                     isinstance(controller, RateLoopController))  # fmt: skip
+        sym_rotors, rotor_syms = None, []
+        if rotors is not None and rotors.rotors is not None:
+            pair_ = [symbolic_rotors(rot, f"rotors{i + 1}") for i, rot in
+                     enumerate(rotors.rotors)]  # fmt: skip
+            sym_rotors = _SymbolicRotorOptions((pair_[0][0], pair_[1][0]))
+            rotor_syms = [*pair_[0][1], *pair_[1][1]]
+        p = ca.vertcat(par.symbols, *plant_syms, *rotor_syms)
+        return _functions(view, sym_plant, sym_rotors, sizes, [p])
+
+    values = np.concatenate([par.values, field_values(params), rotor_values])
+    return Parametric.shared(structure, build, values)
 
 
 @dataclass(frozen=True)
