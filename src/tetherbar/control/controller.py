@@ -15,14 +15,13 @@ from collections.abc import Hashable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..params import Gains, SystemParams
 from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR_SIZE, check_number, check_vector, pair
-from ..symbolic.backend import FastFunction, compile_bound
+from ..symbolic.backend import FastFunction
 from .errors import IllPosedError, NonFiniteError, ThrottleUndefinedError
 from .graphs import ControllerGraphs, Numbers, build_graphs, number_values, symbolic_numbers
 from .wellposedness import WellPosedness, well_posedness
@@ -218,19 +217,7 @@ class Controller:
         par = self.parametric()
         if par is None:
             return self.graphs.fast_functions(names)
-        out = {}
-        for name in names:
-            graph = getattr(par.graphs, name)
-
-            def build(graph: ca.Function = graph, par: Parametric = par) -> ca.Function:
-                ins = graph.sx_in()
-                return ca.Function(
-                    graph.name(), [*ins, par.numbers.symbols], graph.call(ins),
-                    [*graph.name_in(), "p"], graph.name_out(),
-                )  # fmt: skip
-
-            out[name] = FastFunction(compile_bound((par.structure, name), build, par.values))
-        return out
+        return par.graphs.bound_functions(names, par.structure, par.numbers.symbols, par.values)
 
     # ------------------------------------------------------------------------------------
     # evaluation

@@ -30,7 +30,7 @@ from ..reference import PoseReference
 from ..state import X_SIZE, Z_SIZE, ZBAR, ZBAR_SIZE, X, pair
 from ..symbolic import cascade as cascade_sym
 from ..symbolic import dynamics as dyn
-from ..symbolic.backend import FastFunction, compile_function
+from ..symbolic.backend import FastFunction, compile_bound, compile_function
 from ..symbolic.geometry import cross, dot, norm, nrm, proj, sqnorm
 from . import bounded, cable, vehicle
 
@@ -169,6 +169,26 @@ class GraphRecord:
             name: FastFunction(compile_function(f) if name in chosen else f)
             for name, f in self.items()
         }
+
+    def bound_functions(
+        self, names: Iterable[str], structure: Hashable, symbols: Sym, values: Any
+    ) -> dict[str, FastFunction]:
+        """The graphs ``names``, built on the number symbols ``symbols``, compiled once per
+        ``structure`` and process with those symbols as a last input ``p``
+        (:func:`~tetherbar.symbolic.backend.compile_bound`), bound to ``values``."""
+        out = {}
+        for name in names:
+            graph = getattr(self, name)
+
+            def build(graph: ca.Function = graph) -> ca.Function:
+                ins = graph.sx_in()
+                return ca.Function(
+                    graph.name(), [*ins, symbols], graph.call(ins), [*graph.name_in(), "p"],
+                    graph.name_out(),
+                )  # fmt: skip
+
+            out[name] = FastFunction(compile_bound((structure, name), build, values))
+        return out
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from ..reference import PoseReference
 from ..rigid import VehicleParams
 from ..state import X_RIGID_SIZE, XR, ZBAR, check_vector, pair, shorten
 from ..symbolic import dynamics as dyn
-from ..symbolic.backend import FastFunction, compile_bound
+from ..symbolic.backend import FastFunction
 from ..symbolic.geometry import cross, dot, norm, nrm, proj, row_major, skew, sqnorm
 from .controller import (
     DOMAIN_TOLERANCE,
@@ -248,19 +248,7 @@ class TorqueController:
         par = self.parametric()
         if par is None:
             return self.graphs.fast_functions(names)
-        out = {}
-        for name in names:
-            graph = getattr(par.graphs, name)
-
-            def build(graph: ca.Function = graph, par: RigidParametric = par) -> ca.Function:
-                ins = graph.sx_in()
-                return ca.Function(
-                    graph.name(), [*ins, par.symbols], graph.call(ins),
-                    [*graph.name_in(), "p"], graph.name_out(),
-                )  # fmt: skip
-
-            out[name] = FastFunction(compile_bound((par.structure, name), build, par.values))
-        return out
+        return par.graphs.bound_functions(names, par.structure, par.symbols, par.values)
 
     # ------------------------------------------------------------------------------------
     # graph construction

@@ -450,8 +450,9 @@ def fast_loop(
     ``engine="compiled"`` raises RuntimeError.
 
     With ``parametric``, a function called only when the run takes the compiled engine and
-    returning a loop whose numbers are an input (as :class:`tetherbar.sim.protocol.Parametric`:
-    ``rhs``, ``monitor`` of ``(t, s, p)``, ``values``, ``structure``) or None, its functions
+    returning a loop whose numbers are an input
+    (:class:`~tetherbar.sim.protocol.StructureFunctions`: ``rhs``, ``monitor`` of
+    ``(t, s, p)``, ``values``, ``structure``) or None, its functions
     are compiled instead, once per structure and process, and bound to its ``values``
     (:class:`BoundLoop`): controllers and plants that differ only in their numbers share one
     library; ``rhs`` and ``monitor`` are then unused.

@@ -24,7 +24,7 @@ from ..symbolic.dynamics import constraint_residual as _constraint_residual
 from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
 from ..symbolic.dynamics import vector_field as _vector_field
-from .protocol import Parametric, cached
+from .protocol import StructureFunctions, cached
 
 __all__ = [
     "Loop", "LoopKind", "closed_loop", "parametric_loop", "sample_outputs",
@@ -151,11 +151,11 @@ def _build(controller: Controller, plant: SystemParams, kind: LoopKind) -> Loop:
 
 def parametric_loop(
     controller: Controller, plant: SystemParams, kind: LoopKind
-) -> Parametric | None:
+) -> StructureFunctions | None:
     """The closed loop of ``controller`` on the model with parameters ``plant``, with every
     number an input: ``rhs(t, s, p)``, ``monitor(t, s, p)``, ``sample(t, s, p)``,
     ``euler(t, s, dt, p)``, ``p`` the controller's :meth:`~tetherbar.Controller.parametric`
-    values, then the plant's fields (:class:`~tetherbar.sim.protocol.Parametric`); or None
+    values, then the plant's fields (:class:`~tetherbar.sim.protocol.StructureFunctions`); or None
     when the controller has no parametric form (a custom reference)."""
     par = controller.parametric()
     if par is None:
@@ -167,7 +167,7 @@ def parametric_loop(
         return _functions(par.graphs, par.numbers.reference, sym_plant, kind, [p])
 
     values = np.concatenate([par.values, field_values(plant)])
-    return Parametric.shared(("loop", kind, par.structure), build, values)
+    return StructureFunctions.shared(("loop", kind, par.structure), build, values)
 
 
 def sample_outputs(

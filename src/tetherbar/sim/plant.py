@@ -30,7 +30,7 @@ from ..symbolic.dynamics import project as _project
 from ..symbolic.dynamics import tensions as _tensions
 from ..symbolic.dynamics import vector_field as _vector_field
 from ..symbolic.geometry import cross
-from .protocol import Parametric, graph
+from .protocol import StructureFunctions, graph
 
 __all__ = ["PlantOptions", "Noise", "Wind", "mismatched"]
 
@@ -217,9 +217,9 @@ def plant_functions(
 
 def parametric_plant(
     controller: Controller, plant: SystemParams, options: PlantOptions
-) -> Parametric | None:
+) -> StructureFunctions | None:
     """The realistic plant's functions with the numbers of the controller and of the plant's
-    parameters as a last input ``p`` of each (:class:`~tetherbar.sim.protocol.Parametric`),
+    parameters as a last input ``p`` of each (:class:`~tetherbar.sim.protocol.StructureFunctions`),
     or None when the controller has no parametric form (a custom reference, ``fold_numbers``).
     The options (lags, limits, wind) stay constants: they are part of the structure."""
     par = controller.parametric()
@@ -232,7 +232,7 @@ def parametric_plant(
         return _functions(par.graphs.vehicle, par.numbers.params, sym_plant, options, [p])
 
     values = np.concatenate([par.values, field_values(plant)])
-    return Parametric.shared(("plant", options, par.structure), build, values)
+    return StructureFunctions.shared(("plant", options, par.structure), build, values)
 
 
 def compiled_plant_functions(

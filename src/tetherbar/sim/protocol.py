@@ -9,7 +9,7 @@ its Python method (:mod:`tetherbar.sim.generic`).
 The closed loops built for a controller are kept in :func:`cached`, a module-level cache
 keyed weakly by the controller: they live as long as it does and nothing is written into it.
 The functions of a closed loop whose numbers are an input are shared by every controller and
-plant of one structure: :class:`Parametric`.
+plant of one structure: :class:`StructureFunctions`.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ __all__ = [
     "PlantSpec",
     "graph",
     "cached",
-    "Parametric",
+    "StructureFunctions",
     "check_samples",
     "check_torque_level",
     "is_symbolic",
@@ -166,13 +166,13 @@ def cached(controller: Any, kind: str, key: Any, build: Callable[[], T]) -> T:
     return value
 
 
-#: The functions of each structure built in this process (:meth:`Parametric.shared`).
+#: The functions of each structure built in this process (:meth:`StructureFunctions.shared`).
 _BY_STRUCTURE: dict[Hashable, dict[str, ca.Function]] = {}
 _BY_STRUCTURE_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
-class Parametric:
+class StructureFunctions:
     """A closed loop's (or a plant's) functions whose last input ``p`` holds the numbers of a
     controller and plant, shared by every controller and plant of one ``structure``;
     ``values`` is ``p`` for this pair."""
@@ -184,7 +184,7 @@ class Parametric:
     @classmethod
     def shared(
         cls, structure: Hashable, build: Callable[[], dict[str, ca.Function]], values: Any
-    ) -> Parametric:
+    ) -> StructureFunctions:
         """The functions of ``structure``, built by ``build()`` once per process, with these
         ``values``."""
         with _BY_STRUCTURE_LOCK:

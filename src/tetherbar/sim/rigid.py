@@ -80,7 +80,7 @@ from .events import (
     violation,
 )
 from .margins import HEADING_TOLERANCE, MARGIN_STATUS, N_POINT_MASS
-from .protocol import Parametric, cached
+from .protocol import StructureFunctions, cached
 from .result import Integration, SimulationResult, Status, assemble_rigid
 from .rotors import N_ROTORS, RotorOptions, allocate, rotor_matrices, symbolic_rotors
 from .solvers import SCIPY_MIN_RTOL, Adaptive
@@ -303,7 +303,7 @@ def _build(controller: Law, params: SystemParams, rotors: RotorOptions | None) -
 
 def parametric_rigid_loop(
     controller: Law, params: SystemParams, rotors: RotorOptions | None
-) -> Parametric | None:
+) -> StructureFunctions | None:
     """The continuous closed loop of ``controller`` on the rigid plant with parameters
     ``params`` (and ``rotors``), with every number an input (the controller's, ``params``'
     fields, then each vehicle's rotors' as :func:`~tetherbar.sim.rotors.symbolic_rotors`
@@ -333,7 +333,7 @@ def parametric_rigid_loop(
         return _functions(view, sym_plant, sym_rotors, sizes, [p])
 
     values = np.concatenate([par.values, field_values(params), rotor_values])
-    return Parametric.shared(structure, build, values)
+    return StructureFunctions.shared(structure, build, values)
 
 
 @dataclass(frozen=True)
