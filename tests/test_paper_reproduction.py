@@ -1,6 +1,6 @@
-"""Paper mode against the authors' stored run and printed values (../shared/reference).
+"""Paper mode against the authors' stored run and printed values.
 
-The files are read from tests/data/ (copies of the shared reference, never written here).
+The files are read from tests/data/ (copies of the authors' data, never written here).
 Tolerances are the issue's: 1e-9 relative for the printed values, 1e-6 absolute for the stored
 columns (2e-6 deg for theta, where arccos near 180 deg amplifies rounding). Measured: every
 column within 4.4e-8, theta within 9.0e-7 deg.
