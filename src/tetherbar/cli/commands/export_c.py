@@ -100,7 +100,7 @@ def controller_for(
             "on its parameters, gains and reference (export is exact mode only)",
             file=sys.stderr,
         )
-    rate_loop = s.rigid and s.vehicles is not None and s.vehicles.get("law") == "rate-loop"
+    rate_loop = s.vehicles is not None and s.vehicles.get("law") == "rate-loop"
     if rate_loop and not torque:
         print(
             f"tetherbar export-c: {scenario!r} flies step 4 behind a body-rate loop "
