@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import Controller
-from ..control.graphs import ControllerGraphs, field_values, symbolic_copy
+from ..control.graphs import ControllerGraphs
 from ..params import SystemParams
 from ..reference import PoseReference
 from ..state import Z_SIZE, ZBAR, ZBAR_SIZE, Z, pair
@@ -157,17 +157,10 @@ def parametric_loop(
     ``euler(t, s, dt, p)``, ``p`` the controller's :meth:`~tetherbar.Controller.parametric`
     values, then the plant's fields (:class:`~tetherbar.sim.protocol.StructureFunctions`); or None
     when the controller has no parametric form (a custom reference)."""
-    par = controller.parametric()
-    if par is None:
-        return None
-
-    def build() -> dict[str, ca.Function]:
-        sym_plant, plant_syms, _, _ = symbolic_copy(plant, "plant")
-        p = ca.vertcat(par.numbers.symbols, *plant_syms)
-        return _functions(par.graphs, par.numbers.reference, sym_plant, kind, [p])
-
-    values = np.concatenate([par.values, field_values(plant)])
-    return StructureFunctions.shared(("loop", kind, par.structure), build, values)
+    return StructureFunctions.of_controller(
+        controller, plant, ("loop", kind),
+        lambda par, sym_plant, p: _functions(par.graphs, par.numbers.reference, sym_plant, kind, p),
+    )  # fmt: skip
 
 
 def sample_outputs(

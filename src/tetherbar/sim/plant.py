@@ -22,7 +22,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import Controller
-from ..control.graphs import field_values, symbolic_copy
 from ..params import SystemParams
 from ..state import ZBAR, ZBAR_SIZE, check_number, check_vector, pair, shorten
 from ..symbolic.backend import compile_function
@@ -222,17 +221,10 @@ def parametric_plant(
     parameters as a last input ``p`` of each (:class:`~tetherbar.sim.protocol.StructureFunctions`),
     or None when the controller has no parametric form (a custom reference, ``fold_numbers``).
     The options (lags, limits, wind) stay constants: they are part of the structure."""
-    par = controller.parametric()
-    if par is None:
-        return None
-
-    def build() -> dict[str, ca.Function]:
-        sym_plant, plant_syms, _, _ = symbolic_copy(plant, "plant")
-        p = ca.vertcat(par.numbers.symbols, *plant_syms)
-        return _functions(par.graphs.vehicle, par.numbers.params, sym_plant, options, [p])
-
-    values = np.concatenate([par.values, field_values(plant)])
-    return StructureFunctions.shared(("plant", options, par.structure), build, values)
+    return StructureFunctions.of_controller(
+        controller, plant, ("plant", options),
+        lambda par, sym, p: _functions(par.graphs.vehicle, par.numbers.params, sym, options, p),
+    )  # fmt: skip
 
 
 def compiled_plant_functions(

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.controller import Controller
+from ..control.graphs import field_values, symbolic_copy
 from ..control.rate_loop import RateLoopController
 from ..control.torque import TorqueController
 from ..symbolic.backend import compile_bound
@@ -192,6 +193,30 @@ class StructureFunctions:
             if functions is None:
                 functions = _BY_STRUCTURE[structure] = build()
         return cls(functions, np.asarray(values, dtype=float), structure)
+
+    @classmethod
+    def of_controller(
+        cls,
+        controller: Controller,
+        plant: Any,
+        kind: Hashable,
+        build: Callable[[Any, Any, list[Any]], dict[str, ca.Function]],
+    ) -> StructureFunctions | None:
+        """The functions ``build(par, sym_plant, [p])`` of ``controller`` (its
+        :meth:`~tetherbar.Controller.parametric` form ``par``) on the plant parameters
+        ``plant`` (their symbolic copy ``sym_plant``), ``p`` the controller's numbers then
+        the plant's, shared by the structure ``(kind, par.structure)``; None when the
+        controller has no parametric form (a custom reference, ``fold_numbers``)."""
+        par = controller.parametric()
+        if par is None:
+            return None
+
+        def make() -> dict[str, ca.Function]:
+            sym_plant, plant_syms, _, _ = symbolic_copy(plant, "plant")
+            return build(par, sym_plant, [ca.vertcat(par.numbers.symbols, *plant_syms)])
+
+        values = np.concatenate([par.values, field_values(plant)])
+        return cls.shared((kind, par.structure), make, values)
 
     @property
     def rhs(self) -> ca.Function:
